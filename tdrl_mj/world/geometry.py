@@ -1,0 +1,106 @@
+"""Grid geometry in cell units: cell centres, bearings, and exact line of sight.
+
+Frame (shared with the physics, which scales it by the cell size): x east, y north, the map
+covering [0, cols] x [0, rows]; cell (r, c) is the unit square with centre
+(c + 0.5, rows - r - 0.5).
+
+**Line of sight** from point p to point q is blocked when the segment pq crosses the interior
+of a wall square by more than `GRAZE_TOLERANCE` (the chord length inside the square). A
+segment that only grazes a wall's corner — common: every diagonal neighbour's segment passes
+through a lattice vertex — is therefore *not* blocked. The tolerance is what lets the physics
+agree with the grid: a robot settled 1e-4 cell off centre clips such a corner by ~1e-4,
+far below 0.01, while a genuine crossing between cell centres of a ≤ 64-cell map always cuts
+more than 0.01 (the smallest nonzero offset of a lattice vertex from such a line is 1/(2|d|)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tdrl_mj.world.layout import Cell
+
+GRAZE_TOLERANCE = 0.01
+"""Chord length (cells) a segment may cut through a wall square and still see past it."""
+
+
+def cell_center(cell: Cell, rows: int) -> tuple[float, float]:
+    """Centre of `cell` in the (x east, y north) frame, in cell units."""
+    return cell[1] + 0.5, rows - cell[0] - 0.5
+
+
+def bearing(dx: float, dy: float) -> float:
+    """Angle of (dx, dy) counter-clockwise from east, in (-pi, pi]; 0 for a zero vector."""
+    if dx == 0.0 and dy == 0.0:
+        return 0.0
+    return math.atan2(dy, dx)
+
+
+def segment_square_chord(p: tuple[float, float], q: tuple[float, float],
+                         x0: float, y0: float) -> float:
+    """Length of segment pq inside the unit square [x0, x0+1] x [y0, y0+1] (Liang–Barsky)."""
+    t_in, t_out = 0.0, 1.0
+    for start, delta, lo in ((p[0], q[0] - p[0], x0), (p[1], q[1] - p[1], y0)):
+        if delta == 0.0:
+            if not lo <= start <= lo + 1.0:
+                return 0.0
+            continue
+        a, b = (lo - start) / delta, (lo + 1.0 - start) / delta
+        t_in, t_out = max(t_in, min(a, b)), min(t_out, max(a, b))
+        if t_in >= t_out:
+            return 0.0
+    return (t_out - t_in) * math.hypot(q[0] - p[0], q[1] - p[1])
+
+
+def line_of_sight_reference(walls: np.ndarray, p: tuple[float, float],
+                            q: tuple[float, float]) -> bool:
+    """Slow and obvious: test the segment against every wall square of the map."""
+    rows = walls.shape[0]
+    for r, c in np.argwhere(walls):
+        if segment_square_chord(p, q, float(c), float(rows - r - 1)) > GRAZE_TOLERANCE:
+            return False
+    return True
+
+
+def visibility_matrix(walls: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """visible[i, j] for points sources[i] and targets[j] ((n, 2) arrays of x, y).
+
+    Vectorised Liang–Barsky of every segment against every wall square in one pass (the
+    fast path behind `line_of_sight_reference`, tested equal). Memory is n·m·walls floats,
+    so it processes sources in chunks.
+    """
+    rows = walls.shape[0]
+    wr, wc = np.nonzero(walls)
+    x0 = wc.astype(np.float64)
+    y0 = (rows - wr - 1).astype(np.float64)
+    visible = np.ones((len(sources), len(targets)), dtype=bool)
+    chunk = max(1, 200_000 // max(1, len(targets) * len(x0)))
+    for lo in range(0, len(sources), chunk):
+        p = sources[lo:lo + chunk, None, None, :]          # (s, 1, 1, 2)
+        q = targets[None, :, None, :]                       # (1, t, 1, 2)
+        d = q - p                                           # (s, t, 1, 2)
+        t_in = np.zeros(d.shape[:2] + (len(x0),))
+        t_out = np.ones_like(t_in)
+        miss = np.zeros_like(t_in, dtype=bool)
+        for axis, lo_edge in ((0, x0), (1, y0)):
+            start, delta = p[..., axis], d[..., axis]       # (s, 1, 1), (s, t, 1)
+            flat = delta == 0.0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a = (lo_edge - start) / delta
+                b = (lo_edge + 1.0 - start) / delta
+            inside = (lo_edge <= start) & (start <= lo_edge + 1.0)
+            a = np.where(flat, -np.inf, a)
+            b = np.where(flat, np.inf, b)
+            miss |= flat & ~inside
+            t_in = np.maximum(t_in, np.minimum(a, b))
+            t_out = np.minimum(t_out, np.maximum(a, b))
+        length = np.hypot(d[..., 0], d[..., 1])             # (s, t, 1)
+        chord = np.where(miss, 0.0, np.clip(t_out - t_in, 0.0, None) * length)
+        visible[lo:lo + chunk] = ~(chord > GRAZE_TOLERANCE).any(axis=-1)
+    return visible
+
+
+def cell_centers(cells: list[Cell] | tuple[Cell, ...], rows: int) -> np.ndarray:
+    """(n, 2) array of the centres of `cells`."""
+    return np.array([cell_center(c, rows) for c in cells], dtype=np.float64).reshape(-1, 2)

@@ -1,0 +1,5 @@
+"""Shared test set-up: headless rendering must be chosen before anything imports mujoco."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
