@@ -6,6 +6,7 @@ turns expected failures (bad maps, bad arguments) into one line on stderr and ex
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -17,6 +18,7 @@ COMMAND_MODULES = (
     "tdrl_mj.world.cli_map",
     "tdrl_mj.bench",
     "tdrl_mj.experiments.cli_run",
+    "tdrl_mj.agents.tdrl.cli_priors",
     "tdrl_mj.demo",
 )
 
@@ -31,10 +33,8 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [CliError, LayoutError, FileNotFoundError]
     for module, name in (("tdrl_mj.experiments.cli_run", "CliError"),
                          ("tdrl_mj.experiments.store", "SweepConfigError")):
-        try:
+        with contextlib.suppress(ImportError, AttributeError):
             errors.append(getattr(importlib.import_module(module), name))
-        except (ImportError, AttributeError):
-            pass
     return tuple(errors)
 
 

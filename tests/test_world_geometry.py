@@ -85,7 +85,8 @@ def test_features_nearest_first_per_type():
     doors = [Subgoal(i, SubgoalType.DOOR, (0, 0)) for i in (1, 2, 3, 4)]
     points = [(5.0, 0.0), (0.0, 2.0), (-1.0, 0.0), (0.0, -3.0)]
     gold = Subgoal(9, SubgoalType.GOLD, (0, 0))
-    vec = feature_vector((0.0, 0.0), [*zip(doors, points), (gold, (1.0, 1.0))], fl, 30.0)
+    visible = [*zip(doors, points, strict=True), (gold, (1.0, 1.0))]
+    vec = feature_vector((0.0, 0.0), visible, fl, 30.0)
     assert vec[0] == pytest.approx(math.sqrt(2)) and vec[1] == pytest.approx(math.pi / 4)
     assert list(vec[2:8:2]) == [1.0, 2.0, 3.0]  # the 5-away door drops out: 3 slots
     assert vec[3] == pytest.approx(math.pi) and vec[5] == pytest.approx(math.pi / 2)

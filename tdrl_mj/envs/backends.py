@@ -36,11 +36,17 @@ class World(Protocol):
 
     def reset(self, start: Cell | None = None) -> Cell: ...
 
+    def set_task(self, layout: Layout) -> None:
+        """Another start/gold on the same map (no rebuild)."""
+
     def step(self, action: int) -> StepResult: ...
 
     def features(self) -> np.ndarray: ...
 
     def visible_subgoals(self) -> tuple[Subgoal, ...]: ...
+
+    def scan(self) -> np.ndarray:
+        """The rangefinder ring: cells to the nearest wall, counter-clockwise from east."""
 
 
 def make_world(layout: Layout, backend: str = "grid", *, split_corners: bool = False,

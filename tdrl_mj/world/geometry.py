@@ -21,8 +21,19 @@ import numpy as np
 
 from tdrl_mj.world.layout import Cell
 
+NUM_SCAN_RAYS = 16
+"""Rays of the rangefinder ring, evenly spaced counter-clockwise from east (`scan_angles`)."""
 GRAZE_TOLERANCE = 0.01
 """Chord length (cells) a segment may cut through a wall square and still see past it."""
+
+
+def scan_angles(count: int = NUM_SCAN_RAYS) -> np.ndarray:
+    """Angles of the rangefinder ring: (k + ½)·2π/count, counter-clockwise from east.
+
+    The half-step offset keeps every ray off the axes and diagonals, which from a cell
+    centre would run along wall faces or through wall corners (see robot.xml).
+    """
+    return (np.arange(count) + 0.5) * (2.0 * math.pi / count)
 
 
 def cell_center(cell: Cell, rows: int) -> tuple[float, float]:
@@ -80,7 +91,7 @@ def visibility_matrix(walls: np.ndarray, sources: np.ndarray, targets: np.ndarra
         p = sources[lo:lo + chunk, None, None, :]          # (s, 1, 1, 2)
         q = targets[None, :, None, :]                       # (1, t, 1, 2)
         d = q - p                                           # (s, t, 1, 2)
-        t_in = np.zeros(d.shape[:2] + (len(x0),))
+        t_in = np.zeros((*d.shape[:2], len(x0)))
         t_out = np.ones_like(t_in)
         miss = np.zeros_like(t_in, dtype=bool)
         for axis, lo_edge in ((0, x0), (1, y0)):
@@ -104,3 +115,33 @@ def visibility_matrix(walls: np.ndarray, sources: np.ndarray, targets: np.ndarra
 def cell_centers(cells: list[Cell] | tuple[Cell, ...], rows: int) -> np.ndarray:
     """(n, 2) array of the centres of `cells`."""
     return np.array([cell_center(c, rows) for c in cells], dtype=np.float64).reshape(-1, 2)
+
+
+def ray_distances(walls: np.ndarray, origin: tuple[float, float],
+                  angles: np.ndarray) -> np.ndarray:
+    """Distance (cells) from `origin` along each angle to the first wall square it enters.
+
+    The grid's exact counterpart of the physics rangefinder ring: per ray, the smallest
+    entry parameter over all wall squares (slab method), vectorised over rays × squares.
+    """
+    rows = walls.shape[0]
+    wr, wc = np.nonzero(walls)
+    x0 = wc.astype(np.float64)[None, :]
+    y0 = (rows - wr - 1).astype(np.float64)[None, :]
+    dx = np.cos(angles)[:, None]
+    dy = np.sin(angles)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx1, tx2 = (x0 - origin[0]) / dx, (x0 + 1.0 - origin[0]) / dx
+        ty1, ty2 = (y0 - origin[1]) / dy, (y0 + 1.0 - origin[1]) / dy
+    flat_x = np.abs(dx) < 1e-12
+    flat_y = np.abs(dy) < 1e-12
+    inside_x = (x0 <= origin[0]) & (origin[0] <= x0 + 1.0)
+    inside_y = (y0 <= origin[1]) & (origin[1] <= y0 + 1.0)
+    t_in_x = np.where(flat_x, np.where(inside_x, -np.inf, np.inf), np.minimum(tx1, tx2))
+    t_out_x = np.where(flat_x, np.where(inside_x, np.inf, -np.inf), np.maximum(tx1, tx2))
+    t_in_y = np.where(flat_y, np.where(inside_y, -np.inf, np.inf), np.minimum(ty1, ty2))
+    t_out_y = np.where(flat_y, np.where(inside_y, np.inf, -np.inf), np.maximum(ty1, ty2))
+    t_in = np.maximum(np.maximum(t_in_x, t_in_y), 0.0)
+    t_out = np.minimum(t_out_x, t_out_y)
+    t_hit = np.where(t_out > t_in, t_in, np.inf)
+    return t_hit.min(axis=1)

@@ -15,7 +15,13 @@ import numpy as np
 
 from tdrl_mj.world.actions import MOVES, NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, feature_vector, max_distance
-from tdrl_mj.world.geometry import cell_center, cell_centers, visibility_matrix
+from tdrl_mj.world.geometry import (
+    cell_center,
+    cell_centers,
+    ray_distances,
+    scan_angles,
+    visibility_matrix,
+)
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.paths import optimal_primitives
 from tdrl_mj.world.subgoals import Subgoal, extract_subgoals
@@ -35,14 +41,24 @@ class GridWorld:
 
     def __init__(self, layout: Layout, *, split_corners: bool = False,
                  feature_layout: FeatureLayout | None = None) -> None:
-        self.layout = layout
         self.split_corners = split_corners
         self.feature_layout = feature_layout or (
             FeatureLayout.split() if split_corners else FeatureLayout())
-        self.subgoals: tuple[Subgoal, ...] = extract_subgoals(layout, split_corners=split_corners)
         self.cells: tuple[Cell, ...] = layout.free_cells
         self.index: dict[Cell, int] = {c: i for i, c in enumerate(self.cells)}
+        self.layout = layout
         self._next = self._transition_table()
+        self._scans: dict[int, np.ndarray] = {}
+        self.set_task(layout)
+
+    def set_task(self, layout: Layout) -> None:
+        """Another start/gold on the same map: the transitions stay, the subgoals (the gold
+        is one) and their visibility are recomputed."""
+        if layout.rows != self.layout.rows:
+            raise ValueError(f"set_task: {layout.label} is another map; build a new GridWorld")
+        self.layout = layout
+        self.subgoals: tuple[Subgoal, ...] = extract_subgoals(
+            layout, split_corners=self.split_corners)
         self._gold_index = self.index[layout.gold]
         rows = layout.shape[0]
         self._points = [cell_center(s.cell, rows) for s in self.subgoals]
@@ -122,4 +138,15 @@ class GridWorld:
                                     max_distance(self.layout.shape))
             cached.flags.writeable = False
             self._features[i] = cached
+        return cached
+
+    def scan(self, cell: Cell | None = None) -> np.ndarray:
+        """The rangefinder ring's exact readings (cells, counter-clockwise from east), cached."""
+        i = self.state if cell is None else self.index[cell]
+        cached = self._scans.get(i)
+        if cached is None:
+            origin = cell_center(self.cells[i], self.layout.shape[0])
+            cached = ray_distances(self.layout.walls, origin, scan_angles()).astype(np.float32)
+            cached.flags.writeable = False
+            self._scans[i] = cached
         return cached

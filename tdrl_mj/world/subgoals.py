@@ -14,6 +14,10 @@ The gold's cell is the `gold` instance only. Unsplit, both corner kinds are type
 **Instance ids** are stable: a layout carrying explicit annotations (the thesis's own
 numbering) uses their labels; otherwise every subgoal cell of the task, gold included, is
 numbered from 1 in row-major order — the convention of thesis Table 1.
+
+The structural rules and the room flood run on bitboards (`paths.GridBits`): map generation
+classifies thousands of grids per second. The per-cell loops they replace are kept as
+`classify_cells_reference`, `rooms_reference` and `door_chains_reference`, tested equal.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tdrl_mj.world.layout import Cell, Layout, LayoutError
+from tdrl_mj.world.paths import GridBits
 
 
 class SubgoalType(enum.StrEnum):
@@ -58,8 +63,48 @@ def _padded(walls: np.ndarray) -> np.ndarray:
     return np.pad(walls, 1, constant_values=True)
 
 
+def subgoal_bits(bits: GridBits) -> tuple[int, int, int]:
+    """(door, concave corner, convex corner) cells as bitboards — the rules above.
+
+    Outside the grid counts as wall (the padding ring of `GridBits`), as in the reference.
+    """
+    s, wall, free = bits.stride, bits.wall, bits.free
+    north, south, west, east = wall << s, wall >> s, wall << 1, wall >> 1
+    door = free & ((north & south & ~(east | west)) | (east & west & ~(north | south)))
+    open_ = free & ~door
+    concave = open_ & (north | south) & (east | west)
+    convex = 0
+    for dr in (-1, 1):
+        for dc in (-1, 1):
+            convex |= (_shifted(wall, dr * s + dc) & _shifted(open_, dr * s)
+                       & _shifted(open_, dc))
+    return door, concave, convex & open_ & ~concave
+
+
+def _shifted(bits: int, offset: int) -> int:
+    """Bit i of the result is bit i + offset of `bits` (the cell `offset` away)."""
+    return bits >> offset if offset > 0 else bits << -offset
+
+
 def classify_cells(walls: np.ndarray) -> dict[Cell, SubgoalType]:
-    """Structural type of every free cell that is a subgoal (split corner kinds)."""
+    """Structural type of every free cell that is a subgoal (split corner kinds).
+
+    Same dict, same order, as `classify_cells_reference` (doors and concave corners in
+    row-major order, then convex corners), from the bitboard rules of `subgoal_bits`.
+    """
+    bits = GridBits(np.asarray(walls, dtype=bool))
+    door, concave, convex = subgoal_bits(bits)
+    kinds: dict[Cell, SubgoalType] = {}
+    for index in bits.indices(door | concave).tolist():
+        kind = SubgoalType.DOOR if door >> index & 1 else SubgoalType.CONCAVE_CORNER
+        kinds[bits.cell(index)] = kind
+    for cell in bits.cells(convex):
+        kinds[cell] = SubgoalType.CONVEX_CORNER
+    return kinds
+
+
+def classify_cells_reference(walls: np.ndarray) -> dict[Cell, SubgoalType]:
+    """The per-cell loops behind `classify_cells`: slow and obviously the rules."""
     w = _padded(walls)
     height, width = walls.shape
     kinds: dict[Cell, SubgoalType] = {}
@@ -135,9 +180,61 @@ def _from_annotations(layout: Layout, kinds: dict[Cell, SubgoalType],
 
 
 # --------------------------------------------------------------------------- rooms
+def room_bits(bits: GridBits, door: int) -> list[int]:
+    """Rooms as bitboards: components of the free non-door cells, by first cell (row-major)."""
+    return bits.components(bits.free & ~door)
+
+
 def rooms(layout: Layout) -> dict[Cell, int]:
-    """Room index of every free non-door cell: connected components once doors are removed."""
-    doors = {c for c, k in classify_cells(layout.walls).items() if k is SubgoalType.DOOR}
+    """Room index of every free non-door cell: connected components once doors are removed.
+
+    Rooms are numbered by their first cell in row-major order (as `rooms_reference`).
+    """
+    bits = GridBits.from_rows(layout.rows)
+    door, _, _ = subgoal_bits(bits)
+    room_of: dict[Cell, int] = {}
+    for index, part in enumerate(room_bits(bits, door)):
+        room_of.update(dict.fromkeys(bits.cells(part), index))
+    return room_of
+
+
+def door_chains(layout: Layout) -> list[tuple[list[Cell], set[int]]]:
+    """Each maximal chain of adjacent door cells with the set of rooms it touches.
+
+    Chains come in the order of their first cell, each in breadth-first order (N, E, S, W)
+    from it, as `door_chains_reference`.
+    """
+    bits = GridBits.from_rows(layout.rows)
+    door, _, _ = subgoal_bits(bits)
+    parts = room_bits(bits, door)
+    doors = set(bits.cells(door))
+    seen: set[Cell] = set()
+    chains = []
+    for start in sorted(doors):
+        if start in seen:
+            continue
+        chain, queue = [], deque([start])
+        seen.add(start)
+        while queue:
+            here = queue.popleft()
+            chain.append(here)
+            for nxt in layout.neighbours(here):
+                if nxt in doors and nxt not in seen:
+                    seen.add(nxt)
+                    queue.append(nxt)
+        chain_bits = 0
+        for cell in chain:
+            chain_bits |= bits.bit(cell)
+        around = bits.grow(chain_bits, bits.free)
+        chains.append((chain, {k for k, part in enumerate(parts) if part & around}))
+    return chains
+
+
+# --------------------------------------------------------------------------- references
+def rooms_reference(layout: Layout) -> dict[Cell, int]:
+    """The queue flood behind `rooms`."""
+    doors = {c for c, k in classify_cells_reference(layout.walls).items()
+             if k is SubgoalType.DOOR}
     room_of: dict[Cell, int] = {}
     for cell in layout.free_cells:
         if cell in doors or cell in room_of:
@@ -154,11 +251,11 @@ def rooms(layout: Layout) -> dict[Cell, int]:
     return room_of
 
 
-def door_chains(layout: Layout) -> list[tuple[list[Cell], set[int]]]:
-    """Each maximal chain of adjacent door cells with the set of rooms it touches."""
-    kinds = classify_cells(layout.walls)
+def door_chains_reference(layout: Layout) -> list[tuple[list[Cell], set[int]]]:
+    """The queue search behind `door_chains`."""
+    kinds = classify_cells_reference(layout.walls)
     doors = {c for c, k in kinds.items() if k is SubgoalType.DOOR}
-    room_of = rooms(layout)
+    room_of = rooms_reference(layout)
     seen: set[Cell] = set()
     chains = []
     for start in sorted(doors):

@@ -1,0 +1,8 @@
+"""Learners behind one interface (`base.Agent`): flat Q(λ) now, TDRL registered later."""
+
+from tdrl_mj.agents.base import Agent, Observation, TaskInfo
+from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig, QLambdaTable
+from tdrl_mj.agents.registry import known_methods, make_agent, register_method
+
+__all__ = ["Agent", "Observation", "QLambdaAgent", "QLambdaConfig", "QLambdaTable", "TaskInfo",
+           "known_methods", "make_agent", "register_method"]

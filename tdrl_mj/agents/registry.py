@@ -1,0 +1,102 @@
+"""Method names → agent factories, the one place the harness and the CLI look methods up.
+
+A method is a name, a factory taking keyword hyperparameters, and the world options it needs
+(`split_corners` for `tdrl_split_corners`). The TDRL methods of TDRL_SPEC §11 (`tdrl`,
+`tdrl_no_decomposition`, `tdrl_no_shaping`, `tdrl_split_corners`) register themselves: on
+the first lookup this module imports each module in `PLUGIN_MODULES`, and such a module calls
+`register_method(...)` at import time. Until `tdrl_mj.agents.tdrl` exists, only `ql` is known.
+
+Registration hook for the TDRL author (in `tdrl_mj/agents/tdrl/__init__.py`)::
+
+    from tdrl_mj.agents.registry import register_method
+    register_method("tdrl", TDRLAgent.from_kwargs, description="...")
+    register_method("tdrl_split_corners", ..., split_corners=True)
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any
+
+from tdrl_mj.agents.base import Agent
+from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig
+
+PLUGIN_MODULES: tuple[str, ...] = ("tdrl_mj.agents.tdrl",)
+"""Modules imported on first lookup; each registers its methods."""
+PLANNED_METHODS: tuple[str, ...] = ("tdrl", "tdrl_no_decomposition", "tdrl_no_shaping",
+                                    "tdrl_split_corners")
+"""Methods of TDRL_SPEC §11 still to come; named in the error when one is asked for."""
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A registered method."""
+
+    name: str
+    factory: Callable[..., Agent]
+    """Called with the method's keyword hyperparameters; returns a fresh agent."""
+    split_corners: bool = False
+    """World option: convex and concave corners as separate subgoal types."""
+    description: str = ""
+
+
+_METHODS: dict[str, MethodSpec] = {}
+_plugins_loaded = False
+
+
+def register_method(name: str, factory: Callable[..., Agent], *, split_corners: bool = False,
+                    description: str = "", replace: bool = False) -> None:
+    """Make `name` available to `make_agent`, the runner and the CLI."""
+    if name in _METHODS and not replace:
+        raise ValueError(f"method {name!r} is already registered (pass replace=True)")
+    _METHODS[name] = MethodSpec(name, factory, split_corners, description)
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for module in PLUGIN_MODULES:
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:  # not written yet; a broken import still raises
+            if exc.name is None or not module.startswith(exc.name):
+                raise
+
+
+def known_methods() -> tuple[str, ...]:
+    """Registered method names, sorted."""
+    _load_plugins()
+    return tuple(sorted(_METHODS))
+
+
+def method_spec(method: str) -> MethodSpec:
+    """The spec of `method`; ValueError listing the known methods otherwise."""
+    _load_plugins()
+    spec = _METHODS.get(method)
+    if spec is None:
+        pending = [m for m in PLANNED_METHODS if m not in _METHODS]
+        later = f"; not available yet: {', '.join(pending)}" if pending else ""
+        raise ValueError(f"unknown method {method!r} (known: {', '.join(known_methods())}"
+                         f"{later})")
+    return spec
+
+
+def make_agent(method: str, **kwargs: Any) -> Agent:
+    """A fresh agent of `method` with hyperparameters `kwargs` (defaults when empty)."""
+    return method_spec(method).factory(**kwargs)
+
+
+def _make_ql(**kwargs: Any) -> QLambdaAgent:
+    allowed = {f.name for f in fields(QLambdaConfig)}
+    unknown = sorted(set(kwargs) - allowed)
+    if unknown:
+        raise ValueError(f"unknown ql option(s) {', '.join(unknown)} "
+                         f"(use {', '.join(sorted(allowed))})")
+    return QLambdaAgent(QLambdaConfig(**kwargs))
+
+
+register_method("ql", _make_ql, description="flat Watkins Q(λ) on cells (TDRL_SPEC §11)")

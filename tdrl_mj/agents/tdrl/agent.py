@@ -1,0 +1,601 @@
+"""The TDRL agent (TDRL_SPEC §§4–9): a subgoal level choosing what to pursue next and an
+action level of one Watkins Q(λ) table per pursued subgoal.
+
+Subgoal level (pick_next_subgoal, §7). Candidates at a decision point s are the visible
+instances (the one the agent stands on excluded), one "search for type i" entry per type
+with no instance in sight, and the final goal G. Each is scored
+
+    score = H*(s) · InvFreq · A(s)
+
+and sampled by Boltzmann over log score (temperature falling with Conf; or greedy). The final
+goal has H = 1 by eq. (1) whether it is visible or not — "search for the gold" and "go to
+the gold" are the same pursuit of the same table Q_G, whose rows see the gold's features
+where the gold is in sight and an empty slot elsewhere (the final-goal logic). A search entry
+for a door or corner type has its own type-level table, rewarded on standing on any
+instance of that type.
+
+Decision points: the episode start; reaching the target; abandoning it. While pursuing g
+chosen at s0, after every primitive (§8):
+
+- switch (eq. 5): some visible m has H*_m(s)·A_m(s) > H*_g(s0)·A_g(s0) + k·STD_g;
+- achievability: P(R > r) < θ with r = l / (1 + D0).
+
+Reaching another instance m first raises the commitment question (thesis §3.7), answered
+by those two rules (`on_other_instance='commit'`, the default) or always answered by a fresh
+decision (`'decide'`, the spec's literal list). Switch candidates are the *encountered*
+instances (§3.7: "compares the H value of the intended and encountered subgoals"): those not
+in sight when g was chosen — the ones in sight were weighed by that decision — and not stood
+on earlier in the episode. Without that, a subgoal passed over by the Boltzmann draw (or
+just left) wins eq. 5 at once, since eq. 5 carries no InvFreq, and the agent ping-pongs.
+
+Action level (§9): logits Q_g(s,·)/T + w_a·H⁻_a(f(s),·), T the flat baseline's schedule
+times `action_temperature_factor` (1.0 = the spec's shared schedule; see the config). Q_g
+learns from the local reward (+1 on reaching g — for G the grab —, −0.01 per primitive) by
+the shared `QLambdaTable` (Watkins, replacing traces, ties greedy); the pursuit is its
+episode, so traces reset at each new pursuit. Every other existing table learns the same
+transition by one-step Q-learning. A row is initialised from Q⁻ the first time the table
+needs that cell (exploration shaping), or to 0 without shaping.
+
+What the agent knows: only observations. Visible instances carry their cells (the thesis's
+external identifier of instances); the gold's cell is known once it has been seen. The
+map, BFS distances and the optimum never reach it, except through `set_oracle` for the
+analysis-only `oracle_distances` option.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tdrl_mj.agents.base import Observation, TaskInfo
+from tdrl_mj.agents.qlearning import QLambdaTable, boltzmann_choice
+from tdrl_mj.agents.tdrl.achievability import Achievability, r_value
+from tdrl_mj.agents.tdrl.confidence import Confidence, RelDiscr, RunningStd, h_star
+from tdrl_mj.agents.tdrl.config import TDRLConfig
+from tdrl_mj.agents.tdrl.invfreq import InvFreq
+from tdrl_mj.agents.tdrl.priors import (
+    Priors,
+    PriorsError,
+    cached_priors,
+    encode_instance,
+    encode_state,
+)
+from tdrl_mj.agents.tdrl.utility import ExperiencedGraph, h_plus
+from tdrl_mj.world.features import instance_feature, max_distance
+from tdrl_mj.world.geometry import cell_center
+from tdrl_mj.world.layout import Layout
+
+GOLD = "gold"
+REACH_REWARD = 1.0 - 0.01   # +1 on reaching the subgoal, −0.01 for the primitive itself
+STEP_REWARD = -0.01
+MAX_LOG_ENTRIES = 400
+"""Per-episode cap on logged decisions and abandonments (the count is always exact)."""
+
+
+def search_key(kind: str) -> str:
+    return f"search:{kind}"
+
+
+def instance_key(kind: str, ident: int) -> str:
+    return f"{kind}:{ident}"
+
+
+# --------------------------------------------------------------------------- per-cell view
+@dataclass
+class CellView:
+    """Everything the agent derives from one cell's (static) observation, computed once."""
+
+    index: int
+    state_enc: np.ndarray
+    instances: list[tuple[str, str, int, float]]
+    """Visible non-gold instances not at this cell: (key, type, cell index, distance)."""
+    visible_types: frozenset[str]
+    """Types with a visible instance other than one at this cell (no search entry then)."""
+    here_types: frozenset[str]
+    """Types of the instance(s) at this cell (a search for such a type succeeds here)."""
+    here_keys: frozenset[str]
+    gold: tuple[int, float] | None
+    """(cell index, distance) of the gold when visible."""
+    h_inst: dict[str, float] = field(default_factory=dict)
+    h_search: dict[str, float] = field(default_factory=dict)
+    q_rows: dict[str, np.ndarray] = field(default_factory=dict)
+    """Q⁻ rows by table key for visible instances and the gold; `q_type` otherwise."""
+    q_type: dict[str, np.ndarray] = field(default_factory=dict)
+    h_action: list[float] = field(default_factory=list)
+    switch: tuple[int, list[tuple[float, str]]] | None = None
+    """(generation, [(H*·A, key)] best first) for the switch rule, cached."""
+
+
+@dataclass
+class Candidate:
+    key: str
+    kind: str
+    ach_kind: str
+    cell: int | None
+    h_minus: float
+    d0: float
+    search: bool
+
+
+@dataclass
+class Pursuit:
+    key: str
+    ach_kind: str
+    target: int | None
+    search_kind: str | None
+    value0: float
+    std: float
+    d0: float
+    seen0: frozenset[str] = frozenset()
+    """Instances visible when the pursuit was chosen: they were weighed then, so only
+    newly encountered ones may trigger a switch."""
+    length: int = 0
+
+
+class TDRLAgent:
+    """TDRL on any `World` that reports features (TDRL_SPEC §§4–9); see the module doc."""
+
+    needs_features = True
+
+    def __init__(self, config: TDRLConfig | None = None, *, priors: Priors | None = None,
+                 name: str = "tdrl") -> None:
+        self.config = config or TDRLConfig()
+        self.name = name
+        self._priors_override = priors
+        self.priors: Priors | None = priors
+        self._oracle: Layout | None = None
+        self._ready = False
+        self.episode = 0
+
+    @classmethod
+    def from_kwargs(cls, name: str = "tdrl", **kwargs: Any) -> TDRLAgent:
+        """Factory for the registry: flat options (see `TDRLConfig.from_kwargs`); a
+        `priors` value may be a directory or a loaded `Priors`."""
+        priors = kwargs.get("priors")
+        loaded = None
+        if isinstance(priors, Priors):
+            loaded = kwargs.pop("priors")
+        elif priors is not None:
+            kwargs["priors"] = str(priors)
+        return cls(TDRLConfig.from_kwargs(**kwargs), priors=loaded, name=name)
+
+    def set_oracle(self, layout: Layout) -> None:
+        """Analysis only (`oracle_distances`): H⁺ from the true map's BFS distances."""
+        self._oracle = layout
+
+    # ----------------------------------------------------------------- task
+    def begin_task(self, info: TaskInfo, rng: np.random.Generator) -> None:
+        cfg = self.config
+        if cfg.split_corners != info.split_corners:
+            want = "split" if cfg.split_corners else "unsplit"
+            raise PriorsError(f"{self.name} expects a world with {want} corner types but "
+                              f"the world reports {'split' if info.split_corners else 'unsplit'}"
+                              " ones (build it with make_world(..., split_corners="
+                              f"{cfg.split_corners}))")
+        priors = self._priors_override or cached_priors(cfg.priors, info.split_corners)
+        priors.check_layout(info.feature_layout, info.split_corners)
+        self.priors = priors
+        rows, cols = info.shape
+        self._cols, self._num_cells, self._actions = cols, rows * cols, info.num_actions
+        self._placeholder = max_distance(info.shape)
+        self._scale = priors.distance_scale
+        self._types = tuple(t for t in priors.types if t != GOLD)
+        self._rng = rng
+        self._tables: dict[str, QLambdaTable] = {}
+        self._rows: dict[str, bytearray] = {}
+        self._views: dict[int, CellView] = {}
+        self._graph = self._oracle_graph() if cfg.oracle_distances else ExperiencedGraph(
+            self._num_cells)
+        self._gold_cell: int | None = self._oracle_gold()
+        self._invfreq = InvFreq(cfg.f1, cfg.f2)
+        self._conf = Confidence(cfg.beta, cfg.window_factor)
+        self._ach = priors.achievability.copy()
+        self._std = RunningStd()
+        self._rel = RelDiscr()
+        self._gen = 0
+        self._cached_cells = 0
+        self._known: dict[str, int] = {}
+        self._map_rows = rows
+        self.episode = 0
+        self._ready = True
+
+    def _oracle_graph(self) -> ExperiencedGraph:
+        if self._oracle is None:
+            raise ValueError("oracle_distances=True needs agent.set_oracle(layout) first "
+                             "(analysis only)")
+        graph = ExperiencedGraph(self._num_cells)
+        cols = self._cols
+        for cell in self._oracle.free_cells:
+            for nxt in self._oracle.neighbours(cell):
+                graph.add(cell[0] * cols + cell[1], nxt[0] * cols + nxt[1])
+        return graph
+
+    def _oracle_gold(self) -> int | None:
+        if self._oracle is None or not self.config.oracle_distances:
+            return None
+        return self._oracle.gold[0] * self._cols + self._oracle.gold[1]
+
+    # ----------------------------------------------------------------- cell views
+    def _view(self, obs: Observation) -> CellView:
+        r, c = obs.cell
+        index = r * self._cols + c
+        view = self._views.get(index)
+        if view is None:
+            view = self._build_view(obs, index)
+            if self._cached_cells < self.config.max_cached_cells:
+                self._views[index] = view
+                self._cached_cells += 1 + len(view.instances)
+        return view
+
+    def _build_view(self, obs: Observation, index: int) -> CellView:
+        if obs.features is None or obs.visible is None or obs.subgoal_features is None:
+            raise ValueError("TDRL needs feature observations (the runner provides them for "
+                             "agents with needs_features=True)")
+        cols = self._cols
+        state_enc = encode_state(obs.features, self._placeholder, self._scale)
+        instances, gold = [], None
+        here_types, here_keys, visible_types = set(), set(), set()
+        by_type: dict[str, list[tuple[str, tuple[float, float]]]] = {t: [] for t in self._types}
+        for sg, pair in zip(obs.visible, obs.subgoal_features, strict=True):
+            kind = sg.kind.value
+            cell = sg.cell[0] * cols + sg.cell[1]
+            if kind == GOLD:
+                gold = (cell, float(pair[0]))
+                self._known[GOLD] = cell
+                continue
+            if kind not in by_type:
+                continue
+            key = instance_key(kind, sg.id)
+            self._known[key] = cell
+            if cell == index:
+                here_types.add(kind)
+                here_keys.add(key)
+                continue
+            instances.append((key, kind, cell, float(pair[0])))
+            visible_types.add(kind)
+            by_type[kind].append((key, (float(pair[0]), float(pair[1]))))
+        view = CellView(index, state_enc, instances, frozenset(visible_types),
+                        frozenset(here_types), frozenset(here_keys), gold)
+        self._fill_priors(view, obs, by_type)
+        return view
+
+    def _fill_priors(self, view: CellView, obs: Observation,
+                     by_type: dict[str, list[tuple[str, tuple[float, float]]]]) -> None:
+        priors, scale = self.priors, self._scale
+        empty = encode_instance(None, scale)
+        for kind, items in by_type.items():
+            enc = np.vstack([encode_instance(p, scale) for _, p in items] + [empty])
+            h = priors.h_minus(kind, view.state_enc, enc)
+            q = priors.q_minus(kind, view.state_enc, enc) if self.config.shaping else None
+            for i, (key, _) in enumerate(items):
+                view.h_inst[key] = float(h[i])
+                if q is not None:
+                    view.q_rows[key] = q[i]
+            view.h_search[kind] = float(h[-1])
+            if q is not None:
+                view.q_type[kind] = q[-1]
+        if self.config.shaping:
+            gold_pair = None
+            for sg, pair in zip(obs.visible, obs.subgoal_features, strict=True):
+                if sg.kind.value == GOLD:
+                    gold_pair = (float(pair[0]), float(pair[1]))
+            enc = encode_instance(gold_pair, scale)[None, :]
+            view.q_rows[GOLD] = priors.q_minus(GOLD, view.state_enc, enc)[0]
+            view.h_action = priors.h_action(view.state_enc).tolist()
+        else:
+            view.h_action = [0.0] * self._actions
+
+    # ----------------------------------------------------------------- tables
+    def _table(self, key: str) -> QLambdaTable:
+        table = self._tables.get(key)
+        if table is None:
+            q = self.config.q
+            table = QLambdaTable(self._num_cells, self._actions, alpha=q.alpha, lam=q.lam,
+                                 gamma=q.gamma)
+            self._tables[key] = table
+            self._rows[key] = bytearray(self._num_cells)
+        return table
+
+    def _prior_row(self, key: str, view: CellView) -> np.ndarray | None:
+        """Q⁻ for table `key` at a cell: with f_g in sight, remembered (the instance's cell
+        is known but it is out of sight from here), or the type-level empty f_g."""
+        row = view.q_rows.get(key)
+        if row is not None:
+            return row
+        if key.startswith("search:"):
+            return view.q_type.get(key[7:])
+        kind = key.split(":", 1)[0]
+        cell = self._known.get(key)
+        if cell is None:
+            return view.q_type.get(kind)
+        cols, rows = self._cols, self._map_rows
+        here = cell_center((view.index // cols, view.index % cols), rows)
+        pair = instance_feature(here, cell_center((cell // cols, cell % cols), rows))
+        enc = encode_instance(pair, self._scale, in_sight=False)[None, :]
+        return self.priors.q_minus(kind, view.state_enc, enc)[0]
+
+    def _ensure_row(self, key: str, table: QLambdaTable, view: CellView) -> None:
+        mask = self._rows[key]
+        if mask[view.index]:
+            return
+        mask[view.index] = 1
+        if self.config.shaping:
+            row = self._prior_row(key, view)
+            if row is not None:
+                table.q[view.index] = row
+
+    def _reaches(self, key: str, view: CellView, terminated: bool) -> bool:
+        """Whether arriving at `view` completes the pursuit of `key`."""
+        if key == GOLD:
+            return terminated
+        if key.startswith("search:"):
+            return key[7:] in view.here_types
+        return key in view.here_keys
+
+    # ----------------------------------------------------------------- episode
+    def begin_episode(self, obs: Observation) -> None:
+        if not self._ready:
+            raise RuntimeError("call begin_task(info, rng) before begin_episode")
+        self._temperature = (self.config.q.temperature(self.episode)
+                             * self.config.action_temperature_factor)
+        self._sub_temperature = self.config.subgoal_temperature(self._conf.conf)
+        self._steps = self._exploratory = 0
+        self._decisions: list[list[Any]] = []
+        self._abandons: list[list[Any]] = []
+        self._n_decisions = self._n_abandons = 0
+        self._reached: set[str] = set()
+        self._rel.reset()
+        self._success = False
+        self._pursuit: Pursuit | None = None
+        view = self._view(obs)
+        self._s = view.index
+        self._cur_view = view
+        self._decide(view)
+
+    def act(self, obs: Observation) -> int:
+        view = self._cur_view if self._cur_view.index == self._s else self._view(obs)
+        table = self._cur_table
+        s = view.index
+        row = table.row(s)
+        temp = self._temperature
+        if temp > 0.0:
+            w_a = self.config.w_a if self.config.shaping else 0.0
+            prefs = [q / temp + w_a * h for q, h in zip(row, view.h_action, strict=True)]
+            action = boltzmann_choice(prefs, 1.0, self._rng)
+        else:
+            action = boltzmann_choice(row, 0.0, self._rng)
+        greedy = row[action] >= max(row)
+        table.continue_traces(greedy)
+        if not greedy:
+            self._exploratory += 1
+        return action
+
+    def observe(self, action: int, reward: float, next_obs: Observation,
+                terminated: bool) -> None:
+        prev, view = self._cur_view, self._view(next_obs)
+        s, s2 = prev.index, view.index
+        self._graph.add(s, s2)
+        self._conf.step(s, action)
+        self._steps += 1
+        pursuit = self._pursuit
+        pursuit.length += 1
+        if terminated:
+            self._gold_cell = s2
+            self._success = True
+        self._reached |= view.here_keys
+        reached = self._reaches(pursuit.key, view, terminated)
+        self._learn(pursuit.key, prev, view, action, reached, terminated)
+        self._s, self._cur_view = s2, view
+        if terminated:
+            self._end_pursuit(reached, "episode_end")
+            return
+        if reached:
+            self._end_pursuit(True, "reached")
+            self._decide(view)
+            return
+        reason = self._abandon_reason(view, pursuit)
+        if reason is not None:
+            self._log_abandon(pursuit.key, reason)
+            self._end_pursuit(False, reason)
+            self._decide(view)
+
+    def _learn(self, key: str, prev: CellView, view: CellView, action: int, reached: bool,
+               terminated: bool) -> None:
+        s, s2 = prev.index, view.index
+        current = self._cur_table
+        self._ensure_row(key, current, view)
+        current.update(s, action, REACH_REWARD if reached else STEP_REWARD, s2, reached)
+        for other, table in self._tables.items():
+            if other == key:
+                continue
+            self._ensure_row(other, table, prev)
+            self._ensure_row(other, table, view)
+            done = self._reaches(other, view, terminated)
+            table.one_step_update(s, action, REACH_REWARD if done else STEP_REWARD, s2, done)
+
+    def end_episode(self) -> dict[str, Any]:
+        if self._pursuit is not None:
+            self._end_pursuit(False, "episode_end")
+        conf = self._conf.end_episode(self._success, self._steps)
+        self._gen += 1
+        steps = self._steps
+        rel = self._rel.value()
+        log = {"subgoals": self._decisions, "decisions": self._n_decisions,
+               "abandonments": self._abandons, "abandon_count": self._n_abandons,
+               "conf": round(conf, 6), "conf_raw": round(self._conf.raw, 6),
+               "rel_discr": None if rel is None else round(rel, 6),
+               "trace_cut_fraction": self._exploratory / steps if steps else 0.0,
+               "temperature": self._temperature,
+               "subgoal_temperature": round(self._sub_temperature, 6),
+               "tables": len(self._tables)}
+        self.episode += 1
+        return log
+
+    # ----------------------------------------------------------------- subgoal level
+    def candidates(self, view: CellView) -> list[Candidate]:
+        """The decision's candidates at `view` (TDRL_SPEC §7)."""
+        out: list[Candidate] = []
+        if self.config.decomposition:
+            for key, kind, cell, dist in view.instances:
+                out.append(Candidate(key, kind, kind, cell, view.h_inst[key], dist, False))
+            for kind in self._types:
+                if kind not in view.visible_types:
+                    out.append(Candidate(search_key(kind), kind, search_key(kind), None,
+                                         view.h_search[kind], 0.0, True))
+        if view.gold is not None:
+            out.append(Candidate(GOLD, GOLD, GOLD, view.gold[0], 1.0, view.gold[1], False))
+        else:
+            out.append(Candidate(GOLD, GOLD, search_key(GOLD), None, 1.0, 0.0, True))
+        return out
+
+    def _h_plus(self, s: int, cand: Candidate) -> float | None:
+        if cand.search or self._gold_cell is None or not (
+                self._conf.goal_reached or self.config.oracle_distances):
+            return None
+        return h_plus(self._graph, s, cand.cell, self._gold_cell, self.config.p_online,
+                      g_is_goal=cand.key == GOLD)
+
+    def score(self, view: CellView, cand: Candidate, *, record: bool = False
+              ) -> tuple[float, float]:
+        """(H*·InvFreq·A, H*·A) of a candidate at `view`."""
+        hp = self._h_plus(view.index, cand)
+        hs = h_star(cand.h_minus, hp, self._conf.conf)
+        a = self._ach.static(cand.ach_kind, cand.d0)
+        if record and not cand.search:
+            self._rel.add(cand.h_minus, hp)
+            if self.config.std_source == "h_star":
+                self._std.add(cand.key, hs)
+            elif hp is not None:
+                self._std.add(cand.key, hp)
+        return hs * self._invfreq.value(cand.key) * a, hs * a
+
+    def _decide(self, view: CellView) -> None:
+        """pick_next_subgoal: score the candidates, sample one, start its pursuit."""
+        self._invfreq.decision()
+        cands = self.candidates(view)
+        scored = [self.score(view, c, record=True) for c in cands]
+        logs = [math.log(max(s, 1e-300)) for s, _ in scored]
+        if self.config.greedy_subgoals or self._sub_temperature <= 0.0:
+            choice = logs.index(max(logs))
+        else:
+            choice = boltzmann_choice(logs, self._sub_temperature, self._rng)
+        cand = cands[choice]
+        self._invfreq.chosen(cand.key)
+        self._n_decisions += 1
+        if len(self._decisions) < MAX_LOG_ENTRIES:
+            self._decisions.append([self._steps, cand.key, round(scored[choice][0], 5)])
+        std = self._std.std(cand.key, self.config.std_default)
+        seen0 = frozenset(c.key for c in cands if not c.search)
+        self._pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
+                                cand.kind if cand.search else None, scored[choice][1], std,
+                                cand.d0, seen0)
+        table = self._table(cand.key)
+        self._ensure_row(cand.key, table, view)
+        table.reset_traces()
+        self._cur_table = table
+
+    def _abandon_reason(self, view: CellView, pursuit: Pursuit) -> str | None:
+        cfg = self.config
+        if not cfg.decomposition:
+            return None  # the final goal is the only subgoal: nothing to switch to
+        if cfg.on_other_instance == "decide" and view.here_keys:
+            return "other_instance"
+        r = r_value(pursuit.length, pursuit.d0)
+        if self._ach.p_beyond(pursuit.ach_kind, r) < cfg.theta:
+            return "achievability"
+        best = self._best_switch(view, pursuit)
+        if best is not None and best > pursuit.value0 + cfg.k_std * pursuit.std:
+            return "switch"
+        return None
+
+    def _best_switch(self, view: CellView, pursuit: Pursuit) -> float | None:
+        """The best H*·A among newly encountered visible instances (gold included) not yet
+        stood on in this episode."""
+        gen = self._gen if not self._conf.goal_reached else (self._gen, self._graph.version)
+        if view.switch is None or view.switch[0] != gen:
+            ranked = []
+            for cand in self.candidates(view):
+                if not cand.search:
+                    ranked.append((self.score(view, cand)[1], cand.key))
+            ranked.sort(reverse=True)
+            view.switch = (gen, ranked)
+        for value, key in view.switch[1]:
+            if key != pursuit.key and key not in pursuit.seen0 and key not in self._reached:
+                return value
+        return None
+
+    def _end_pursuit(self, success: bool, reason: str) -> None:
+        p = self._pursuit
+        if p is None:
+            return
+        r = r_value(p.length, p.d0)
+        if success:
+            self._ach.success(p.ach_kind, r, p.d0)
+        else:
+            self._ach.failure(p.ach_kind, r, p.d0)
+        self._gen += 1
+        self._pursuit = None
+
+    def _log_abandon(self, key: str, reason: str) -> None:
+        self._n_abandons += 1
+        if len(self._abandons) < MAX_LOG_ENTRIES:
+            self._abandons.append([self._steps, key, reason])
+
+    # ----------------------------------------------------------------- inspection
+    @property
+    def confidence(self) -> float:
+        return self._conf.conf
+
+    @property
+    def achievability(self) -> Achievability:
+        return self._ach
+
+    def view(self, obs: Observation) -> CellView:
+        """The agent's derived view of a cell (priors evaluated; for analysis and figures)."""
+        return self._view(obs)
+
+    def ranked_candidates(self, obs: Observation) -> list[tuple[str, float, float]]:
+        """[(key, H*·InvFreq·A, H⁻)] best first at `obs`, without side effects (Table 2)."""
+        view = self._view(obs)
+        out = [(c.key, self.score(view, c)[0], c.h_minus) for c in self.candidates(view)]
+        return sorted(out, key=lambda t: (-t[1], t[0]))
+
+    def table_values(self, key: str = GOLD) -> np.ndarray | None:
+        """V(s) = max_a Q_key(s, a) over the rows the table has seen (NaN elsewhere)."""
+        table = self._tables.get(key)
+        if table is None:
+            return None
+        values = table.q.max(axis=1)
+        seen = np.frombuffer(bytes(self._rows[key]), dtype=np.uint8).astype(bool)
+        if self.config.shaping:
+            values = np.where(seen, values, np.nan)
+        return values.reshape(-1, self._cols)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Tables, masks and the learned online statistics (enough to inspect or resume)."""
+        return {"config": asdict(self.config), "episode": self.episode,
+                "tables": {k: t.q.copy() for k, t in self._tables.items()},
+                "rows": {k: bytes(v) for k, v in self._rows.items()},
+                "achievability": self._ach.to_dict(), "conf": self._conf.conf,
+                "best_length": self._conf.best_length, "gold_cell": self._gold_cell,
+                "edges": sorted(self._graph.edges), "invfreq": self._invfreq.snapshot()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore tables and statistics saved by `state_dict` (after `begin_task`)."""
+        if not self._ready:
+            raise RuntimeError("call begin_task(info, rng) before load_state_dict")
+        if state["config"] != asdict(self.config):
+            raise ValueError("state_dict was saved with another TDRLConfig")
+        for key, q in state["tables"].items():
+            self._table(key).q[:] = q
+            self._rows[key][:] = state["rows"][key]
+        self._ach = Achievability.from_dict(state["achievability"])
+        self._conf.conf = float(state["conf"])
+        self._conf.best_length = state["best_length"]
+        self._gold_cell = state["gold_cell"]
+        for u, v in state["edges"]:
+            self._graph.add(int(u), int(v))
+        self.episode = int(state["episode"])

@@ -1,0 +1,134 @@
+"""TDRL hyperparameters (TDRL_SPEC §§4–9), one frozen dataclass with a docstring per field.
+
+The action level shares `QLambdaConfig` with the flat baseline (TDRL_SPEC §11: every method
+uses the same Boltzmann schedule, λ and α); everything else is the subgoal level's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from tdrl_mj.agents.qlearning import QLambdaConfig
+
+COMMITMENT_MODES = ("commit", "decide")
+STD_SOURCES = ("h_star", "h_plus")
+
+
+@dataclass(frozen=True)
+class TDRLConfig:
+    """Everything that shapes one TDRL agent; `from_kwargs` accepts flat keyword options."""
+
+    q: QLambdaConfig = field(default_factory=QLambdaConfig)
+    """Action level: Watkins Q(λ) per subgoal instance with the flat baseline's α, λ, γ and
+    per-episode Boltzmann schedule (so the comparison with `ql` differs in nothing else)."""
+    action_temperature_factor: float = 0.1
+    """Multiplies the shared action temperature schedule (a departure; 1.0 is the spec's
+    "same schedule for every method"). The flat schedule (T0 = 0.05) was tuned for tables
+    that start at 0; Q⁻ rows differ between primitives by one step cost (0.01), so at
+    T = 0.05 a primed table is followed barely better than at random (measured: a corner 3
+    cells away took 19 primitives in the median, vs 4 at factor 0.1)."""
+    p_prior: float = 2.0
+    """Exponent p of eq. (1) for the prior H⁻ targets: exploratory search for a target D
+    steps away costs ~D² steps with an unknown policy [3.4.1]."""
+    p_online: float = 1.0
+    """Exponent of the online H⁺: the current policy's cost is linear in distance [3.4.1,
+    last paragraph]. The agent's H⁺ uses the (D1 + D2) / D3 form, i.e. p = 1; other values
+    apply the same exponent to all three distances."""
+    f1: float = 0.5
+    """InvFreq short-term decay on choice (eq. 3): don't pick the same subgoal again at once."""
+    f2: float = 0.01
+    """InvFreq long-term recovery per decision (eq. 3); f2 < f1 < 1. The spec's example is
+    0.05; with efficient pursuits an episode has hundreds of decisions, and at 0.05 a
+    visited subgoal is back to 0.75 after 14 of them, so the subgoal level circles one
+    room's corners. 0.01 keeps visited subgoals discounted for ~70 decisions."""
+    beta: float = 0.8
+    """Confidence momentum per episode: Conf ← β·Conf + (1 − β)·raw (eq. 4)."""
+    window_factor: float = 4.0
+    """Confidence window W = window_factor × the best path length so far, in primitives."""
+    k_std: float = 1.5
+    """Commitment margin of eq. (5), in standard deviations of H ("1–2 STD", §3.7)."""
+    std_default: float = 0.25
+    """STD of an instance's H used until two values have been seen (none is measured yet;
+    too small a margin makes the agent drop a pursuit at every new vantage point)."""
+    std_source: str = "h_star"
+    """'h_star': the STD of the H* values an instance was scored with at decision points
+    (defined before the goal is first reached, when commitment matters most); 'h_plus': the
+    spec's literal STD of H⁺, which only exists after the first success (std_default before)."""
+    theta: float = 0.05
+    """Abandon a pursuit when the learned P(R > r) falls below θ (§3.7, Figure 11)."""
+    w_a: float = 0.1
+    """Weight of the action-outcome utility H⁻_a in the action logits (a low-weight bias)."""
+    subgoal_temperature0: float = 0.3
+    """Subgoal Boltzmann temperature at Conf = 0, over log score (T0 of §6)."""
+    subgoal_temperature_min: float = 0.05
+    """Subgoal temperature at Conf = 1 (T_min of §6)."""
+    greedy_subgoals: bool = False
+    """Pick the best-scoring subgoal instead of sampling (analysis, tests)."""
+    decomposition: bool = True
+    """Subgoals other than the final goal may be chosen. False: `tdrl_no_decomposition`,
+    only the final goal is ever pursued (exploration shaping alone)."""
+    shaping: bool = True
+    """Q_g rows start from the prior Q⁻ and action logits get the w_a·H⁻_a bias. False:
+    `tdrl_no_shaping`, tables start at 0 and no bias (task decomposition alone)."""
+    split_corners: bool = False
+    """Convex and concave corners are separate subgoal types (thesis §4.3.2); needs priors
+    trained on the split feature layout."""
+    on_other_instance: str = "commit"
+    """What reaching an instance other than the target does. 'commit' (default, thesis
+    §3.7: it raises the commitment question, answered by eq. 5 and achievability); 'decide':
+    always a fresh pick_next_subgoal (the spec's literal list of decision points)."""
+    search_success: str = "reach"
+    """When a 'search for type i' pursuit (no instance of i visible) succeeds: 'reach' =
+    standing on any instance of type i. The gold's search is the gold's own table."""
+    oracle_distances: bool = False
+    """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
+    `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""
+    priors: str | None = None
+    """Prior directory (`manifest.json`, or `unsplit/` and `split/` subfolders); None loads
+    the shipped default set `tdrl_mj/priors/default`."""
+    max_cached_cells: int = 100_000
+    """Bound on the per-task cache of net outputs (cells × instances); a safety valve only."""
+
+    def __post_init__(self) -> None:
+        checks = (("action_temperature_factor", self.action_temperature_factor > 0, "> 0"),
+                  ("p_prior", self.p_prior > 0, "> 0"), ("p_online", self.p_online > 0, "> 0"),
+                  ("f1", 0.0 < self.f1 < 1.0, "in (0, 1)"),
+                  ("f2", 0.0 <= self.f2 < self.f1, "in [0, f1)"),
+                  ("beta", 0.0 <= self.beta < 1.0, "in [0, 1)"),
+                  ("window_factor", self.window_factor > 0, "> 0"),
+                  ("k_std", self.k_std >= 0, ">= 0"), ("theta", 0.0 <= self.theta < 1.0,
+                                                        "in [0, 1)"),
+                  ("subgoal_temperature_min",
+                   0.0 <= self.subgoal_temperature_min <= self.subgoal_temperature0,
+                   "in [0, subgoal_temperature0]"),
+                  ("on_other_instance", self.on_other_instance in COMMITMENT_MODES,
+                   f"one of {COMMITMENT_MODES}"),
+                  ("std_source", self.std_source in STD_SOURCES, f"one of {STD_SOURCES}"),
+                  ("search_success", self.search_success == "reach", "'reach'"))
+        for name, ok, want in checks:
+            if not ok:
+                raise ValueError(f"TDRLConfig.{name}={getattr(self, name)!r} must be {want}")
+
+    def subgoal_temperature(self, conf: float) -> float:
+        """T = T_min + (T0 − T_min)(1 − Conf): exploit the decomposition as confidence grows."""
+        lo, hi = self.subgoal_temperature_min, self.subgoal_temperature0
+        return lo + (hi - lo) * (1.0 - conf)
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> TDRLConfig:
+        """Flat keyword options: TDRLConfig fields, or QLambdaConfig fields (alpha, lam, ...)
+        which go to the action level. Unknown names raise a ValueError listing the known."""
+        own = {f.name for f in fields(cls)} - {"q"}
+        q_names = {f.name for f in fields(QLambdaConfig)}
+        unknown = sorted(set(kwargs) - own - q_names - {"q"})
+        if unknown:
+            raise ValueError(f"unknown tdrl option(s) {', '.join(unknown)} "
+                             f"(use {', '.join(sorted(own | q_names))})")
+        q = kwargs.pop("q", None)
+        q_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in q_names}
+        if q is None:
+            q = QLambdaConfig(**q_kwargs)
+        elif isinstance(q, dict):
+            q = QLambdaConfig(**{**q, **q_kwargs})
+        return cls(q=q, **kwargs)

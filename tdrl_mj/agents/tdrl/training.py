@@ -1,0 +1,454 @@
+"""Learning the priors from solved tasks (TDRL_SPEC §4, §10; thesis §3.5).
+
+For every training task:
+
+1. **Learn it** on the grid backend with flat Watkins Q(λ) (the `ql` agent) until its
+   greedy path is near-optimal (ratio ≤ 1.1 for 5 episodes in a row) or an episode cap.
+   Flat Q(λ) stands in for TDRL here: what the priors need is the *converged* values and
+   paths of a solved task, and those do not depend on which learner solved it.
+2. **Record the experienced-transition graph** of that learning run (every move executed)
+   and the near-optimal trajectories: the greedy rollout of the learned Q from the task's
+   start, plus shortest experienced paths to the gold from `extra_starts` other cells (the
+   converged policy from there) so the priors see more than one corridor per map.
+3. **Targets**, for every state s on those trajectories, with distances D by BFS over the
+   experienced graph (equal to the map's BFS where the learner went, which after
+   convergence is nearly everywhere):
+   - H⁻ (p = 2): eq. (1) for every visible instance g, with D*(g,G) by the DP over all of
+     the task's instances; stored as log H. Type-level entries (empty f_g) where no
+     instance of the type is visible: the H of the nearest instance of that type.
+   - Q⁻: the converged Q_g of the local reward, Q_g(s,a) = 1 − 0.01·(1 + D(s',g)) with s'
+     the primitive's outcome (for G: steps until the successful grab). The nets predict
+     y = 1 + D(s',g); an empty f_g means the nearest instance of the type (the type-level
+     search table, and instances out of sight).
+   - H⁻_a: eq. (1) with the primitive's outcome as the subgoal, one step away:
+     h_a = (1 + S(s')^p) / S(s)^p, S = steps until success.
+4. **Fit** one net per function on all tasks so far (thesis: retrain after every task; since
+   the training tasks are solved by flat Q(λ), not by the priors, retraining after each
+   task and once at the end give the same final nets, so we fit once). Tasks are split
+   into training and validation tasks (`val_every`) to report honest fit quality.
+5. **Achievability**: run TDRL with the fitted nets on some training tasks and keep the
+   histograms of its own pursuits (what the dynamic achievability models), normalised to a
+   fixed mass per kind so that a new task's own pursuits soon outweigh them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tdrl_mj.agents.base import Observation
+from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig
+from tdrl_mj.agents.tdrl.achievability import Achievability
+from tdrl_mj.agents.tdrl.priors import (
+    Net,
+    Priors,
+    encode_instance,
+    encode_state,
+    fit_net,
+    fit_quality,
+)
+from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
+from tdrl_mj.world.actions import NUM_ACTIONS, Action
+from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
+from tdrl_mj.world.geometry import cell_center
+from tdrl_mj.world.grid import GridWorld
+from tdrl_mj.world.layout import Cell, Layout
+from tdrl_mj.world.paths import optimal_primitives
+from tdrl_mj.world.subgoals import SubgoalType, subgoal_types
+
+INF = math.inf
+GOLD = SubgoalType.GOLD.value
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How the priors are learned; stored in the manifest beside the nets."""
+
+    hidden: int = 18
+    """Hidden units per net (thesis: 1–18)."""
+    epochs: int = 60
+    """Passes over the training samples per net (minibatch Adam, cosine schedule)."""
+    extra_starts: int = 16
+    """Extra trajectory starts per task (shortest experienced paths to the gold)."""
+    max_episodes: int = 200
+    """Cap on flat Q(λ) episodes per training task."""
+    max_primitives: int = 20_000
+    """Cap per learning episode."""
+    near_optimal_ratio: float = 1.1
+    near_optimal_window: int = 5
+    val_every: int = 5
+    """Every val_every-th task (by index) is a validation task: 20 % held out."""
+    p: float = 2.0
+    """Exponent of eq. (1) for the H⁻ targets."""
+    center_weight: float = 4.0
+    """Extra loss on the Q⁻ outputs minus their row mean (ranking of primitives)."""
+    distance_scale: float = 24.0
+    """Divisor of distances in the nets' input encoding (≈ a 17×17 map's diagonal)."""
+    remembered_per_type: int = 3
+    """Q⁻ samples per state and type for instances out of sight (the nearest few): the
+    rows of a table whose instance the agent saw earlier but cannot see from here."""
+    achievability_tasks: int = 12
+    """Training tasks on which TDRL runs to collect achievability histograms."""
+    achievability_episodes: int = 2
+    achievability_mass: float = 20.0
+    """Pseudo-pursuits per kind the saved histograms are normalised to."""
+    achievability_max_primitives: int = 5_000
+
+
+# --------------------------------------------------------------------------- learning a task
+@dataclass
+class LearnedTask:
+    """A solved training task: its world, what the learner experienced, its best paths."""
+
+    layout: Layout
+    edges: set[tuple[int, int]]
+    trajectories: list[list[Cell]]
+    episodes: int
+    final_ratio: float
+
+
+def learn_task(layout: Layout, rng: np.random.Generator, cfg: TrainConfig) -> LearnedTask:
+    """Solve `layout` with flat Q(λ) on the grid and record the experienced graph."""
+    world = GridWorld(layout)
+    cols = layout.shape[1]
+    agent = QLambdaAgent(QLambdaConfig())
+    from tdrl_mj.agents.base import TaskInfo
+
+    agent.begin_task(TaskInfo(shape=layout.shape, num_actions=NUM_ACTIONS), rng)
+    optimal = optimal_primitives(layout)
+    edges: set[tuple[int, int]] = set()
+    streak, ratio, episode = 0, INF, 0
+    for episode in range(1, cfg.max_episodes + 1):  # noqa: B007 - used after the loop
+        cell = world.reset()
+        obs = Observation(cell)
+        agent.begin_episode(obs)
+        steps = 0
+        while steps < cfg.max_primitives:
+            action = agent.act(obs)
+            out = world.step(action)
+            steps += 1
+            if out.cell != obs.cell:
+                edges.add((obs.cell[0] * cols + obs.cell[1], out.cell[0] * cols + out.cell[1]))
+            obs = Observation(out.cell)
+            agent.observe(action, 0.99 if out.grabbed else -0.01, obs, out.grabbed)
+            if out.grabbed:
+                break
+        agent.end_episode()
+        ratio = steps / optimal
+        streak = streak + 1 if ratio <= cfg.near_optimal_ratio else 0
+        if streak >= cfg.near_optimal_window:
+            break
+    path = greedy_rollout(agent, world, layout.start, 4 * optimal)
+    trajectories = [path] if path and path[-1] == layout.gold else []
+    to_gold = reverse_bfs(edges, layout.gold[0] * cols + layout.gold[1], layout.shape)
+    free = [c for c in layout.free_cells if math.isfinite(to_gold[c[0] * cols + c[1]])
+            and c != layout.gold]
+    if free and cfg.extra_starts:
+        picks = rng.choice(len(free), size=min(cfg.extra_starts, len(free)), replace=False)
+        for i in sorted(int(k) for k in picks):
+            trajectories.append(descend(free[i], to_gold, world, cols))
+    return LearnedTask(layout, edges, trajectories, episode, ratio)
+
+
+def greedy_rollout(agent: QLambdaAgent, world: GridWorld, start: Cell, limit: int
+                   ) -> list[Cell]:
+    """The learned greedy path from `start` (stops at the gold's grab or after `limit`)."""
+    cell = world.reset(start)
+    path = [cell]
+    for _ in range(limit):
+        action = agent.greedy_action(cell)
+        out = world.step(action)
+        if out.grabbed:
+            return path
+        cell = out.cell
+        path.append(cell)
+    return path
+
+
+def descend(start: Cell, to_gold: list[float], world: GridWorld, cols: int) -> list[Cell]:
+    """A shortest experienced path from `start` to the gold: step to any neighbour one
+    closer (first in N, E, S, W order)."""
+    path, cell = [start], start
+    while to_gold[cell[0] * cols + cell[1]] > 0:
+        here = to_gold[cell[0] * cols + cell[1]]
+        for action in (Action.NORTH, Action.EAST, Action.SOUTH, Action.WEST):
+            nxt = world.next_cell(cell, action)
+            if to_gold[nxt[0] * cols + nxt[1]] == here - 1:
+                cell = nxt
+                break
+        else:  # cannot happen on a BFS field; guards an infinite loop
+            break
+        path.append(cell)
+    return path
+
+
+def reverse_bfs(edges: Iterable[tuple[int, int]], target: int, shape: tuple[int, int]
+                ) -> list[float]:
+    """Fewest experienced moves from every cell index to `target`."""
+    incoming: dict[int, list[int]] = {}
+    for u, v in edges:
+        incoming.setdefault(v, []).append(u)
+    dist = [INF] * (shape[0] * shape[1])
+    dist[target] = 0.0
+    queue = deque([target])
+    while queue:
+        v = queue.popleft()
+        for u in incoming.get(v, ()):
+            if dist[u] == INF:
+                dist[u] = dist[v] + 1.0
+                queue.append(u)
+    return dist
+
+
+# --------------------------------------------------------------------------- samples
+NET_NAMES_H = "h.{}"
+NET_NAMES_Q = "q.{}"
+
+
+@dataclass
+class Samples:
+    """Training samples per net name: inputs, targets and the task index of each."""
+
+    x: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    y: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    task: dict[str, list[int]] = field(default_factory=dict)
+
+    def add(self, name: str, x: np.ndarray, y: np.ndarray, task: int) -> None:
+        self.x.setdefault(name, []).append(np.asarray(x, dtype=np.float64))
+        self.y.setdefault(name, []).append(np.atleast_1d(np.asarray(y, dtype=np.float64)))
+        self.task.setdefault(name, []).append(task)
+
+    def arrays(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return (np.vstack(self.x[name]), np.vstack(self.y[name]),
+                np.asarray(self.task[name], dtype=np.int64))
+
+    def names(self) -> list[str]:
+        return sorted(self.x)
+
+
+def task_samples(learned: LearnedTask, split_corners: bool, task_index: int,
+                 samples: Samples, cfg: TrainConfig) -> None:
+    """Add the H⁻, Q⁻ and H⁻_a targets of one solved task (see the module doc)."""
+    layout = learned.layout
+    world = GridWorld(layout, split_corners=split_corners,
+                      feature_layout=FeatureLayout.split() if split_corners else FeatureLayout())
+    rows, cols = layout.shape
+    index = lambda c: c[0] * cols + c[1]  # noqa: E731 - a one-line local helper
+    placeholder = max_distance(layout.shape)
+    scale, p = cfg.distance_scale, cfg.p
+    instances = world.subgoals
+    rev = {sg.id: reverse_bfs(learned.edges, index(sg.cell), layout.shape) for sg in instances}
+    gold = next(sg for sg in instances if sg.kind is SubgoalType.GOLD)
+    to_gold = rev[gold.id]
+
+    def success_steps(i: int) -> float:  # moves to the gold plus the grab
+        return to_gold[i] + 1.0
+
+    n = len(instances)
+    dist = np.full((n, n), INF)
+    for a, ga in enumerate(instances):
+        for b, gb in enumerate(instances):
+            dist[a, b] = 0.0 if a == b else (
+                success_steps(index(ga.cell)) if gb is gold else rev[gb.id][index(ga.cell)])
+    dstar = dict(zip((sg.id for sg in instances),
+                     dstar_powers(dist, instances.index(gold), p), strict=True))
+    kinds = [t.value for t in subgoal_types(split_corners) if t is not SubgoalType.GOLD]
+    by_kind = {k: [sg for sg in instances if sg.kind.value == k] for k in kinds}
+    empty = encode_instance(None, scale)
+    states = sorted({c for path in learned.trajectories for c in path})
+    for cell in states:
+        s = index(cell)
+        if not math.isfinite(to_gold[s]):
+            continue
+        state_enc = encode_state(world.features(cell), placeholder, scale)
+        here = cell_center(cell, rows)
+        outcomes = [index(world.next_cell(cell, a)) for a in range(NUM_ACTIONS)]
+        visible = [sg for sg in world.visible_subgoals(cell) if sg.cell != cell]
+        pairs = {sg.id: instance_feature(here, cell_center(sg.cell, rows)) for sg in visible}
+        s_G = success_steps(s)
+        for kind in kinds:
+            seen = [sg for sg in visible if sg.kind.value == kind]
+            for sg in seen:
+                d = rev[sg.id]
+                h = h_utility(d[s], dstar[sg.id], s_G, p)
+                x = np.concatenate([state_enc, encode_instance(pairs[sg.id], scale)])
+                if h > 0.0:
+                    samples.add(NET_NAMES_H.format(kind), x, math.log(h), task_index)
+                y = [1.0 + d[o] for o in outcomes]
+                if all(math.isfinite(v) for v in y):
+                    samples.add(NET_NAMES_Q.format(kind), x, np.array(y), task_index)
+            members = by_kind[kind]
+            if not members:
+                continue
+            hidden = sorted((sg for sg in members if sg.cell != cell and sg not in seen),
+                            key=lambda g: (instance_feature(here, cell_center(g.cell, rows))[0],
+                                           g.id))[:cfg.remembered_per_type]
+            for sg in hidden:
+                y = [1.0 + rev[sg.id][o] for o in outcomes]
+                if all(math.isfinite(v) for v in y):
+                    pair = instance_feature(here, cell_center(sg.cell, rows))
+                    x = np.concatenate([state_enc, encode_instance(pair, scale,
+                                                                   in_sight=False)])
+                    samples.add(NET_NAMES_Q.format(kind), x, np.array(y), task_index)
+            x = np.concatenate([state_enc, empty])
+            y = [1.0 + min(rev[sg.id][o] for sg in members) for o in outcomes]
+            if all(math.isfinite(v) for v in y):
+                samples.add(NET_NAMES_Q.format(kind), x, np.array(y), task_index)
+            if not seen:
+                reachable = [sg for sg in members if math.isfinite(rev[sg.id][s])
+                             and sg.cell != cell]
+                if reachable:
+                    near = min(reachable, key=lambda g: (rev[g.id][s], g.id))
+                    h = h_utility(rev[near.id][s], dstar[near.id], s_G, p)
+                    if h > 0.0:
+                        samples.add(NET_NAMES_H.format(kind), x, math.log(h), task_index)
+        gold_pair = instance_feature(here, cell_center(gold.cell, rows))
+        in_sight = world.is_visible(cell, instances.index(gold))
+        after = [0.0 if (a == Action.GRAB and cell == gold.cell) else success_steps(o)
+                 for a, o in enumerate(outcomes)]
+        if all(math.isfinite(v) for v in after):
+            y = np.array([1.0 + v if v > 0 else 1.0 for v in after])
+            codes = ([encode_instance(gold_pair, scale)] if in_sight else
+                     [encode_instance(None, scale),
+                      encode_instance(gold_pair, scale, in_sight=False)])
+            for code in codes:
+                samples.add(NET_NAMES_Q.format(GOLD), np.concatenate([state_enc, code]), y,
+                            task_index)
+            h_a = [math.log(s_G ** p / (1.0 + v ** p)) for v in after]
+            samples.add("ha", state_enc, np.array(h_a), task_index)
+
+
+# --------------------------------------------------------------------------- fitting
+def fit_all(samples: Samples, cfg: TrainConfig, seed: int, *,
+            progress: Callable[[Iterable[str]], Iterable[str]] | None = None
+            ) -> dict[str, Net]:
+    """One net per sample set, trained on the training tasks, scored on both splits."""
+    nets: dict[str, Net] = {}
+    names = samples.names()
+    for k, name in enumerate(progress(names) if progress else names):
+        x, y, task = samples.arrays(name)
+        val = (task % cfg.val_every) == cfg.val_every - 1 if cfg.val_every > 1 else (
+            np.zeros(len(task), dtype=bool))
+        if val.all():
+            val = np.zeros(len(task), dtype=bool)
+        center = cfg.center_weight if name.startswith("q.") else 0.0
+        net = fit_net(x[~val], y[~val], hidden=cfg.hidden, seed=seed * 1000 + k,
+                      epochs=cfg.epochs, center_weight=center)
+        train_q, val_q = fit_quality(net, x[~val], y[~val]), fit_quality(net, x[val], y[val])
+        net.fit = {"train_mse": train_q["mse"], "train_r2": train_q["r2"],
+                   "val_mse": val_q["mse"], "val_r2": val_q["r2"],
+                   "n_train": train_q["n"], "n_val": val_q["n"]}
+        if name.startswith("q."):
+            net.fit["val_rank_accuracy"] = rank_accuracy(net, x[val], y[val])
+        nets[name] = net
+    return nets
+
+
+def rank_accuracy(net: Net, x: np.ndarray, y: np.ndarray) -> float:
+    """Fraction of states where the net's best primitive is one of the truly best: what
+    exploration shaping relies on."""
+    if len(x) == 0:
+        return float("nan")
+    pred = net(x)
+    best = y.min(axis=1, keepdims=True)
+    chosen = pred.argmin(axis=1)
+    return float(np.mean(y[np.arange(len(y)), chosen] <= best[:, 0]))
+
+
+def collect_achievability(priors: Priors, layouts: Sequence[Layout], cfg: TrainConfig,
+                          seed: int, *, split_corners: bool,
+                          progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None
+                          ) -> Achievability:
+    """Run TDRL with `priors` on `layouts` and return the histograms of its pursuits."""
+    from tdrl_mj.agents.tdrl.agent import TDRLAgent
+    from tdrl_mj.agents.tdrl.config import TDRLConfig
+    from tdrl_mj.experiments.runner import observer, run_episode, task_info
+
+    priors.achievability = Achievability()
+    items = list(enumerate(layouts))
+    for i, layout in progress(items) if progress else items:
+        world = GridWorld(layout, split_corners=split_corners,
+                          feature_layout=FeatureLayout.split() if split_corners
+                          else FeatureLayout())
+        agent = TDRLAgent(TDRLConfig(split_corners=split_corners), priors=priors)
+        agent.begin_task(task_info(world), np.random.default_rng([seed, i]))
+        make_obs = observer(world, agent)
+        for _ in range(cfg.achievability_episodes):
+            run_episode(world, agent, max_primitives=cfg.achievability_max_primitives,
+                        observe_fn=make_obs)
+        priors.achievability = agent.achievability.copy()
+    return priors.achievability.normalized(cfg.achievability_mass)
+
+
+# --------------------------------------------------------------------------- pipeline
+@dataclass
+class TrainResult:
+    priors: dict[str, Priors]
+    learned: list[LearnedTask]
+    seconds: float
+
+
+def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | None = None,
+                 variants: Sequence[str] = ("unsplit", "split"),
+                 meta: dict[str, Any] | None = None,
+                 progress: Callable[..., Any] | None = None) -> TrainResult:
+    """The whole pipeline over `layouts` (training tasks, start and gold placed)."""
+    import torch
+
+    cfg = cfg or TrainConfig()
+    began = time.perf_counter()
+    bar = progress or (lambda it, **_: it)
+    learned: list[LearnedTask] = []
+    for i, layout in bar(list(enumerate(layouts)), desc="learn tasks", unit="task"):
+        learned.append(learn_task(layout, np.random.default_rng([seed, i]), cfg))
+    out: dict[str, Priors] = {}
+    for variant in variants:
+        split = variant == "split"
+        samples = Samples()
+        for i, task in enumerate(learned):
+            task_samples(task, split, i, samples, cfg)
+        nets = fit_all(samples, cfg, seed,
+                       progress=lambda names, v=variant: bar(names, desc=f"fit {v}",
+                                                              unit="net"))
+        layout_desc = (FeatureLayout.split() if split else FeatureLayout()).describe()
+        priors = Priors(feature_layout=layout_desc,
+                        types=tuple(t.value for t in subgoal_types(split)), split_corners=split,
+                        nets=nets, achievability=Achievability(),
+                        distance_scale=cfg.distance_scale, p_prior=cfg.p,
+                        meta={**(meta or {}), "train_config": asdict(cfg),
+                              "tasks": len(layouts), "seed": seed,
+                              "torch_version": torch.__version__,
+                              "samples": {n: len(samples.task[n]) for n in samples.names()},
+                              "mean_learn_episodes": float(np.mean([t.episodes
+                                                                    for t in learned]))})
+        k = min(cfg.achievability_tasks, len(layouts))
+        priors.achievability = collect_achievability(
+            priors, [t.layout for t in learned[:k]], cfg, seed, split_corners=split,
+            progress=lambda items, v=variant: bar(items, desc=f"achievability {v}",
+                                                  unit="task"))
+        out[variant] = priors
+    return TrainResult(out, learned, time.perf_counter() - began)
+
+
+def format_fit(priors: Priors) -> str:
+    """The fit-quality table printed by `train-priors`."""
+    head = ("net", "n train", "n val", "train MSE", "val MSE", "train R²", "val R²", "rank acc")
+    rows = [head]
+    for name, net in sorted(priors.nets.items()):
+        f = net.fit
+        rank = f.get("val_rank_accuracy")
+        rows.append((name, str(f.get("n_train")), str(f.get("n_val")),
+                     f"{f.get('train_mse', float('nan')):.4g}",
+                     f"{f.get('val_mse', float('nan')):.4g}",
+                     f"{f.get('train_r2', float('nan')):.3f}",
+                     f"{f.get('val_r2', float('nan')):.3f}",
+                     "" if rank is None else f"{rank:.3f}"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+                     for r in rows)

@@ -1,0 +1,205 @@
+"""Subgoal utility, equation (1) of the thesis as TDRL_SPEC §4 reconstructs it.
+
+    h_g(s) = ( D(s,g)^p + D*(g,G)^p ) / D(s,G)^p          H_g(s) = 1 / h_g(s)
+
+Exploratory search for a target D steps away costs about D^p steps, so H is the factor by
+which going via g first shortens the search: 1 for g = G, 2 for a subgoal halving the path
+(p = 2), n for n equal segments, below 1 for a subgoal no nearer than the goal.
+
+Three pieces live here, each with a slow, obviously right reference beside it (tested equal):
+
+- `h_utility`: the formula itself;
+- `dstar_powers`: D*(g,G)^p, the cheapest chain of subgoal segments from g to G — a
+  Dijkstra from G backwards over the complete graph of instances with edge costs D^p
+  (`dstar_powers_reference` enumerates every chain);
+- `ExperiencedGraph` and `h_plus`: the online H⁺ of the current task, with D1, D2, D3 by
+  BFS over the transitions the agent has actually executed (`h_plus_reference` runs
+  Floyd–Warshall over the same edges).
+
+Distances to the final goal G count the GRAB as a step ("steps until success"), in D(s,G),
+D*(g,G) and H⁺'s D2 and D3 alike, so a decomposition through G's own cell costs nothing
+extra and s = G has D(s,G) = 1, never 0.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from collections import deque
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+INF = math.inf
+
+
+# --------------------------------------------------------------------------- equation (1)
+def h_utility(d_sg: float, dstar_p: float, d_sG: float, p: float = 2.0) -> float:
+    """H_g(s) = D(s,G)^p / (D(s,g)^p + D*(g,G)^p); `dstar_p` is D*(g,G)^p already powered.
+
+    Returns 0 when g or G is unreachable (infinite distance), and 1 when g is G (d_sg =
+    d_sG, dstar_p = 0). A zero denominator (standing on g with g = G) also gives 1.
+    """
+    if not (math.isfinite(d_sg) and math.isfinite(dstar_p) and math.isfinite(d_sG)):
+        return 0.0
+    num = d_sG ** p
+    den = d_sg ** p + dstar_p
+    if den <= 0.0:
+        return 1.0
+    return num / den
+
+
+def dstar_powers(dist: np.ndarray, goal: int, p: float = 2.0) -> np.ndarray:
+    """D*(g,G)^p for every instance g: min over chains g → g' → … → G of Σ D(segment)^p.
+
+    `dist[i, j]` is the distance from instance i to instance j (inf when unknown), `goal`
+    the index of G. Dijkstra from G over reversed edges with costs D^p, O(n²) for the dense
+    graph — the DP "from G backwards" of TDRL_SPEC §4.
+    """
+    n = dist.shape[0]
+    cost = np.power(np.asarray(dist, dtype=np.float64), p)
+    best = np.full(n, INF)
+    best[goal] = 0.0
+    done = np.zeros(n, dtype=bool)
+    heap = [(0.0, goal)]
+    while heap:
+        value, j = heapq.heappop(heap)
+        if done[j]:
+            continue
+        done[j] = True
+        through = cost[:, j] + value          # reach j from every i, then j's best chain
+        better = (~done) & (through < best)
+        for i in np.flatnonzero(better):
+            best[i] = through[i]
+            heapq.heappush(heap, (float(through[i]), int(i)))
+    return best
+
+
+def dstar_powers_reference(dist: np.ndarray, goal: int, p: float = 2.0) -> np.ndarray:
+    """Every simple chain from each g to G enumerated (small n only): obviously right."""
+    n = dist.shape[0]
+    others = [k for k in range(n) if k != goal]
+    best = np.full(n, INF)
+    best[goal] = 0.0
+    for g in others:
+        rest = [k for k in others if k != g]
+        for length in range(len(rest) + 1):
+            for chain in itertools.permutations(rest, length):
+                path = (g, *chain, goal)
+                total = sum(float(dist[a, b]) ** p for a, b in itertools.pairwise(path))
+                best[g] = min(best[g], total)
+    return best
+
+
+# --------------------------------------------------------------------------- H⁺ online
+class ExperiencedGraph:
+    """The directed graph of transitions the agent has executed in this task (cell indices).
+
+    Distances over it are what the agent has *shown* it can do: a path it never walked is
+    not a path here. `version` changes whenever an edge is added, so BFS results are cached
+    per (version, source) and most lookups after the first success are free.
+    """
+
+    def __init__(self, num_nodes: int) -> None:
+        self.num_nodes = num_nodes
+        self._out: list[list[int]] = [[] for _ in range(num_nodes)]
+        self._in: list[list[int]] = [[] for _ in range(num_nodes)]
+        self._edges: set[tuple[int, int]] = set()
+        self.version = 0
+        self._cache: dict[tuple[bool, int], list[float]] = {}
+        self._cache_version = 0
+
+    def add(self, u: int, v: int) -> None:
+        """Record a transition u → v (self-loops carry no distance and are ignored)."""
+        if u == v or (u, v) in self._edges:
+            return
+        self._edges.add((u, v))
+        self._out[u].append(v)
+        self._in[v].append(u)
+        self.version += 1
+
+    @property
+    def edges(self) -> frozenset[tuple[int, int]]:
+        return frozenset(self._edges)
+
+    def _bfs(self, source: int, reverse: bool) -> list[float]:
+        if self._cache_version != self.version:
+            self._cache.clear()
+            self._cache_version = self.version
+        key = (reverse, source)
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        adj = self._in if reverse else self._out
+        dist = [INF] * self.num_nodes
+        dist[source] = 0.0
+        queue = deque([source])
+        while queue:
+            u = queue.popleft()
+            step = dist[u] + 1.0
+            for v in adj[u]:
+                if dist[v] == INF:
+                    dist[v] = step
+                    queue.append(v)
+        self._cache[key] = dist
+        return dist
+
+    def distances_from(self, source: int) -> list[float]:
+        """Fewest executed moves from `source` to every node (inf: never shown possible)."""
+        return self._bfs(source, reverse=False)
+
+    def distances_to(self, target: int) -> list[float]:
+        """Fewest executed moves from every node to `target`."""
+        return self._bfs(target, reverse=True)
+
+
+def h_plus(graph: ExperiencedGraph, s: int, g: int, goal: int, p: float = 1.0,
+           g_is_goal: bool = False) -> float | None:
+    """H⁺_g(s) = D3^p / (D1^p + D2^p) over experienced transitions; None when undefined.
+
+    D1 = s→g, D2 = g→G, D3 = s→G in steps until success (the grab counts once in D2 and
+    D3). With p = 1 (the default, §3.4.1) it is 1 on a shortest experienced path through g
+    and below 1 on a detour; it is never above 1 (triangle inequality).
+    """
+    to_goal = graph.distances_to(goal)
+    d3 = to_goal[s] + 1.0
+    if g_is_goal:
+        return 1.0 if math.isfinite(d3) else None
+    d1 = graph.distances_from(s)[g]
+    d2 = to_goal[g] + 1.0
+    if not (math.isfinite(d1) and math.isfinite(d2) and math.isfinite(d3)):
+        return None
+    return h_utility(d1, d2 ** p, d3, p)
+
+
+def all_pairs_reference(num_nodes: int, edges: Iterable[tuple[int, int]]) -> np.ndarray:
+    """Floyd–Warshall over unit edges: the slow reference for the BFS distances."""
+    dist = np.full((num_nodes, num_nodes), INF)
+    np.fill_diagonal(dist, 0.0)
+    for u, v in edges:
+        if u != v:
+            dist[u, v] = 1.0
+    for k in range(num_nodes):
+        dist = np.minimum(dist, dist[:, k:k + 1] + dist[k:k + 1, :])
+    return dist
+
+
+def h_plus_reference(num_nodes: int, edges: Iterable[tuple[int, int]], s: int, g: int,
+                     goal: int, p: float = 1.0, g_is_goal: bool = False) -> float | None:
+    """H⁺ from Floyd–Warshall distances, for testing `h_plus`."""
+    dist = all_pairs_reference(num_nodes, edges)
+    d3 = dist[s, goal] + 1.0
+    if g_is_goal:
+        return 1.0 if math.isfinite(d3) else None
+    d1, d2 = dist[s, g], dist[g, goal] + 1.0
+    if not all(math.isfinite(x) for x in (d1, d2, d3)):
+        return None
+    return h_utility(float(d1), float(d2) ** p, float(d3), p)
+
+
+def chain_h(segments: Sequence[float], p: float = 2.0) -> float:
+    """H of the first subgoal of a chain with these segment lengths (n equal segments give
+    n^(p-1), i.e. n for p = 2): eq. (1) with D*(g,G)^p the sum over the later segments."""
+    total = sum(segments)
+    return total ** p / sum(d ** p for d in segments)

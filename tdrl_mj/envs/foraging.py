@@ -1,0 +1,205 @@
+"""Gymnasium environments: `tdrl_mj/Foraging-v0` (MuJoCo physics) and
+`tdrl_mj/ForagingGrid-v0` (the exact grid model), one class over the `World` protocol.
+
+Observation (a `Dict`):
+
+- ``cell``: the (row, col) the robot is in (for the physics: the cell its base settled in);
+- ``features``: f(s) of TDRL_SPEC §2 (distance in cells, bearing in radians per slot);
+- ``scan``: the rangefinder ring, distance in cells from the base centre to the nearest wall
+  along each of `NUM_RAYS` directions, (k + ½)·22.5° counter-clockwise from east.
+
+Reward: +1 on a successful grab, −0.01 per primitive; `info["reward_terms"]` names the terms
+and they sum to the reward exactly. An episode terminates on the grab and is truncated after
+`max_primitives` primitives.
+
+``reset(seed=..., options=...)`` options (at most one of layout/family; task on top):
+
+- ``{"layout": Layout | "thesis_table1" | map text}``: use this map;
+- ``{"family": "M3"}``: a new map of that family, its seed drawn from the env's RNG;
+- ``{"task": {"start": (r, c), "gold": (r, c)}}`` or ``{"task": {"transposed": True}}``:
+  another start/gold in the current map (for the physics: a state write, no recompile).
+
+Version history: v0 — first release.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from tdrl_mj.envs.backends import BACKENDS, World, make_world
+from tdrl_mj.envs.reward import reward_terms
+from tdrl_mj.world.actions import NUM_ACTIONS
+from tdrl_mj.world.features import FeatureLayout, max_distance
+from tdrl_mj.world.geometry import NUM_SCAN_RAYS
+from tdrl_mj.world.layout import Layout, parse_layout
+
+NUM_RAYS = NUM_SCAN_RAYS
+DEFAULT_FAMILY = "M1"
+
+
+class ForagingEnv(gym.Env):
+    """Find and grab the gold; every primitive is a grid transition or real MuJoCo physics."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, backend: str = "physics", *, layout: Layout | str | None = None,
+                 family: str = DEFAULT_FAMILY, size: int = 17, max_primitives: int = 2000,
+                 split_corners: bool = False, render_mode: str | None = None,
+                 render_size: tuple[int, int] = (240, 320),
+                 backend_options: dict[str, Any] | None = None) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r} (use one of {', '.join(BACKENDS)})")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} unsupported (use 'rgb_array')")
+        if max_primitives <= 0:
+            raise ValueError(f"max_primitives must be positive, got {max_primitives}")
+        self.backend = backend
+        self.family = family
+        self.size = size
+        self.max_primitives = max_primitives
+        self.split_corners = split_corners
+        self.render_mode = render_mode
+        self.render_size = render_size
+        self._backend_options = dict(backend_options or {})
+        self._fixed_layout = _as_layout(layout) if layout is not None else None
+        self.feature_layout = FeatureLayout.split() if split_corners else FeatureLayout()
+        shape = self._fixed_layout.shape if self._fixed_layout is not None else (size, size)
+        self.shape = shape
+        dmax = max_distance(shape)
+        low = np.tile(np.array([0.0, -math.pi], dtype=np.float32), self.feature_layout.size // 2)
+        high = np.tile(np.array([dmax, math.pi], dtype=np.float32), self.feature_layout.size // 2)
+        self.observation_space = spaces.Dict({
+            "cell": spaces.MultiDiscrete(np.array(shape, dtype=np.int64)),
+            "features": spaces.Box(low, high, dtype=np.float32),
+            "scan": spaces.Box(0.0, dmax, shape=(NUM_RAYS,), dtype=np.float32),
+        })
+        self.action_space = spaces.Discrete(NUM_ACTIONS)
+        self.world: World | None = None
+        self._renderer = None
+        self._primitives = 0
+        self._done = True
+
+    # ----------------------------------------------------------------- episode
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        layout = self._choose_layout(options)
+        layout = _apply_task(layout, options.get("task"))
+        if layout.shape != self.shape:
+            raise ValueError(f"layout {layout.label} is {layout.shape[0]}x{layout.shape[1]} but "
+                             f"this env was made for {self.shape[0]}x{self.shape[1]} "
+                             "(make a new env with layout= this map: its shape sets the spaces)")
+        if self.world is not None and self.world.layout.rows == layout.rows:
+            self.world.set_task(layout)  # same map: a state write, no rebuild
+        else:
+            self.world = make_world(layout, self.backend, split_corners=self.split_corners,
+                                    **self._backend_options)
+            self._renderer = None
+        self.world.reset(layout.start)
+        self._primitives = 0
+        self._done = False
+        return self._observation(), self._info(None)
+
+    def _choose_layout(self, options: dict[str, Any]) -> Layout:
+        if "layout" in options and "family" in options:
+            raise ValueError("reset options: give 'layout' or 'family', not both")
+        if "layout" in options:
+            return _as_layout(options["layout"])
+        if self.world is not None and "task" in options and "family" not in options:
+            return self.world.layout
+        if "family" in options or self._fixed_layout is None:
+            from tdrl_mj.world.generate import generate
+
+            family = options.get("family", self.family)
+            seed = int(self.np_random.integers(2**31 - 1))
+            return generate(family, seed, size=self.shape[0])
+        return self._fixed_layout
+
+    def step(self, action):
+        if self.world is None or self._done:
+            raise RuntimeError("step() called after the episode ended (or before reset()); "
+                               "call reset() first")
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is outside the action space Discrete(5)")
+        outcome = self.world.step(int(action))
+        self._primitives += 1
+        terms = reward_terms(outcome.grabbed)
+        reward = 0.0
+        for value in terms.values():
+            reward += value
+        terminated = bool(outcome.grabbed)
+        truncated = not terminated and self._primitives >= self.max_primitives
+        self._done = terminated or truncated
+        return self._observation(), reward, terminated, truncated, self._info(outcome, terms)
+
+    # ----------------------------------------------------------------- observation
+    def _observation(self) -> dict[str, np.ndarray]:
+        world = self.world
+        return {
+            "cell": np.array(world.cell, dtype=np.int64),
+            "features": np.array(world.features(), dtype=np.float32),
+            "scan": np.array(self._scan(), dtype=np.float32),
+        }
+
+    def _scan(self) -> np.ndarray:
+        return self.world.scan()
+
+    def _info(self, outcome, terms: dict[str, float] | None = None) -> dict[str, Any]:
+        layout = self.world.layout
+        info: dict[str, Any] = {"layout": layout.label, "start": layout.start,
+                                "gold": layout.gold, "primitives": self._primitives}
+        if outcome is not None:
+            info.update(cell=outcome.cell, blocked=outcome.blocked, grabbed=outcome.grabbed,
+                        reward_terms=dict(terms or {}),
+                        physics_steps=getattr(outcome, "physics_steps", 0),
+                        peak_contact_force=getattr(outcome, "peak_contact_force", 0.0))
+        return info
+
+    # ----------------------------------------------------------------- rendering
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self.world is None:
+            raise RuntimeError("render() before reset()")
+        if self._renderer is None:
+            from tdrl_mj.render.renderer import SceneRenderer
+
+            height, width = self.render_size
+            self._renderer = SceneRenderer(self.world.layout, width=width, height=height)
+        return self._renderer.render_world(self.world)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+
+def _as_layout(value: Layout | str) -> Layout:
+    if isinstance(value, Layout):
+        return value
+    if isinstance(value, str) and "\n" not in value:
+        from tdrl_mj.world.generate import named_layout
+
+        return named_layout(value)
+    return parse_layout(value)
+
+
+def _apply_task(layout: Layout, task: dict[str, Any] | None) -> Layout:
+    if not task:
+        return layout
+    unknown = set(task) - {"start", "gold", "transposed"}
+    if unknown:
+        raise ValueError(f"reset options 'task': unknown keys {sorted(unknown)} "
+                         "(use start, gold, transposed)")
+    if "start" in task or "gold" in task:
+        layout = layout.with_task(start=tuple(task.get("start", layout.start)),
+                                  gold=tuple(task.get("gold", layout.gold)))
+    if task.get("transposed"):
+        layout = layout.transposed()
+    return layout

@@ -1,0 +1,113 @@
+"""`tdrl-mj bench agent`: Q(λ) speed on the grid backend and the harness's overhead.
+
+Both numbers come from one process, measured side by side: the same agent class and world,
+seeded alike, driven once by a minimal hand-written loop and once by `run_episode`. Seeded
+alike, the two walk the very same trajectories (checked: equal primitive counts), so the
+time difference is the harness alone — observation building through `observer`, reward
+lookup, episode records, timers. Repeats alternate between the two (A B A B ...) and the
+fastest of each is compared, so machine noise hits both equally. Target: ≤ 5 % overhead.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tdrl_mj.agents.base import Observation
+from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig, QLambdaTable
+from tdrl_mj.envs.backends import World, make_world
+from tdrl_mj.envs.reward import reward
+from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, run_episode, task_info
+from tdrl_mj.experiments.tasks import Task
+from tdrl_mj.world.layout import Layout
+
+BENCH_TASK = Task("M5", 0)
+
+
+def _layout() -> Layout:
+    return BENCH_TASK.layout()
+
+
+def _bare_episodes(world: World, agent: QLambdaAgent, episodes: int) -> int:
+    """The minimal loop: what any harness must do, and nothing else."""
+    step_reward, gold_reward = reward(False), reward(True)
+    start = world.layout.start
+    total = 0
+    for _ in range(episodes):
+        obs = Observation(world.reset(start))
+        agent.begin_episode(obs)
+        for _ in range(DEFAULT_MAX_PRIMITIVES):
+            action = agent.act(obs)
+            outcome = world.step(action)
+            total += 1
+            obs = Observation(outcome.cell)
+            agent.observe(action, gold_reward if outcome.grabbed else step_reward, obs,
+                          outcome.grabbed)
+            if outcome.grabbed:
+                break
+        agent.end_episode()
+    return total
+
+
+def _harness_episodes(world: World, agent: QLambdaAgent, episodes: int) -> int:
+    return sum(run_episode(world, agent, max_primitives=DEFAULT_MAX_PRIMITIVES).primitives
+               for _ in range(episodes))
+
+
+def _timed(loop, layout: Layout, episodes: int, seed: int) -> tuple[float, int]:
+    world = make_world(layout, "grid")
+    agent = QLambdaAgent()
+    agent.begin_task(task_info(world), np.random.default_rng(seed))
+    began = time.perf_counter()
+    steps = loop(world, agent, episodes)
+    return time.perf_counter() - began, steps
+
+
+def table_updates_per_second(updates: int = 200_000, seed: int = 0) -> float:
+    """The bare `QLambdaTable` (greedy check, trace continuation, update) on a random walk
+    over 17×17 cells with the default α and λ, no world; an episode ends every 300 steps."""
+    cfg = QLambdaConfig()
+    rng = np.random.default_rng(seed)
+    table = QLambdaTable(17 * 17, 5, alpha=cfg.alpha, lam=cfg.lam, gamma=cfg.gamma)
+    states = rng.integers(0, 17 * 17, size=updates + 1).tolist()
+    actions = rng.integers(0, 5, size=updates).tolist()
+    began = time.perf_counter()
+    for i in range(updates):
+        state, action = states[i], actions[i]
+        table.continue_traces(table.is_greedy(state, action))
+        end = i % 300 == 299
+        table.update(state, action, 1.0 if end else -0.01, states[i + 1], end)
+        if end:
+            table.reset_traces()
+    return updates / (time.perf_counter() - began)
+
+
+def measure(*, episodes: int = 30, repeats: int = 5, seed: int = 0) -> dict[str, float]:
+    """Side-by-side timings; returns the numbers `print_bench_agent` prints."""
+    layout = _layout()
+    bare, harness = [], []
+    steps = 0
+    for _ in range(repeats):
+        t_bare, steps = _timed(_bare_episodes, layout, episodes, seed)
+        t_harness, steps_h = _timed(_harness_episodes, layout, episodes, seed)
+        if steps_h != steps:
+            raise RuntimeError(f"bare and harness loops diverged ({steps} != {steps_h} steps)")
+        bare.append(t_bare)
+        harness.append(t_harness)
+    return {"steps": float(steps), "bare_s": min(bare), "harness_s": min(harness),
+            "bare_steps_per_s": steps / min(bare), "harness_steps_per_s": steps / min(harness),
+            "overhead_pct": 100.0 * (min(harness) / min(bare) - 1.0),
+            "table_updates_per_s": table_updates_per_second()}
+
+
+def print_bench_agent(quick: bool = False) -> None:
+    """Print Q(λ) updates per second and the harness overhead (one line each)."""
+    numbers = measure(episodes=10 if quick else 30, repeats=3 if quick else 5)
+    print(f"task {BENCH_TASK.id} (grid backend), {numbers['steps']:.0f} primitives per "
+          f"measurement, best of {3 if quick else 5}")
+    print(f"Q(λ) table alone      : {numbers['table_updates_per_s']:>10,.0f} updates/s")
+    print(f"agent + world, bare   : {numbers['bare_steps_per_s']:>10,.0f} updates/s")
+    print(f"agent + world, harness: {numbers['harness_steps_per_s']:>10,.0f} updates/s")
+    verdict = "ok" if numbers["overhead_pct"] <= 5.0 else "ABOVE the 5 % target"
+    print(f"harness overhead      : {numbers['overhead_pct']:>+9.1f} %  ({verdict})")

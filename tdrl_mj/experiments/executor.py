@@ -1,0 +1,162 @@
+"""Where runs execute: inline, in local worker processes, or on a Ray cluster.
+
+Every executor offers `imap(fn, items)`, yielding `(item, fn(item))` pairs as they finish (in
+completion order). The sweep only ever gives them pure functions of their item, so the
+records are the same whatever runs them and on how many workers; the tests compare the
+records of all three, minus wall times, for equality.
+
+Local workers are started with the 'spawn' context, never 'fork': a forked child would
+inherit MuJoCo and EGL state (GL contexts do not survive a fork) and any threads of the
+parent. Each spawned worker imports the package afresh, which costs a fraction of a second
+once per worker — negligible against a run.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any, Protocol, TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
+EXECUTORS = ("local", "ray")
+
+
+class ExecutorError(RuntimeError):
+    """An executor cannot start, or a worker died; finished results are kept."""
+
+
+class Executor(Protocol):
+    def imap(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]: ...
+
+    def close(self) -> None: ...
+
+
+class LocalExecutor:
+    """`workers` processes from a spawn-context pool; `workers=1` runs inline (no pool)."""
+
+    def __init__(self, workers: int = 1, *, context: str = "spawn") -> None:
+        if workers < 1:
+            raise ValueError(f"workers must be at least 1, got {workers}")
+        if context == "fork":
+            raise ValueError("the 'fork' context is unsafe with MuJoCo/EGL; use 'spawn' or "
+                             "'forkserver'")
+        self.workers, self.context = workers, context
+
+    def imap(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+        if self.workers == 1:
+            for item in items:
+                yield item, fn(item)
+            return
+        pool = ProcessPoolExecutor(self.workers,
+                                   mp_context=multiprocessing.get_context(self.context))
+        try:
+            futures: dict[Future, T] = {pool.submit(fn, item): item for item in items}
+            while futures:
+                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for future in done:
+                    item = futures.pop(future)
+                    try:
+                        result = future.result()
+                    except BrokenProcessPool as exc:
+                        raise ExecutorError(f"a worker process died ({exc}); "
+                                            "re-run the same command to resume") from None
+                    yield item, result
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def close(self) -> None:
+        """Nothing to release: each `imap` owns its pool."""
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise ExecutorError("the Ray executor needs Ray: pip install 'tdrl_mj[ray]' "
+                            "(or pip install 'ray[default]')") from None
+    return ray
+
+
+def _package_root() -> str:
+    """The directory that holds the `tdrl_mj` package (for workers' PYTHONPATH)."""
+    return str(Path(__file__).resolve().parents[2])
+
+
+class RayExecutor:
+    """Runs as Ray tasks (one CPU each). `address=None` starts a private local instance
+    (`num_cpus` wide); an address ('auto', 'ray://host:10001') joins a cluster.
+
+    Workers must import `tdrl_mj`: on a local instance they get this checkout on their
+    PYTHONPATH; on a cluster the package is shipped with the job (`py_modules`) unless
+    `ship_code=False` says it is installed there already.
+    """
+
+    def __init__(self, address: str | None = None, *, num_cpus: int | None = None,
+                 ship_code: bool = True) -> None:
+        self.address, self.num_cpus, self.ship_code = address, num_cpus, ship_code
+        self._started = False
+
+    def _ensure_started(self) -> Any:
+        ray = _import_ray()
+        if ray.is_initialized():
+            return ray
+        if self.address is None:
+            path = os.pathsep.join(p for p in (_package_root(), os.environ.get("PYTHONPATH"))
+                                   if p)
+            runtime_env: dict[str, Any] = {"env_vars": {"PYTHONPATH": path}}
+        else:
+            import tdrl_mj
+
+            runtime_env = ({"py_modules": [str(Path(tdrl_mj.__file__).parent)]}
+                           if self.ship_code else {})
+        try:
+            ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None
+                     else None, runtime_env=runtime_env, include_dashboard=False,
+                     log_to_driver=False, configure_logging=False)
+        except Exception as exc:  # Ray raises many types; the user needs one line
+            where = self.address or "a local instance"
+            raise ExecutorError(f"cannot start Ray on {where}: "
+                                f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+        self._started = True
+        return ray
+
+    def imap(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+        ray = self._ensure_started()
+        remote = ray.remote(num_cpus=1, max_retries=0)(fn)
+        pending = {remote.remote(item): item for item in items}
+        try:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                ref = done[0]
+                item = pending.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except ray.exceptions.RayError as exc:
+                    raise ExecutorError(f"a Ray task failed ({type(exc).__name__}); "
+                                        "re-run the same command to resume") from exc
+                yield item, result
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+
+    def close(self) -> None:
+        """Shut down the local instance this executor started, or disconnect from the
+        cluster it joined (the cluster keeps running)."""
+        if self._started:
+            _import_ray().shutdown()
+            self._started = False
+
+
+def make_executor(kind: str = "local", *, workers: int = 1,
+                  address: str | None = None) -> Executor:
+    """The executor named by the CLI's --executor."""
+    if kind == "local":
+        return LocalExecutor(workers)
+    if kind == "ray":
+        return RayExecutor(address, num_cpus=workers if address is None else None)
+    raise ValueError(f"unknown executor {kind!r} (use one of {', '.join(EXECUTORS)})")

@@ -1,0 +1,238 @@
+"""Drive an agent through episodes of one world and record what happened.
+
+`run_episode` is the hot loop (one primitive per iteration, nothing looked up by name inside
+it); `run_task` builds the world once per run — a new episode is `world.reset(start)`, which
+on the physics backend is a cheap state write, not a model rebuild — and the agent once per
+run, seeded from the run's own seed. A `RunRecord` is therefore a pure function of (task,
+method, hyperparameters, episodes, backend, seed, max_primitives); only its wall times vary,
+and `strip_timing` removes them for comparisons.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, is_dataclass
+from typing import Any
+
+import numpy as np
+
+from tdrl_mj.agents.base import Agent, Observation, TaskInfo
+from tdrl_mj.agents.registry import make_agent, method_spec
+from tdrl_mj.envs.backends import World, make_world
+from tdrl_mj.envs.reward import reward
+from tdrl_mj.experiments.tasks import DEFAULT_SIZE, Task
+from tdrl_mj.world.actions import NUM_ACTIONS
+from tdrl_mj.world.features import instance_feature
+from tdrl_mj.world.geometry import cell_center
+from tdrl_mj.world.layout import Cell
+from tdrl_mj.world.paths import optimal_primitives
+from tdrl_mj.world.subgoals import subgoal_types
+
+DEFAULT_MAX_PRIMITIVES = 20_000
+"""Per-episode cap. A flat learner's first episode on a 17×17 map takes up to ~160× the
+optimum (thesis Figure 16), i.e. a few thousand primitives; the cap only stops a broken agent."""
+TIMING_FIELDS = frozenset({"wall_time"})
+"""Record fields that measure time and so differ between identical runs."""
+
+
+@dataclass
+class EpisodeRecord:
+    """One episode: its cost relative to the shortest path (BFS + grab) and the agent's log."""
+
+    primitives: int
+    success: bool
+    """The gold was grabbed before the `max_primitives` cap."""
+    return_: float
+    optimal: int
+    ratio: float
+    """primitives / optimal (relative path length, thesis Figures 14-16)."""
+    wall_time: float
+    log: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"primitives": self.primitives, "success": self.success, "return": self.return_,
+                "optimal": self.optimal, "ratio": self.ratio, "wall_time": self.wall_time,
+                "log": _jsonable(self.log)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EpisodeRecord:
+        return cls(primitives=data["primitives"], success=data["success"],
+                   return_=data["return"], optimal=data["optimal"], ratio=data["ratio"],
+                   wall_time=data["wall_time"], log=dict(data.get("log", {})))
+
+
+@dataclass
+class RunRecord:
+    """One run of one method on one task: every episode, and what is needed to redo it."""
+
+    method: str
+    task: Task
+    agent_seed: int
+    backend: str
+    max_primitives: int
+    optimal: int
+    episodes: list[EpisodeRecord]
+    agent_config: dict[str, Any]
+    wall_time: float
+    run_index: int | None = None
+
+    @property
+    def task_id(self) -> str:
+        return self.task.id
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"method": self.method, "task_id": self.task.id, "task": self.task.to_dict(),
+                "run_index": self.run_index, "agent_seed": self.agent_seed,
+                "backend": self.backend, "max_primitives": self.max_primitives,
+                "optimal": self.optimal, "agent_config": _jsonable(self.agent_config),
+                "wall_time": self.wall_time,
+                "episodes": [e.to_dict() for e in self.episodes]}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunRecord:
+        return cls(method=data["method"], task=Task.from_dict(data["task"]),
+                   agent_seed=data["agent_seed"], backend=data["backend"],
+                   max_primitives=data["max_primitives"], optimal=data["optimal"],
+                   episodes=[EpisodeRecord.from_dict(e) for e in data["episodes"]],
+                   agent_config=dict(data["agent_config"]), wall_time=data["wall_time"],
+                   run_index=data.get("run_index"))
+
+
+def strip_timing(record: dict[str, Any]) -> dict[str, Any]:
+    """A record dict without its wall-time fields (at every level), for equality checks."""
+    out: dict[str, Any] = {}
+    for key, value in record.items():
+        if key in TIMING_FIELDS:
+            continue
+        if isinstance(value, dict):
+            value = strip_timing(value)
+        elif isinstance(value, list):
+            value = [strip_timing(v) if isinstance(v, dict) else v for v in value]
+        out[key] = value
+    return out
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON types for a log value (numpy scalars and arrays become Python ones)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if is_dataclass(value) and not isinstance(value, type):
+        return _jsonable(asdict(value))
+    return value
+
+
+# --------------------------------------------------------------------------- observations
+def task_info(world: World) -> TaskInfo:
+    """What an agent may know about `world` before acting (sizes and vocabularies only)."""
+    split = bool(getattr(world, "split_corners", False))
+    feature_layout = getattr(world, "feature_layout", None)
+    return TaskInfo(shape=world.layout.shape, num_actions=NUM_ACTIONS,
+                    feature_layout=feature_layout.describe() if feature_layout else {},
+                    subgoal_types=tuple(t.value for t in subgoal_types(split)),
+                    split_corners=split)
+
+
+def observer(world: World, agent: Agent) -> Callable[[Cell], Observation]:
+    """The function that turns the current cell into the agent's `Observation`.
+
+    Flat agents get the cell alone; feature agents also get f(s), the visible instances and
+    their (distance, bearing) from the cell's centre (the grid convention both backends use).
+    """
+    if not agent.needs_features:
+        return Observation
+    rows = world.layout.shape[0]
+    centres = {s.id: cell_center(s.cell, rows) for s in world.subgoals}
+
+    def observe(cell: Cell) -> Observation:
+        visible = world.visible_subgoals()
+        here = cell_center(cell, rows)
+        return Observation(cell, world.features(), visible,
+                           tuple(instance_feature(here, centres[s.id]) for s in visible))
+
+    return observe
+
+
+# --------------------------------------------------------------------------- episodes
+def run_episode(world: World, agent: Agent, *, max_primitives: int, optimal: int | None = None,
+                start: Cell | None = None,
+                observe_fn: Callable[[Cell], Observation] | None = None) -> EpisodeRecord:
+    """One episode from `start` (the layout's start by default) until the grab or the cap.
+
+    `optimal` (BFS moves + grab) is computed when not given; `run_task` passes it once per
+    run, since it does not change between episodes.
+    """
+    if max_primitives <= 0:
+        raise ValueError(f"max_primitives must be positive, got {max_primitives}")
+    start = world.layout.start if start is None else start
+    if optimal is None:
+        optimal = optimal_primitives(world.layout, start)
+    make_obs = observe_fn or observer(world, agent)
+    act, learn, step = agent.act, agent.observe, world.step
+    step_reward, gold_reward = reward(False), reward(True)
+    began = time.perf_counter()
+    obs = make_obs(world.reset(start))
+    agent.begin_episode(obs)
+    total, steps, success = 0.0, 0, False
+    while steps < max_primitives:
+        action = act(obs)
+        outcome = step(action)
+        steps += 1
+        grabbed = outcome.grabbed
+        r = gold_reward if grabbed else step_reward
+        total += r
+        obs = make_obs(outcome.cell)
+        learn(action, r, obs, grabbed)
+        if grabbed:
+            success = True
+            break
+    log = agent.end_episode()
+    return EpisodeRecord(primitives=steps, success=success, return_=total, optimal=optimal,
+                         ratio=steps / optimal, wall_time=time.perf_counter() - began, log=log)
+
+
+def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", seed: int,
+             max_primitives: int = DEFAULT_MAX_PRIMITIVES,
+             agent_kwargs: dict[str, Any] | None = None, size: int = DEFAULT_SIZE,
+             run_index: int | None = None, backend_options: dict[str, Any] | None = None,
+             on_episode: Callable[[EpisodeRecord], None] | None = None) -> RunRecord:
+    """`episodes` episodes of a fresh `method` agent on `task`; the agent's RNG is seeded
+    with `seed` (paired across methods by `make_tasks`)."""
+    if episodes <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    spec = method_spec(method)
+    began = time.perf_counter()
+    layout = task.layout(size=size)
+    world = make_world(layout, backend, split_corners=spec.split_corners,
+                       **(backend_options or {}))
+    agent = make_agent(method, **(agent_kwargs or {}))
+    agent.begin_task(task_info(world), np.random.default_rng(seed))
+    optimal = optimal_primitives(layout)
+    make_obs = observer(world, agent)
+    records = []
+    for _ in range(episodes):
+        record = run_episode(world, agent, max_primitives=max_primitives, optimal=optimal,
+                             observe_fn=make_obs)
+        records.append(record)
+        if on_episode is not None:
+            on_episode(record)
+    config = getattr(agent, "config", None)
+    agent_config = asdict(config) if is_dataclass(config) else dict(agent_kwargs or {})
+    _close(world)
+    return RunRecord(method=method, task=task, agent_seed=int(seed), backend=backend,
+                     max_primitives=max_primitives, optimal=optimal, episodes=records,
+                     agent_config=agent_config, wall_time=time.perf_counter() - began,
+                     run_index=run_index)
+
+
+def _close(world: World) -> None:
+    """Release a backend's resources (the physics may hold a model and renderer)."""
+    close = getattr(world, "close", None)
+    if callable(close):
+        close()

@@ -1,0 +1,234 @@
+"""A sweep's results on disk: one directory, a manifest, one JSON file per finished run.
+
+    OUT/manifest.json                 config, git commit, package versions, created time
+    OUT/runs/<method>/<task_id>.json  one RunRecord each, written atomically
+
+Why this shape: a run is the unit of work and of failure. Each record is written to a
+temporary file in the same directory and moved into place with `os.replace`, so a sweep
+killed at any instant leaves only whole records; re-running the same command skips every
+run whose record exists and does the rest. Nothing else keeps state, so there is nothing to
+get out of sync. The manifest pins the settings that decide the results; pointing another
+configuration at the same directory is refused (`SweepConfigError`) instead of mixing runs
+of two experiments. Adding a method to an existing sweep is allowed — its runs go to their
+own folder and pair with the others by run index.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.metadata
+import importlib.util
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
+from tdrl_mj.experiments.tasks import DEFAULT_SIZE, RunSlot, make_tasks
+
+MANIFEST = "manifest.json"
+FORMAT_VERSION = 1
+
+
+class SweepConfigError(Exception):
+    """The output directory holds a sweep with other settings (one-line message)."""
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Everything that decides a sweep's records (how it is executed does not)."""
+
+    methods: tuple[str, ...]
+    """Methods to run; every method runs every slot (paired)."""
+    families: tuple[str, ...]
+    """Map families (or named maps) the runs are spread over, round-robin."""
+    runs: int
+    """Runs per method."""
+    episodes: int
+    """Episodes per run (E)."""
+    backend: str = "grid"
+    """'grid' (exact, fast) or 'physics' (MuJoCo)."""
+    max_primitives: int = DEFAULT_MAX_PRIMITIVES
+    """Cap on the primitives of one episode."""
+    seed: int = 0
+    """Base seed: map seeds and paired agent seeds derive from it."""
+    size: int = DEFAULT_SIZE
+    """Map side in cells, walls included."""
+    agent_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per-method hyperparameter overrides (absent: the method's defaults)."""
+
+    def slots(self) -> list[RunSlot]:
+        return make_tasks(self.families, self.runs, self.seed)
+
+    def kwargs_for(self, method: str) -> dict[str, Any]:
+        return dict(self.agent_kwargs.get(method, {}))
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["methods"], out["families"] = list(self.methods), list(self.families)
+        out["agent_kwargs"] = {m: dict(k) for m, k in sorted(self.agent_kwargs.items())}
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SweepConfig:
+        known = {f.name for f in fields(cls)}
+        kwargs = {k: v for k, v in data.items() if k in known}
+        kwargs["methods"] = tuple(kwargs["methods"])
+        kwargs["families"] = tuple(kwargs["families"])
+        return cls(**kwargs)
+
+
+def config_conflicts(old: SweepConfig, new: SweepConfig) -> list[str]:
+    """Names of the settings that differ in a way that would mix two experiments."""
+    a, b = old.to_dict(), new.to_dict()
+    keys = [k for k in a if k not in ("methods", "agent_kwargs") and a[k] != b[k]]
+    keys += [f"agent_kwargs[{m}]" for m in sorted(set(old.methods) & set(new.methods))
+             if old.kwargs_for(m) != new.kwargs_for(m)]
+    return keys
+
+
+# --------------------------------------------------------------------------- provenance
+def _git(args: list[str], where: Path) -> str | None:
+    try:
+        done = subprocess.run(["git", *args], cwd=where, capture_output=True, text=True,
+                              timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def git_commit(path: Path | None = None) -> str | None:
+    """`git rev-parse HEAD` of the checkout holding the package, or None outside git."""
+    return _git(["rev-parse", "HEAD"], path or Path(__file__).resolve().parent)
+
+
+def git_dirty(path: Path | None = None) -> bool | None:
+    """Whether tracked files differ from that commit (the commit alone would then lie)."""
+    status = _git(["status", "--porcelain", "--untracked-files=no"],
+                  path or Path(__file__).resolve().parent)
+    return None if status is None else bool(status)
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def package_versions() -> dict[str, str | None]:
+    """Versions that can change results. Read from package metadata, not by importing
+    (importing torch alone takes seconds); a package that is absent is None."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for dist, module in (("tdrl_mj", "tdrl_mj"), ("numpy", "numpy"), ("mujoco", "mujoco"),
+                         ("torch", "torch"), ("scipy", "scipy")):
+        found = importlib.util.find_spec(module) is not None
+        versions[dist] = _version(dist) if found else None
+    if versions["tdrl_mj"] is None:  # a source checkout, not installed
+        import tdrl_mj
+
+        versions["tdrl_mj"] = getattr(tdrl_mj, "__version__", "source checkout")
+    return versions
+
+
+# --------------------------------------------------------------------------- store
+def atomic_write_json(path: Path, data: Any) -> None:
+    """Write JSON so readers only ever see the old file or the whole new one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=1, sort_keys=True, allow_nan=True)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+class SweepStore:
+    """One sweep directory. `open` creates it or checks that its config matches."""
+
+    def __init__(self, root: Path, config: SweepConfig) -> None:
+        self.root, self.config = Path(root), config
+
+    @classmethod
+    def open(cls, root: Path | str, config: SweepConfig) -> SweepStore:
+        root = Path(root)
+        if root.exists() and not root.is_dir():
+            raise SweepConfigError(f"{root} is a file, not a results directory "
+                                   "(choose another --out)")
+        path = root / MANIFEST
+        if path.exists():
+            manifest = json.loads(path.read_text(encoding="utf-8"))
+            old = SweepConfig.from_dict(manifest["config"])
+            differ = config_conflicts(old, config)
+            if differ:
+                raise SweepConfigError(
+                    f"{root} holds a sweep with other settings ({', '.join(differ)} differ); "
+                    "use another --out, or repeat that sweep's settings to resume it")
+            added = [m for m in config.methods if m not in old.methods]
+            if added:  # a new method joins the same paired sweep
+                merged = dict(old.agent_kwargs)
+                merged.update({m: config.kwargs_for(m) for m in added
+                               if config.kwargs_for(m)})
+                manifest["config"] = replace(old, methods=old.methods + tuple(added),
+                                             agent_kwargs=merged).to_dict()
+                atomic_write_json(path, manifest)
+        elif root.exists() and any(p for p in root.iterdir() if not p.name.startswith(".")):
+            raise SweepConfigError(f"{root} is not empty and has no {MANIFEST} "
+                                   "(choose another --out)")
+        else:
+            atomic_write_json(path, {"format": FORMAT_VERSION, "config": config.to_dict(),
+                                     "git_commit": git_commit(), "git_dirty": git_dirty(),
+                                     "versions": package_versions(),
+                                     "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        store = cls(root, config)
+        store._remove_stale_temporaries()
+        return store
+
+    def manifest(self) -> dict[str, Any]:
+        return json.loads((self.root / MANIFEST).read_text(encoding="utf-8"))
+
+    def record_path(self, method: str, task_id: str) -> Path:
+        return self.root / "runs" / method / f"{task_id}.json"
+
+    def has(self, method: str, task_id: str) -> bool:
+        return self.record_path(method, task_id).is_file()
+
+    def write(self, record: dict[str, Any]) -> Path:
+        path = self.record_path(record["method"], record["task_id"])
+        atomic_write_json(path, record)
+        return path
+
+    def read(self, method: str, task_id: str) -> dict[str, Any]:
+        return json.loads(self.record_path(method, task_id).read_text(encoding="utf-8"))
+
+    def records(self, method: str) -> list[dict[str, Any]]:
+        """The finished records of `method`, in run-index order."""
+        folder = self.root / "runs" / method
+        if not folder.is_dir():
+            return []
+        out = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
+        return sorted(out, key=lambda r: (r.get("run_index") is None, r.get("run_index") or 0,
+                                          r["task_id"]))
+
+    def iter_record_paths(self) -> Iterator[Path]:
+        yield from sorted((self.root / "runs").glob("*/*.json"))
+
+    def _remove_stale_temporaries(self) -> None:
+        """Temporary files of writers killed mid-write are never records; drop them."""
+        runs = self.root / "runs"
+        if runs.is_dir():
+            for tmp in runs.glob("*/.*.tmp"):
+                with contextlib.suppress(OSError):
+                    tmp.unlink()

@@ -1,0 +1,104 @@
+"""A sweep: every method × every paired run slot, executed anywhere, stored run by run.
+
+`plan` lists the runs a config asks for that the store does not hold yet (slot-major, so a
+sweep stopped early still holds *paired* runs of every method); `run_sweep` executes them
+with any executor and writes each record as it arrives, in this process only (workers never
+touch the directory, so two of them cannot race on a file). `execute_run` is the pure,
+picklable unit of work: a `RunSpec` in, a record dict out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdrl_mj.experiments.executor import Executor, LocalExecutor
+from tdrl_mj.experiments.metrics import MethodSummary, summarize
+from tdrl_mj.experiments.runner import run_task
+from tdrl_mj.experiments.store import SweepConfig, SweepStore
+from tdrl_mj.experiments.tasks import Task
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything one run depends on; small and picklable (sent to workers)."""
+
+    method: str
+    task: Task
+    agent_seed: int
+    run_index: int
+    episodes: int
+    backend: str
+    max_primitives: int
+    size: int
+    agent_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+def execute_run(spec: RunSpec) -> dict[str, Any]:
+    """Run one spec and return its JSON-able record (the function workers execute)."""
+    record = run_task(spec.task, spec.method, episodes=spec.episodes, backend=spec.backend,
+                      seed=spec.agent_seed, max_primitives=spec.max_primitives,
+                      agent_kwargs=spec.agent_kwargs, size=spec.size,
+                      run_index=spec.run_index)
+    return record.to_dict()
+
+
+def all_specs(config: SweepConfig) -> list[RunSpec]:
+    """Every run of the sweep, slot-major (run 0 of every method, then run 1, ...)."""
+    return [RunSpec(method=method, task=slot.task, agent_seed=slot.agent_seed,
+                    run_index=slot.index, episodes=config.episodes, backend=config.backend,
+                    max_primitives=config.max_primitives, size=config.size,
+                    agent_kwargs=config.kwargs_for(method))
+            for slot in config.slots() for method in config.methods]
+
+
+def plan(config: SweepConfig, store: SweepStore) -> tuple[list[RunSpec], int]:
+    """(runs still to do, number already finished)."""
+    specs = all_specs(config)
+    todo = [s for s in specs if not store.has(s.method, s.task.id)]
+    return todo, len(specs) - len(todo)
+
+
+@dataclass
+class SweepResult:
+    store: SweepStore
+    completed: int
+    """Runs executed by this call."""
+    skipped: int
+    """Runs found finished and not redone."""
+
+
+def run_sweep(config: SweepConfig, out: Path | str, *, executor: Executor | None = None,
+              on_record: Callable[[dict[str, Any]], None] | None = None,
+              on_plan: Callable[[int, int], None] | None = None) -> SweepResult:
+    """Execute what `out` lacks of `config`; `on_plan(todo, done)` is called once before
+    the first run, `on_record(record)` after each record is safely on disk."""
+    store = SweepStore.open(out, config)
+    todo, done = plan(config, store)
+    if on_plan is not None:
+        on_plan(len(todo), done)
+    executor = executor or LocalExecutor(1)
+    completed = 0
+    for _, record in executor.imap(execute_run, todo):
+        store.write(record)
+        completed += 1
+        if on_record is not None:
+            on_record(record)
+    return SweepResult(store, completed, done)
+
+
+def summaries(config: SweepConfig, store: SweepStore, *, reps: int = 2_000,
+              seed: int = 0) -> list[MethodSummary]:
+    """Per-method summary of the finished runs, stratified by map family."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for method in config.methods:
+        records = store.records(method)
+        if records:
+            strata = [r["task"]["family"] for r in records]
+            out.append(summarize(records, method=method, strata=strata, reps=reps, rng=rng))
+    return out

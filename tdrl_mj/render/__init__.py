@@ -1,0 +1,1 @@
+"""Headless rendering (EGL by default) and episode video export."""

@@ -1,0 +1,140 @@
+"""`tdrl-mj bench sim`: physics speed, measured side by side in one run on the same model.
+
+Rows printed:
+
+- primitives/s through `PhysicsWorld` with the sensors read after every primitive (visible
+  set, features, rangefinder scan) — the full cost an agent sees;
+- the physics-only limit: bare `mj_step` calls of the same total step count (same batches)
+  on the same model, no Python control logic — and the ratio of the two (target ≥ 0.8);
+- new-layout reset (build + compile + data) and same-layout reset (a state write);
+- simulated seconds per wall second through the Gymnasium API, beside Gymnasium-Robotics'
+  `PointMaze_Large-v3` when that optional package is installed (``pip install
+  tdrl_mj[bench]``), and their ratio (target ≥ 8×).
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from tdrl_mj.sim.world import PhysicsWorld
+from tdrl_mj.world.generate import generate
+
+
+def _primitive_rate(world: PhysicsWorld, actions: np.ndarray, *, sensors: bool
+                    ) -> tuple[float, int]:
+    world.reset()
+    steps = 0
+    start = time.perf_counter()
+    for a in actions:
+        outcome = world.step(int(a))
+        steps += outcome.physics_steps
+        if sensors:
+            world.features()
+            world.scan()
+        if outcome.grabbed:
+            world.reset()
+    return len(actions) / (time.perf_counter() - start), steps
+
+
+def _raw_step_rate(world: PhysicsWorld, total_steps: int) -> float:
+    """Bare `mj_step` over the same number of steps, in the same batch size, with the robot
+    holding its cell: no control logic at all, an upper bound on what primitives can reach."""
+    physics = world.physics
+    model, data = physics.model, physics.data
+    batch = physics.config.batch_steps
+    world.reset()
+    start = time.perf_counter()
+    done = 0
+    while done < total_steps:
+        n = min(batch, total_steps - done)
+        mujoco.mj_step(model, data, nstep=n)
+        done += n
+    return total_steps / (time.perf_counter() - start)
+
+
+def _reset_times(repeats: int) -> tuple[float, float]:
+    layouts = [generate("M6", seed) for seed in range(repeats)]
+    start = time.perf_counter()
+    worlds = [PhysicsWorld(layout) for layout in layouts]
+    new_layout = (time.perf_counter() - start) / repeats
+    world = worlds[0]
+    starts = list(world.layout.free_cells)
+    start = time.perf_counter()
+    for i in range(repeats * 20):
+        world.reset(starts[i % len(starts)])
+    same_layout = (time.perf_counter() - start) / (repeats * 20)
+    return new_layout, same_layout
+
+
+def _gym_sim_seconds_per_second(seconds: float) -> float:
+    import gymnasium as gym
+
+    import tdrl_mj  # noqa: F401  (registers the ids)
+
+    env = gym.make("tdrl_mj/Foraging-v0", family="M6", max_primitives=10**9)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    sim_time, start = 0.0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        _, _, terminated, truncated, info = env.step(int(rng.integers(0, 5)))
+        sim_time += info["physics_steps"] * env.unwrapped.world.physics.timestep
+        if terminated or truncated:
+            env.reset()
+    return sim_time / (time.perf_counter() - start)
+
+
+def _pointmaze_sim_seconds_per_second(seconds: float) -> float | None:
+    try:
+        import gymnasium as gym
+        import gymnasium_robotics
+
+        gym.register_envs(gymnasium_robotics)
+        env = gym.make("PointMaze_Large-v3")
+    except Exception:  # optional comparison: any import or make failure skips it
+        return None
+    env.reset(seed=0)
+    dt = env.unwrapped.point_env.dt if hasattr(env.unwrapped, "point_env") else 0.01
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        steps += 1
+        if terminated or truncated:
+            env.reset()
+    return steps * dt / (time.perf_counter() - start)
+
+
+def print_bench_sim(quick: bool = False) -> None:
+    primitives = 300 if quick else 2000
+    world = PhysicsWorld(generate("M6", 0))
+    actions = np.random.default_rng(0).integers(0, 5, size=primitives)
+    _primitive_rate(world, actions[:50], sensors=True)  # warm up
+    full_rate, steps = _primitive_rate(world, actions, sensors=True)
+    bare_rate, _ = _primitive_rate(world, actions, sensors=False)
+    raw_steps = _raw_step_rate(world, steps)
+    limit = raw_steps / (steps / primitives)
+    new_layout, same_layout = _reset_times(10 if quick else 50)
+    seconds = 1.0 if quick else 3.0
+    ours = _gym_sim_seconds_per_second(seconds)
+    maze = _pointmaze_sim_seconds_per_second(seconds)
+    rows = [
+        ("primitives/s, sensors + observations", f"{full_rate:,.0f}", ""),
+        ("primitives/s, no sensors", f"{bare_rate:,.0f}", ""),
+        ("physics-only limit (bare mj_step, same steps)", f"{limit:,.0f}",
+         f"{steps / primitives:.1f} steps/primitive, {raw_steps:,.0f} steps/s"),
+        ("ratio with sensors / limit", f"{full_rate / limit:.2f}", "target >= 0.8"),
+        ("new-layout reset (build+compile)", f"{new_layout * 1e3:.2f} ms", "target <= 3 ms"),
+        ("same-layout reset (state write)", f"{same_layout * 1e6:.1f} us", ""),
+        ("Gymnasium API: simulated s per wall s", f"{ours:,.0f}", ""),
+    ]
+    if maze is None:
+        rows.append(("PointMaze_Large-v3", "n/a", "pip install 'tdrl_mj[bench]' to compare"))
+    else:
+        rows.append(("PointMaze_Large-v3: simulated s per wall s", f"{maze:,.0f}", ""))
+        rows.append(("ratio ours / PointMaze", f"{ours / maze:.1f}x", "target >= 8x"))
+    width = max(len(r[0]) for r in rows)
+    print(f"tdrl-mj bench sim  ({primitives} random primitives on M6/seed0)")
+    for name, value, note in rows:
+        print(f"  {name:<{width}}  {value:>12}  {note}")

@@ -1,0 +1,241 @@
+"""The physics wrapper: one MjModel/MjData per layout, ids looked up once, named queries.
+
+`Physics` owns the MuJoCo objects of one layout. A new task (start, gold) in the same layout
+is a pure state write (`set_task`), so an episode reset costs microseconds, not a compile.
+Every id the hot loop needs is resolved in `PhysicsIds` at construction; the primitives read
+`physics.data` through those ids and never look a name up while stepping.
+
+Determinism: `set_task` starts from `mj_resetData` (which also zeroes the solver warm-start
+and the sleep state), so the same task and the same primitives give bitwise-equal states on
+the same machine; `state_hash` fingerprints that. `capture_state`/`restore_state` copy the
+whole `MjData` (`mj_copyData`), the only save/restore that keeps warm-start *and* the sleep
+state, so a restored run continues bitwise like the original.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from tdrl_mj.sim.mjcf import WALL_GROUP, SimConfig, build_model, cell_center_xy
+from tdrl_mj.world.layout import Cell, Layout
+
+ROBOT_ACTUATORS = ("base_x", "base_y", "lift", "finger_left", "finger_right")
+
+
+class SimulationError(RuntimeError):
+    """The simulation became invalid (non-finite state or a MuJoCo warning such as
+    mjWARN_BADQACC, after which MuJoCo silently resets the data)."""
+
+
+@dataclass(frozen=True)
+class PhysicsIds:
+    """Addresses resolved once per model. ``*_q`` index qpos, ``*_v`` qvel/qacc, ``*_u`` ctrl,
+    ``*_a`` act. The base x and y entries are consecutive in every array."""
+
+    base_q: int
+    base_v: int
+    base_u: int
+    base_a: int
+    lift_q: int
+    lift_v: int
+    lift_u: int
+    lift_a: int
+    finger_q: tuple[int, int]
+    finger_v: tuple[int, int]
+    finger_u: tuple[int, int]
+    finger_a: tuple[int, int]
+    gold_q: int
+    gold_v: int
+    gold_geom: int
+    gold_body: int
+    finger_geoms: tuple[int, int]
+    wall_geoms: tuple[int, int]
+    """Half-open range [lo, hi) of wall geom ids (the builder emits them consecutively)."""
+    base_geoms: tuple[int, ...]
+
+    @classmethod
+    def lookup(cls, model: mujoco.MjModel) -> PhysicsIds:
+        def joint(name: str) -> tuple[int, int]:
+            j = model.joint(name)
+            return int(j.qposadr[0]), int(j.dofadr[0])
+
+        def actuator(name: str) -> tuple[int, int]:
+            a = model.actuator(name)
+            return a.id, int(model.actuator_actadr[a.id])
+
+        (bq, bv), (byq, byv) = joint("base_x"), joint("base_y")
+        (bu, ba), (byu, bya) = actuator("base_x"), actuator("base_y")
+        if (byq, byv, byu, bya) != (bq + 1, bv + 1, bu + 1, ba + 1):
+            raise ValueError("robot.xml must declare base_x then base_y (joints and actuators)")
+        lq, lv = joint("lift")
+        lu, la = actuator("lift")
+        fl, fr = joint("finger_left"), joint("finger_right")
+        ful, fur = actuator("finger_left"), actuator("finger_right")
+        gq, gv = joint("gold")
+        walls = np.flatnonzero(model.geom_group == WALL_GROUP)
+        if walls.size and walls[-1] - walls[0] + 1 != walls.size:
+            raise ValueError("wall geoms must be consecutive")
+        base_body = model.body("base").id
+        return cls(
+            base_q=bq, base_v=bv, base_u=bu, base_a=ba,
+            lift_q=lq, lift_v=lv, lift_u=lu, lift_a=la,
+            finger_q=(fl[0], fr[0]), finger_v=(fl[1], fr[1]),
+            finger_u=(ful[0], fur[0]), finger_a=(ful[1], fur[1]),
+            gold_q=gq, gold_v=gv, gold_geom=model.geom("gold").id,
+            gold_body=model.body("gold").id,
+            finger_geoms=(model.geom("finger_left").id, model.geom("finger_right").id),
+            wall_geoms=(int(walls[0]), int(walls[-1]) + 1) if walls.size else (0, 0),
+            base_geoms=tuple(int(g) for g in np.flatnonzero(model.geom_bodyid == base_body)),
+        )
+
+
+@dataclass(frozen=True)
+class PhysicsState:
+    """A full copy of the simulation state (see `Physics.capture_state`)."""
+
+    data: mujoco.MjData
+    start: Cell
+    gold: Cell
+    warnings: tuple[int, ...]
+
+
+class Physics:
+    """MuJoCo model and data of one layout, with the task placed by `set_task`.
+
+    `model` may be passed to reuse a model already compiled by ``build_model(layout, config)``
+    (with the same config); otherwise one is built. The task starts as the layout's own
+    (its start, or the first free cell other than the gold).
+    """
+
+    def __init__(self, layout: Layout, config: SimConfig | None = None,
+                 model: mujoco.MjModel | None = None) -> None:
+        self.layout = layout
+        self.config = config or SimConfig()
+        self.model = model if model is not None else build_model(layout, self.config)
+        self.data = mujoco.MjData(self.model)
+        self.ids = PhysicsIds.lookup(self.model)
+        self.rows, self.cols = layout.shape
+        self.cell_size = self.config.cell_size
+        self.timestep = float(self.model.opt.timestep)
+        self._warnings = self._warning_counts()
+        start = layout.start if layout.start is not None else _first_other(layout, layout.gold)
+        self.start: Cell = start
+        self.gold: Cell = layout.gold
+        self.set_task(start, layout.gold)
+
+    # ----------------------------------------------------------------- task
+    def set_task(self, start: Cell, gold: Cell) -> None:
+        """Place the robot on `start` and the gold on `gold`: a state write, no recompile.
+
+        Resets the data first (time 0, zero velocities, warm-start and sleep state cleared) so
+        the result depends only on (layout, start, gold). `start` may equal `gold`: the gantry
+        stands over the gold without touching it (renderers use this to draw any grid state).
+        """
+        for what, cell in (("start", start), ("gold", gold)):
+            if not self.layout.is_free(cell):
+                raise ValueError(f"{self.layout.label}: {what} {cell} is not a free cell")
+        m, d, ids = self.model, self.data, self.ids
+        mujoco.mj_resetData(m, d)
+        sx, sy = self.cell_center(start)
+        gx, gy = self.cell_center(gold)
+        d.qpos[ids.base_q:ids.base_q + 2] = (sx, sy)
+        d.act[ids.base_a:ids.base_a + 2] = (sx, sy)  # servo setpoints start where the base is
+        d.ctrl[ids.base_u:ids.base_u + 2] = (sx, sy)
+        d.qpos[ids.gold_q:ids.gold_q + 7] = (gx, gy, self.config.gold_half_size, 1, 0, 0, 0)
+        mujoco.mj_forward(m, d)
+        self.start, self.gold = start, gold
+        self._warnings = self._warning_counts()
+
+    # ----------------------------------------------------------------- queries
+    def cell_center(self, cell: Cell) -> tuple[float, float]:
+        """World (x, y) of a cell's centre."""
+        return cell_center_xy(cell, self.rows, self.cell_size)
+
+    def nearest_cell(self, x: float, y: float) -> Cell:
+        """The cell containing world point (x, y), i.e. the one whose centre is nearest."""
+        return self.rows - 1 - int(np.floor(y / self.cell_size)), int(np.floor(x / self.cell_size))
+
+    def base_xy(self) -> np.ndarray:
+        """World (x, y) of the base centre (a copy)."""
+        q = self.ids.base_q
+        return self.data.qpos[q:q + 2].copy()
+
+    def base_cell(self) -> Cell:
+        """The cell the base centre is in."""
+        q = self.ids.base_q
+        return self.nearest_cell(float(self.data.qpos[q]), float(self.data.qpos[q + 1]))
+
+    def gold_pos(self) -> np.ndarray:
+        """World (x, y, z) of the gold's centre (a copy)."""
+        q = self.ids.gold_q
+        return self.data.qpos[q:q + 3].copy()
+
+    def sensordata(self) -> np.ndarray:
+        """All sensor values (16 rangefinders first) for the current state, as a copy.
+
+        Sensors are normally skipped inside `mj_step` (`SimConfig.sensors_in_step`); this
+        evaluates them with one `mj_forward`, which recomputes derived quantities only and
+        leaves the state (and so every later step) bitwise unchanged.
+        """
+        m, d = self.model, self.data
+        flags = m.opt.disableflags
+        m.opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        try:
+            mujoco.mj_forward(m, d)
+        finally:
+            m.opt.disableflags = flags
+        return d.sensordata.copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def state_hash(self) -> str:
+        """sha256 of qpos, qvel, act, qacc_warmstart and time: equal hashes mean equal futures
+        (on the same machine and build)."""
+        d = self.data
+        h = hashlib.sha256()
+        for array in (d.qpos, d.qvel, d.act, d.qacc_warmstart):
+            h.update(np.ascontiguousarray(array).tobytes())
+        h.update(np.float64(d.time).tobytes())
+        return h.hexdigest()
+
+    # ----------------------------------------------------------------- health
+    def _warning_counts(self) -> np.ndarray:
+        return np.array(self.data.warning.number, dtype=np.int64)
+
+    def check_health(self, context: str) -> None:
+        """Raise `SimulationError` naming `context` if the state is non-finite or MuJoCo has
+        issued a warning since `set_task` (bad qpos/qvel/qacc, full contact or constraint
+        buffers, ...). MuJoCo auto-resets after a bad qacc, so the warning counter is what
+        reveals it."""
+        d = self.data
+        for name in ("qpos", "qvel", "act"):
+            if not np.isfinite(getattr(d, name)).all():
+                raise SimulationError(f"{context}: non-finite {name} at t={d.time:.3f} s")
+        counts = self._warning_counts()
+        raised = np.flatnonzero(counts > self._warnings)
+        if raised.size:
+            names = ", ".join(f"{mujoco.mjtWarning(int(i)).name} (x{counts[i]})" for i in raised)
+            raise SimulationError(f"{context}: MuJoCo warning {names} at t={d.time:.3f} s")
+
+    # ----------------------------------------------------------------- save / restore
+    def capture_state(self) -> PhysicsState:
+        """A full copy of the data (warm-start and sleep state included) and the task."""
+        copy = mujoco.MjData(self.model)
+        mujoco.mj_copyData(copy, self.model, self.data)
+        return PhysicsState(copy, self.start, self.gold, tuple(int(n) for n in self._warnings))
+
+    def restore_state(self, state: PhysicsState) -> None:
+        """Return to a captured state; the run then continues bitwise as it did after it."""
+        mujoco.mj_copyData(self.data, self.model, state.data)
+        self.start, self.gold = state.start, state.gold
+        self._warnings = np.array(state.warnings, dtype=np.int64)
+
+
+def _first_other(layout: Layout, gold: Cell) -> Cell:
+    return next(c for c in layout.free_cells if c != gold)

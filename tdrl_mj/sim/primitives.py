@@ -1,0 +1,239 @@
+"""The five primitives as closed-loop controllers over real physics.
+
+A move writes the neighbouring cell's centre as the base servos' target. The servos are
+MuJoCo ``pid`` actuators with a slew-rate limit (robot.xml), so the setpoint ramps inside
+MuJoCo and Python only checks progress between batches of ``mj_step(nstep=batch_steps)``.
+Nothing here looks at the layout: if a wall is in the way, the base frame hits it and stops,
+the controller sees the base pressed against a contact without progress, and drives back to
+its own cell centre. GRAB lowers the lift, closes the fingers and lifts; it succeeds only when
+both fingers touch the gold and the gold is clear of the floor.
+
+Every primitive ends settled (or out of budget) and with `Physics.check_health` passed, so the
+next one starts from a valid world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from tdrl_mj.sim.physics import Physics
+from tdrl_mj.world.actions import MOVES, Action
+from tdrl_mj.world.layout import Cell
+
+
+@dataclass(frozen=True)
+class PrimitiveOutcome:
+    """What one primitive did, as the physics decided it."""
+
+    cell: Cell
+    """The cell the base ended in."""
+    blocked: bool
+    """A move that did not reach its neighbour (stopped by contact); False for GRAB."""
+    grabbed: bool
+    """GRAB only: the gold is held between both fingers, clear of the floor."""
+    physics_steps: int
+    """Number of `mj_step` steps the primitive took."""
+    peak_contact_force: float
+    """Largest contact normal force seen (N), sampled at the end of every batch of steps."""
+    sim_time: float
+    """Simulated duration of the primitive, seconds (``physics_steps * timestep``)."""
+
+
+class _Run:
+    """Steps the physics in C batches within a step budget, tracking steps and peak force."""
+
+    def __init__(self, physics: Physics, budget: int) -> None:
+        self.model, self.data = physics.model, physics.data
+        self.batch = physics.config.batch_steps
+        self.elliptic = physics.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self.remaining = budget
+        self.steps = 0
+        self.peak_force = 0.0
+
+    def step(self) -> bool:
+        """One batch; False (and no step) once the budget is spent."""
+        n = min(self.batch, self.remaining)
+        if n <= 0:
+            return False
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        self.steps += n
+        self.remaining -= n
+        if self.data.ncon:
+            self.peak_force = max(self.peak_force, self._max_normal_force())
+        return True
+
+    def _max_normal_force(self) -> float:
+        d = self.data
+        if self.elliptic:  # the first constraint row of an elliptic contact is its normal force
+            adr = d.contact.efc_address
+            adr = adr[adr >= 0]
+            return float(d.efc_force[adr].max()) if adr.size else 0.0
+        wrench = np.zeros(6)
+        peak = 0.0
+        for i in range(d.ncon):  # pyramidal cones: let MuJoCo decode the pyramid
+            mujoco.mj_contactForce(self.model, d, i, wrench)
+            peak = max(peak, float(wrench[0]))
+        return peak
+
+
+def execute(physics: Physics, action: Action | int,
+            rng: np.random.Generator | None = None) -> PrimitiveOutcome:
+    """Run one primitive to completion and report its outcome.
+
+    `rng` drives the optional actuator noise (`SimConfig.actuator_noise_std`); it is never
+    drawn from when the noise is 0, and a positive noise without an `rng` is an error (no
+    hidden global RNG).
+    """
+    action = Action(action)
+    cfg = physics.config
+    if cfg.actuator_noise_std > 0 and rng is None:
+        raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
+    noise = rng if cfg.actuator_noise_std > 0 else None
+    if action is Action.GRAB:
+        run = _Run(physics, cfg.grab_budget_steps)
+        grabbed = _grab(physics, run)
+        blocked = False
+    else:
+        run = _Run(physics, cfg.move_budget_steps)
+        blocked = not _move(physics, run, action, noise)
+        grabbed = False
+    cell = physics.base_cell()
+    physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
+    return PrimitiveOutcome(cell=cell, blocked=blocked, grabbed=grabbed,
+                            physics_steps=run.steps, peak_contact_force=run.peak_force,
+                            sim_time=run.steps * physics.timestep)
+
+
+# --------------------------------------------------------------------------- moves
+def _move(physics: Physics, run: _Run, action: Action,
+          noise: np.random.Generator | None) -> bool:
+    """Drive to the neighbour's centre; if stopped by contact, drive back. True if arrived."""
+    here = physics.base_cell()
+    dr, dc = MOVES[action]
+    there = (here[0] + dr, here[1] + dc)
+    travel = (float(dc), float(-dr))  # world direction: +x east, +y north (row 0 is north)
+    if _drive(physics, run, physics.cell_center(there), noise, travel):
+        return physics.base_cell() == there
+    _drive(physics, run, physics.cell_center(here), None, None)
+    return physics.base_cell() == there
+
+
+def _drive(physics: Physics, run: _Run, target: tuple[float, float],
+           noise: np.random.Generator | None, travel: tuple[float, float] | None) -> bool:
+    """Servo the base to `target` until settled (True), out of budget (False) or, when a
+    `travel` direction is given, pressed against a contact ahead without progress (False)."""
+    cfg, d, ids = physics.config, physics.data, physics.ids
+    q, v, u, a = ids.base_q, ids.base_v, ids.base_u, ids.base_a
+    tx, ty = target
+    pos_tol, vel_tol, std = cfg.settle_pos_tol, cfg.settle_vel_tol, cfg.actuator_noise_std
+    d.ctrl[u], d.ctrl[u + 1] = tx, ty
+    while True:
+        if noise is not None:  # perturb the targets while the setpoint ramps, then exact
+            ramping = abs(d.act[a] - tx) + abs(d.act[a + 1] - ty) > _NOISE_UNTIL
+            d.ctrl[u] = tx + noise.normal(0.0, std) if ramping else tx
+            d.ctrl[u + 1] = ty + noise.normal(0.0, std) if ramping else ty
+        if not run.step():
+            return False
+        ex, ey = tx - d.qpos[q], ty - d.qpos[q + 1]
+        vx, vy = d.qvel[v], d.qvel[v + 1]
+        if (abs(ex) < pos_tol and abs(ey) < pos_tol and abs(vx) < vel_tol
+                and abs(vy) < vel_tol):
+            return True
+        if travel is not None and d.ncon and _stopped_short(physics, travel, ex, ey, vx, vy):
+            return False
+
+
+def _stopped_short(physics: Physics, travel: tuple[float, float], ex: float, ey: float,
+                   vx: float, vy: float) -> bool:
+    """Short of the target along the travel axis, not advancing, and touching a wall ahead.
+    (A base that overshot its target and touched the far wall has arrived, not stalled.)"""
+    remaining = ex * travel[0] + ey * travel[1]
+    advancing = vx * travel[0] + vy * travel[1]
+    return (remaining > physics.config.settle_pos_tol
+            and advancing < physics.config.stall_speed and _wall_ahead(physics, travel))
+
+
+def _wall_ahead(physics: Physics, travel: tuple[float, float]) -> bool:
+    """The base touches a wall whose contact normal lies along the travel direction. A wall
+    brushed sideways (normal across the travel, e.g. with actuator noise in a corridor) does
+    not block a move."""
+    lo, hi = physics.ids.wall_geoms
+    contact = physics.data.contact
+    geoms = contact.geom
+    on_wall = ((geoms >= lo) & (geoms < hi)).any(axis=1)
+    if not on_wall.any():
+        return False
+    normals = contact.frame[on_wall, :2]  # the first frame row is the contact normal
+    return bool((np.abs(normals @ travel) > _FACING_COS).any())
+
+
+_NOISE_UNTIL = 0.05
+"""Actuator noise stops once the setpoint is this close (m, L1) to the target."""
+_FACING_COS = 0.5
+"""A wall contact blocks a move when its normal is within 60 degrees of the travel axis."""
+
+
+# --------------------------------------------------------------------------- grab
+class _Servo(NamedTuple):
+    """Addresses of one servoed joint: qpos, qvel, ctrl and act (its slewed setpoint)."""
+
+    q: int
+    v: int
+    u: int
+    a: int
+
+
+def _grab(physics: Physics, run: _Run) -> bool:
+    """Lower, close, lift; succeed if the gold is held clear of the floor. On failure open
+    the fingers again (the lift is already back up), so the robot can move on."""
+    cfg, ids = physics.config, physics.ids
+    lift = (_Servo(ids.lift_q, ids.lift_v, ids.lift_u, ids.lift_a),)
+    fingers = tuple(_Servo(*addr) for addr in zip(ids.finger_q, ids.finger_v, ids.finger_u,
+                                                    ids.finger_a, strict=True))
+    _servo_phase(physics, run, lift, cfg.lift_down)
+    _servo_phase(physics, run, fingers, cfg.finger_closed)
+    _servo_phase(physics, run, lift, 0.0)
+    if _holding_gold(physics):
+        return True
+    _servo_phase(physics, run, fingers, 0.0)
+    return False
+
+
+def _servo_phase(physics: Physics, run: _Run, servos: tuple[_Servo, ...],
+                 target: float) -> None:
+    """Command `target` to the servos and step until each joint is at its target, or has
+    stopped against something with its setpoint fully ramped (fingers on the gold)."""
+    for servo in servos:
+        physics.data.ctrl[servo.u] = target
+    while not _servos_done(physics, servos, target) and run.step():
+        pass
+
+
+def _servos_done(physics: Physics, servos: tuple[_Servo, ...], target: float) -> bool:
+    d, tol = physics.data, physics.config.joint_settle_tol
+    for servo in servos:
+        if abs(d.qvel[servo.v]) > 10 * tol:
+            return False
+        at_target = abs(d.qpos[servo.q] - target) < tol
+        ramped = abs(d.act[servo.a] - target) < 1e-9  # setpoint arrived, joint has stopped
+        if not (at_target or ramped):
+            return False
+    return True
+
+
+def _holding_gold(physics: Physics) -> bool:
+    """Both fingers touch the gold and its bottom is `grab_clearance` above the floor."""
+    d, ids, cfg = physics.data, physics.ids, physics.config
+    if d.qpos[ids.gold_q + 2] - cfg.gold_half_size < cfg.grab_clearance or not d.ncon:
+        return False
+    touching = set()
+    for g1, g2 in d.contact.geom:
+        if g1 == ids.gold_geom:
+            touching.add(int(g2))
+        elif g2 == ids.gold_geom:
+            touching.add(int(g1))
+    return all(f in touching for f in ids.finger_geoms)

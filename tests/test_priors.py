@@ -1,0 +1,162 @@
+"""TDRL priors: deterministic training, save/load round trip, refusal of another layout,
+the train-priors command, and the shipped default set."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdrl_mj.agents.tdrl.achievability import Achievability
+from tdrl_mj.agents.tdrl.priors import (
+    DEFAULT_DIR,
+    Priors,
+    PriorsError,
+    encode_instance,
+    encode_state,
+    fit_net,
+    resolve_priors,
+)
+from tdrl_mj.agents.tdrl.training import TrainConfig, train_priors
+from tdrl_mj.experiments.tasks import Task
+from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, max_distance
+
+QUICK = TrainConfig(hidden=4, epochs=2, extra_starts=2, max_episodes=40,
+                    achievability_tasks=1, achievability_episodes=1,
+                    achievability_max_primitives=2_000)
+
+
+def _tiny_priors(split: bool = False, seed: int = 0) -> Priors:
+    layout = FeatureLayout.split() if split else FeatureLayout()
+    rng = np.random.default_rng(seed)
+    state = layout.size * 2
+    nets = {}
+    kinds = [t.value for t in layout.types]
+    for kind in kinds:
+        x = rng.normal(size=(64, state + 4))
+        nets[f"q.{kind}"] = fit_net(x, rng.normal(size=(64, 5)), hidden=3, seed=seed, epochs=2)
+        if kind != "gold":
+            nets[f"h.{kind}"] = fit_net(x, rng.normal(size=(64, 1)), hidden=3, seed=seed,
+                                        epochs=2)
+    nets["ha"] = fit_net(rng.normal(size=(64, state)), rng.normal(size=(64, 5)), hidden=3,
+                         seed=seed, epochs=2)
+    ach = Achievability()
+    ach.success("door", 1.0, 2.0)
+    return Priors(feature_layout=layout.describe(), types=tuple(kinds), split_corners=split,
+                  nets=nets, achievability=ach)
+
+
+def test_fit_is_deterministic_and_restores_torch_settings() -> None:
+    import torch
+
+    threads = torch.get_num_threads()
+    rng = np.random.default_rng(1)
+    x, y = rng.normal(size=(300, 6)), rng.normal(size=(300, 2))
+    a = fit_net(x, y, hidden=5, seed=7, epochs=3)
+    b = fit_net(x, y, hidden=5, seed=7, epochs=3)
+    np.testing.assert_array_equal(a.w1, b.w1)
+    np.testing.assert_array_equal(a(x), b(x))
+    assert torch.get_num_threads() == threads
+    with pytest.raises(ValueError, match=r"1\.\.18"):
+        fit_net(x, y, hidden=19, seed=0)
+
+
+def test_save_load_round_trip(tmp_path: Path) -> None:
+    priors = _tiny_priors()
+    priors.save(tmp_path / "p")
+    back = Priors.load(tmp_path / "p")
+    manifest = json.loads((tmp_path / "p" / "manifest.json").read_text())
+    assert manifest["feature_layout"] == FeatureLayout().describe()
+    assert manifest["slot_counts"] == {"gold": 1, "door": 3, "corner": 5}
+    assert manifest["types"] == ["gold", "door", "corner"]
+    assert manifest["split_corners"] is False
+    assert {"package_version", "numpy_version", "format_version"} <= set(manifest)
+    placeholder = max_distance((17, 17))
+    f = np.array([placeholder, PLACEHOLDER_ANGLE] * 9, dtype=np.float32)
+    f[2:4] = (3.0, 0.5)
+    state = encode_state(f, placeholder, priors.distance_scale)
+    inst = np.vstack([encode_instance((3.0, 0.5), 24.0), encode_instance(None, 24.0)])
+    for kind in ("door", "corner"):
+        np.testing.assert_allclose(back.h_minus(kind, state, inst),
+                                   priors.h_minus(kind, state, inst), rtol=1e-6)
+    np.testing.assert_allclose(back.q_minus("gold", state, inst),
+                               priors.q_minus("gold", state, inst), rtol=1e-6)
+    np.testing.assert_allclose(back.h_action(state), priors.h_action(state), rtol=1e-6)
+    assert back.achievability.p_beyond("door", 0.1) == priors.achievability.p_beyond("door", 0.1)
+    np.testing.assert_array_equal(back.h_minus("gold", state, inst), [1.0, 1.0])
+
+
+def test_loading_into_another_layout_is_refused(tmp_path: Path) -> None:
+    priors = _tiny_priors()
+    priors.save(tmp_path / "p")
+    back = Priors.load(tmp_path / "p")
+    other = FeatureLayout(slots=FeatureLayout().slots[:2])
+    with pytest.raises(PriorsError) as err:
+        back.check_layout(other.describe(), split_corners=False)
+    message = str(err.value)
+    assert "\n" not in message
+    assert "gold:1, door:3, corner:5" in message and "train-priors" in message
+    with pytest.raises(PriorsError, match="split"):
+        back.check_layout(FeatureLayout.split().describe(), split_corners=True)
+    back.check_layout(FeatureLayout().describe(), split_corners=False)   # the right one
+
+
+def test_missing_and_foreign_directories(tmp_path: Path) -> None:
+    with pytest.raises(PriorsError, match="train-priors"):
+        resolve_priors(tmp_path, split_corners=False)
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "manifest.json").write_text(json.dumps({"format": "other"}))
+    with pytest.raises(PriorsError, match="format"):
+        Priors.load(tmp_path / "x")
+
+
+def test_resolve_picks_the_variant(tmp_path: Path) -> None:
+    _tiny_priors(False).save(tmp_path / "unsplit")
+    _tiny_priors(True).save(tmp_path / "split")
+    assert resolve_priors(tmp_path, split_corners=False).split_corners is False
+    assert resolve_priors(tmp_path, split_corners=True).split_corners is True
+
+
+def test_the_shipped_default_set_loads_both_variants() -> None:
+    for split in (False, True):
+        priors = resolve_priors(None, split)
+        layout = FeatureLayout.split() if split else FeatureLayout()
+        priors.check_layout(layout.describe(), split)
+        assert {f"h.{t.value}" for t in layout.types if t.value != "gold"} <= set(priors.nets)
+        assert all(1 <= net.hidden <= 18 for net in priors.nets.values())
+    assert (DEFAULT_DIR / "COMMAND.txt").is_file()
+    size = sum(p.stat().st_size for p in DEFAULT_DIR.rglob("*") if p.is_file())
+    assert size < 400_000, f"the default prior set should stay small, is {size} bytes"
+
+
+def test_training_pipeline_is_reproducible() -> None:
+    layouts = [Task("M1", 5).layout(), Task("M2", 6, True).layout()]
+    cfg = replace(QUICK, val_every=2)
+    one = train_priors(layouts, seed=3, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
+    two = train_priors(layouts, seed=3, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
+    assert set(one.nets) == {"h.door", "h.corner", "q.gold", "q.door", "q.corner", "ha"}
+    for name, net in one.nets.items():
+        np.testing.assert_array_equal(net.w1, two.nets[name].w1)
+        assert net.fit["n_train"] > 0 and net.fit["n_val"] > 0
+    assert one.achievability.to_dict() == two.achievability.to_dict()
+
+
+def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                              monkeypatch: pytest.MonkeyPatch) -> None:
+    from tdrl_mj.agents.tdrl import training
+    from tdrl_mj.cli import main
+
+    monkeypatch.setattr(training, "TrainConfig", lambda: QUICK)
+    out = tmp_path / "pri"
+    argv = ["train-priors", "--families", "M1", "--tasks", "2", "--out", str(out), "--seed",
+            "1", "--variant", "unsplit", "--no-progress"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "val R²" in text and "h.door" in text
+    assert (out / "unsplit" / "manifest.json").is_file()
+    assert "train-priors" in (out / "COMMAND.txt").read_text()
+    assert main(["train-priors", "--tasks", "0", "--out", str(out)]) == 2
+    assert "--tasks" in capsys.readouterr().err

@@ -1,0 +1,301 @@
+"""The experiment harness end to end: paired tasks, the results store, executors that agree
+bitwise (inline, process pool, Ray), a sweep killed midway and resumed, and the CLI's
+one-line errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tdrl_mj.agents.registry import register_method
+from tdrl_mj.experiments.executor import LocalExecutor, RayExecutor
+from tdrl_mj.experiments.runner import run_task, strip_timing
+from tdrl_mj.experiments.store import SweepConfig, SweepConfigError, SweepStore
+from tdrl_mj.experiments.sweep import all_specs, run_sweep
+from tdrl_mj.experiments.tasks import (
+    HELD_OUT_FAMILIES,
+    TRAIN_FAMILIES,
+    Task,
+    make_tasks,
+    parse_families,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = SweepConfig(methods=("ql",), families=("M9", "M10"), runs=4, episodes=4,
+                    max_primitives=4_000)
+
+
+def _records(out: Path) -> dict[tuple[str, str], dict]:
+    found = {}
+    for path in sorted((out / "runs").glob("*/*.json")):
+        record = json.loads(path.read_text())
+        found[(record["method"], record["task_id"])] = strip_timing(record)
+    return found
+
+
+def _expected_keys(config: SweepConfig) -> set[tuple[str, str]]:
+    return {(s.method, s.task.id) for s in all_specs(config)}
+
+
+# --------------------------------------------------------------------------- tasks
+def test_tasks_are_paired_stable_and_half_transposed() -> None:
+    slots = make_tasks(("M9", "M10"), 8, base_seed=3)
+    assert [s.task.id for s in slots[:3]] == ["M9-s30000-N", "M10-s30001-N", "M9-s30002-T"]
+    assert len({s.task.id for s in slots}) == 8 and len({s.agent_seed for s in slots}) == 8
+    assert slots == make_tasks("M9,M10", 8, base_seed=3)  # a pure function of its inputs
+    for fam in ("M9", "M10"):
+        mine = [s.task.transposed for s in slots if s.task.family == fam]
+        assert sum(mine) == len(mine) // 2
+    assert Task.parse("M9-s0012-T") == Task("M9", 12, True)
+    assert Task.parse(Task("thesis_table1", 4).id) == Task("thesis_table1", 4)
+    assert parse_families("train") == TRAIN_FAMILIES
+    assert parse_families("heldout") == HELD_OUT_FAMILIES == ("M9", "M10")
+    assert parse_families("m1-M3,M2") == ("M1", "M2", "M3")
+    with pytest.raises(ValueError, match="unknown family 'M11'"):
+        parse_families("M11")
+
+
+def test_every_method_gets_the_same_slot() -> None:
+    register_method("ql_alpha03", lambda **kw: __import__(
+        "tdrl_mj.agents.registry", fromlist=["make_agent"]).make_agent("ql", alpha=0.3, **kw),
+        replace=True)
+    config = SweepConfig(methods=("ql", "ql_alpha03"), families=("M9",), runs=2, episodes=1)
+    specs = all_specs(config)
+    assert [(s.method, s.run_index) for s in specs] == [
+        ("ql", 0), ("ql_alpha03", 0), ("ql", 1), ("ql_alpha03", 1)]
+    assert specs[0].task == specs[1].task and specs[0].agent_seed == specs[1].agent_seed
+
+
+def test_run_record_is_a_pure_function_of_its_inputs() -> None:
+    task = make_tasks(("M9",), 1)[0]
+    a = run_task(task.task, "ql", episodes=3, seed=task.agent_seed, max_primitives=3_000)
+    b = run_task(task.task, "ql", episodes=3, seed=task.agent_seed, max_primitives=3_000)
+    assert strip_timing(a.to_dict()) == strip_timing(b.to_dict())
+    assert a.optimal >= 2 and a.episodes[0].ratio == a.episodes[0].primitives / a.optimal
+    assert all(e.success or e.primitives == 3_000 for e in a.episodes)
+    assert "trace_cut_fraction" in a.episodes[0].log
+
+
+# --------------------------------------------------------------------------- store
+def test_store_resumes_and_refuses_another_config(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    first = run_sweep(SMALL, out)
+    assert (first.completed, first.skipped) == (4, 0)
+    again = run_sweep(SMALL, out)
+    assert (again.completed, again.skipped) == (0, 4)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["runs"] == 4 and "git_commit" in manifest
+    assert manifest["versions"]["numpy"] and manifest["versions"]["python"]
+    other = SweepConfig(**{**SMALL.__dict__, "episodes": 5, "max_primitives": 10})
+    with pytest.raises(SweepConfigError) as info:
+        SweepStore.open(out, other)
+    message = str(info.value)
+    assert "episodes, max_primitives" in message and "--out" in message
+    assert "\n" not in message
+    # a new method joins the same paired sweep
+    register_method("ql_alpha03", lambda **kw: __import__(
+        "tdrl_mj.agents.registry", fromlist=["make_agent"]).make_agent("ql", alpha=0.3, **kw),
+        replace=True)
+    more = SweepConfig(**{**SMALL.__dict__, "methods": ("ql", "ql_alpha03")})
+    result = run_sweep(more, out)
+    assert (result.completed, result.skipped) == (4, 4)
+    assert json.loads((out / "manifest.json").read_text())["config"]["methods"] == [
+        "ql", "ql_alpha03"]
+    assert set(_records(out)) == _expected_keys(more)
+
+
+# --------------------------------------------------------------------------- executors
+def test_executors_give_identical_records(tmp_path: Path) -> None:
+    inline = tmp_path / "inline"
+    pool = tmp_path / "pool"
+    run_sweep(SMALL, inline, executor=LocalExecutor(1))
+    run_sweep(SMALL, pool, executor=LocalExecutor(2))
+    reference = _records(inline)
+    assert set(reference) == _expected_keys(SMALL)
+    assert _records(pool) == reference
+
+
+def test_ray_executor_gives_identical_records(tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason="Ray is not installed (pip install 'tdrl_mj[ray]')")
+    run_sweep(SMALL, tmp_path / "inline", executor=LocalExecutor(1))
+    executor = RayExecutor(num_cpus=2)
+    try:
+        run_sweep(SMALL, tmp_path / "ray", executor=executor)
+    finally:
+        executor.close()
+    assert _records(tmp_path / "ray") == _records(tmp_path / "inline")
+
+
+# --------------------------------------------------------------------------- kill + resume
+KILL_CONFIG = SweepConfig(methods=("ql",), families=("M9", "M10"), runs=16, episodes=40,
+                          max_primitives=20_000)
+
+
+def _cli(out: Path) -> list[str]:
+    c = KILL_CONFIG
+    return [sys.executable, "-m", "tdrl_mj.cli", "run", "--method", "ql", "--families",
+            ",".join(c.families), "--runs", str(c.runs), "--episodes", str(c.episodes),
+            "--max-primitives", str(c.max_primitives), "--workers", "2", "--out", str(out),
+            "--no-progress"]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    return env
+
+
+def _worker_pids(parent: int) -> list[int]:
+    """Pool workers of `parent` (spawned children running spawn_main, not the tracker)."""
+    pids = []
+    for task in Path(f"/proc/{parent}/task").iterdir():
+        children = (task / "children").read_text().split()
+        for pid in map(int, children):
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+            if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+                pids.append(pid)
+    return pids
+
+
+def _start_and_kill(out: Path, target: str) -> int:
+    proc = subprocess.Popen(_cli(out), cwd=ROOT, env=_env(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    try:
+        while not list((out / "runs").glob("*/*.json")):
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no record appeared"
+            time.sleep(0.01)
+        if target == "group":
+            os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            workers = _worker_pids(proc.pid)
+            assert workers, "no pool worker found"
+            os.kill(workers[0], signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        proc.stderr.close()
+    return proc.returncode
+
+
+@pytest.mark.parametrize("target", ["group", "worker"])
+def test_killed_sweep_resumes_without_lost_or_duplicated_runs(tmp_path: Path,
+                                                              target: str) -> None:
+    out = tmp_path / "killed"
+    code = _start_and_kill(out, target)
+    assert code != 0
+    partial = list((out / "runs").glob("*/*.json"))
+    assert 1 <= len(partial) < KILL_CONFIG.runs, "the kill did not land midway"
+    resumed = subprocess.run(_cli(out), cwd=ROOT, env=_env(), capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{len(partial)} were already done" in resumed.stdout
+    records = list((out / "runs").glob("*/*.json"))
+    assert len(records) == KILL_CONFIG.runs
+    assert not list((out / "runs").glob("*/.*.tmp"))
+    indices = sorted(json.loads(p.read_text())["run_index"] for p in records)
+    assert indices == list(range(KILL_CONFIG.runs))
+    uninterrupted = tmp_path / "whole"
+    run_sweep(KILL_CONFIG, uninterrupted, executor=LocalExecutor(2))
+    assert _records(out) == _records(uninterrupted)
+
+
+# --------------------------------------------------------------------------- CLI errors
+@pytest.mark.parametrize("argv, fragment", [
+    (["--method", "nope"], "unknown method 'nope'"),
+    (["--families", "M9,M99"], "unknown family 'M99'"),
+    (["--backend", "lego"], "unknown backend 'lego'"),
+    (["--runs", "0"], "--runs must be positive"),
+    (["--runs", "many"], "--runs must be an integer"),
+    (["--episodes", "-3"], "--episodes must be positive"),
+    (["--workers", "0"], "--workers must be positive"),
+    (["--max-primitives", "0"], "--max-primitives must be positive"),
+    (["--seed", "-1"], "--seed must be at least 0"),
+    (["--executor", "dask"], "unknown executor 'dask'"),
+    (["--ray-address", "auto"], "--ray-address needs --executor ray"),
+])
+def test_bad_cli_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                              argv: list[str], fragment: str) -> None:
+    from tdrl_mj.cli import main
+
+    code = main(["run", "--out", str(tmp_path / "o"), "--no-progress", *argv])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("tdrl-mj: error: ") and fragment in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_refuses_an_out_dir_of_another_sweep(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    from tdrl_mj.cli import main
+
+    base = ["run", "--families", "M9", "--runs", "2", "--max-primitives", "3000",
+            "--out", str(tmp_path / "o"), "--no-progress"]
+    assert main([*base, "--episodes", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "IQM first-episode ratio" in out and "ql" in out
+    assert main([*base, "--episodes", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "episodes differ" in err
+
+
+# --------------------------------------------------------------------------- observations
+class _FeatureProbe:
+    """A random agent that asks for features and keeps every observation it is shown."""
+
+    name = "probe"
+    needs_features = True
+
+    def __init__(self) -> None:
+        self.seen: list = []
+
+    def begin_task(self, info, rng) -> None:
+        self.info, self.rng = info, rng
+
+    def begin_episode(self, obs) -> None:
+        self.seen.append(obs)
+
+    def act(self, obs) -> int:
+        return int(self.rng.integers(self.info.num_actions))
+
+    def observe(self, action, reward, next_obs, terminated) -> None:
+        self.seen.append(next_obs)
+
+    def end_episode(self) -> dict:
+        return {}
+
+
+def test_feature_agents_get_features_and_instance_features() -> None:
+    import math
+
+    import numpy as np
+
+    from tdrl_mj.envs.backends import make_world
+    from tdrl_mj.experiments.runner import run_episode, task_info
+
+    layout = Task("M9", 0).layout()
+    world = make_world(layout, "grid")
+    agent = _FeatureProbe()
+    info = task_info(world)
+    assert info.shape == layout.shape and info.subgoal_types == ("gold", "door", "corner")
+    assert info.feature_layout["size"] == 18
+    agent.begin_task(info, np.random.default_rng(0))
+    run_episode(world, agent, max_primitives=300)
+    assert len(agent.seen) > 50
+    for obs in agent.seen[::7]:
+        np.testing.assert_array_equal(obs.features, world.features(obs.cell))
+        assert obs.visible == world.visible_subgoals(obs.cell)
+        assert len(obs.subgoal_features) == len(obs.visible)
+        for g, (dist, _) in zip(obs.visible, obs.subgoal_features, strict=True):
+            assert dist == pytest.approx(math.hypot(g.cell[0] - obs.cell[0],
+                                                    g.cell[1] - obs.cell[1]))

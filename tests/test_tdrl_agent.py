@@ -1,0 +1,202 @@
+"""The TDRL agent end to end: the registry's methods, what a decision picks, the logs,
+bitwise reproducibility across processes, and a smoke comparison with flat Q(λ)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdrl_mj.agents.base import Observation
+from tdrl_mj.agents.registry import known_methods, make_agent, method_spec
+from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
+from tdrl_mj.agents.tdrl.training import TrainConfig, train_priors
+from tdrl_mj.envs.backends import make_world
+from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
+from tdrl_mj.experiments.tasks import Task, make_tasks
+from tdrl_mj.world.layout import parse_layout
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TWO_ROOMS = """
+#################
+#...............#
+#...............#
+#...............#
+#...............#
+#...............#
+#...............#
+#.......S.......#
+########.########
+#...............#
+#...............#
+#...............#
+#...............#
+#...............#
+#..........G....#
+#...............#
+#################
+"""
+
+
+@pytest.fixture(scope="module")
+def m1_priors():
+    """Priors learned quickly on a few generated two-room (M1) maps."""
+    layouts = [slot.task.layout() for slot in make_tasks("M1", 8, 1)]
+    cfg = TrainConfig(epochs=30, extra_starts=6, achievability_tasks=0)
+    return train_priors(layouts, seed=0, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
+
+
+def _agent_at_start(layout_text: str, priors, **options) -> tuple[TDRLAgent, Observation]:
+    world = make_world(parse_layout(layout_text))
+    agent = TDRLAgent(TDRLConfig(greedy_subgoals=True, **options), priors=priors)
+    agent.begin_task(task_info(world), np.random.default_rng(0))
+    return agent, observer(world, agent)(world.reset())
+
+
+def test_methods_are_registered() -> None:
+    assert set(METHOD_FLAGS) <= set(known_methods())
+    assert method_spec("tdrl_split_corners").split_corners is True
+    assert not method_spec("tdrl").split_corners
+    agent = make_agent("tdrl_no_shaping", alpha=0.3)
+    assert agent.config.shaping is False and agent.config.q.alpha == 0.3
+    assert make_agent("tdrl_no_decomposition").config.decomposition is False
+    with pytest.raises(ValueError, match="fixes"):
+        make_agent("tdrl_no_shaping", shaping=True)
+    with pytest.raises(ValueError, match="unknown tdrl option"):
+        make_agent("tdrl", bogus=1)
+
+
+def test_first_decision_in_two_rooms_picks_the_door(m1_priors) -> None:
+    agent, obs = _agent_at_start(TWO_ROOMS, m1_priors)
+    ranked = agent.ranked_candidates(obs)
+    assert ranked[0][0].startswith("door:"), ranked
+    agent.begin_episode(obs)
+    assert agent._pursuit.key.startswith("door:")
+
+
+def test_without_decomposition_only_the_goal_is_pursued(m1_priors) -> None:
+    agent, obs = _agent_at_start(TWO_ROOMS, m1_priors, decomposition=False)
+    assert [c.key for c in agent.candidates(agent.view(obs))] == ["gold"]
+
+
+def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(shaping=False), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(1))
+    run_episode(world, agent, max_primitives=300)
+    for table in agent._tables.values():
+        assert np.all(table.q <= 1.0)
+    shaped = TDRLAgent(TDRLConfig(), priors=m1_priors)
+    shaped.begin_task(task_info(world), np.random.default_rng(1))
+    shaped.begin_episode(observer(world, shaped)(world.reset()))
+    table = shaped._cur_table
+    start = world.layout.start[0] * 17 + world.layout.start[1]
+    assert np.any(table.q[start] != 0.0)          # primed from Q⁻ (exploration shaping)
+
+
+def test_episode_logs_are_compact_json(m1_priors) -> None:
+    world = make_world(Task("M1", 11).layout())
+    agent = TDRLAgent(TDRLConfig(), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(2))
+    logs = [run_episode(world, agent, max_primitives=20_000).log for _ in range(3)]
+    for log in logs:
+        json.dumps(log)
+        assert {"subgoals", "abandonments", "conf", "rel_discr", "trace_cut_fraction"} <= set(log)
+        assert 0.0 <= log["trace_cut_fraction"] <= 1.0
+        for step, key, score in log["subgoals"]:
+            assert isinstance(step, int) and isinstance(key, str) and score >= 0.0
+        for _, _, reason in log["abandonments"]:
+            assert reason in ("achievability", "switch", "other_instance")
+    assert logs[0]["subgoals"][0][0] == 0
+    assert logs[0]["conf"] >= 0.0 and logs[-1]["conf"] > 0.0   # gold reached: Conf grows
+    assert logs[0]["rel_discr"] is None                        # no H⁺ before the first success
+
+
+def test_agent_needs_features_and_a_matching_world(m1_priors) -> None:
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="feature observations"):
+        agent.begin_episode(Observation(world.layout.start))
+    split = TDRLAgent(TDRLConfig(split_corners=True), priors=m1_priors)
+    with pytest.raises(PriorsError, match="split"):
+        split.begin_task(task_info(world), np.random.default_rng(0))
+
+
+def test_split_corner_method_runs_with_the_default_split_priors() -> None:
+    record = run_task(Task("M2", 4), "tdrl_split_corners", episodes=1, seed=3)
+    assert record.episodes[0].success
+    kinds = {key.split(":")[0] for _, key, _ in record.episodes[0].log["subgoals"]}
+    assert "corner" not in kinds
+
+
+def test_oracle_distances_is_analysis_only(m1_priors) -> None:
+    assert TDRLConfig().oracle_distances is False
+    layout = parse_layout(TWO_ROOMS)
+    world = make_world(layout)
+    agent = TDRLAgent(TDRLConfig(oracle_distances=True), priors=m1_priors)
+    with pytest.raises(ValueError, match="set_oracle"):
+        agent.begin_task(task_info(world), np.random.default_rng(0))
+    agent.set_oracle(layout)
+    agent.begin_task(task_info(world), np.random.default_rng(0))
+    assert run_episode(world, agent, max_primitives=20_000).success
+
+
+RUN_SNIPPET = """
+import hashlib, json
+from tdrl_mj.experiments.runner import run_task, strip_timing
+from tdrl_mj.experiments.tasks import Task
+record = run_task(Task("M1", 7, True), "tdrl", episodes=4, seed=11)
+text = json.dumps(strip_timing(record.to_dict()), sort_keys=True)
+print(hashlib.sha256(text.encode()).hexdigest(), sum(e.primitives for e in record.episodes))
+"""
+
+
+def test_a_tdrl_run_is_bitwise_reproducible_across_processes() -> None:
+    outs = [subprocess.run([sys.executable, "-c", RUN_SNIPPET], capture_output=True, text=True,
+                           cwd=ROOT, check=True, timeout=240).stdout.split()
+            for _ in range(2)]
+    assert outs[0] == outs[1]
+    assert int(outs[0][1]) > 0
+    record = run_task(Task("M1", 7, True), "tdrl", episodes=4, seed=11)
+    from tdrl_mj.experiments.runner import strip_timing
+
+    here = hashlib.sha256(json.dumps(strip_timing(record.to_dict()), sort_keys=True)
+                          .encode()).hexdigest()
+    assert here == outs[0][0]
+
+
+def test_tdrl_finds_the_gold_faster_than_flat_q_on_held_out_families() -> None:
+    """Smoke check of the thesis's main claim on M9/M10 (never seen by the default priors):
+    median first-episode primitives over 10 paired runs, TDRL below flat Q(λ)."""
+    first: dict[str, list[int]] = {"ql": [], "tdrl": []}
+    for slot in make_tasks("M9,M10", 10, 2024):
+        for method in first:
+            record = run_task(slot.task, method, episodes=1, seed=slot.agent_seed)
+            first[method].append(record.episodes[0].primitives)
+    assert np.median(first["tdrl"]) < np.median(first["ql"]), first
+
+
+def test_run_command_passes_priors_to_tdrl_methods(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    from tdrl_mj.agents.tdrl.priors import DEFAULT_DIR
+    from tdrl_mj.cli import main
+
+    out = tmp_path / "runs"
+    argv = ["run", "--method", "tdrl", "--families", "M1", "--runs", "1", "--episodes", "1",
+            "--out", str(out), "--priors", str(DEFAULT_DIR), "--no-progress"]
+    assert main(argv) == 0
+    records = list(out.rglob("*.json"))
+    assert any(str(DEFAULT_DIR) in r.read_text() for r in records)
+    assert main(["run", "--method", "ql", "--priors", str(DEFAULT_DIR), "--out",
+                 str(tmp_path / "x")]) == 2
+    assert main(["run", "--method", "tdrl", "--priors", str(tmp_path), "--out",
+                 str(tmp_path / "y")]) == 2
+    err = capsys.readouterr().err
+    assert "--priors only applies" in err and "no prior set" in err
