@@ -197,7 +197,10 @@ def test_golden_layouts(name, seed):
 
 def test_update_script_writes_exactly_the_golden_files():
     texts = _load_update_script().golden_texts()
-    assert sorted(texts) == sorted(p.name for p in GOLDEN.glob("*.txt"))
+    ours = [*GOLDEN.glob("M*_seed*.txt"), *GOLDEN.glob("thesis_table1_seed*.txt")]
+    assert sorted(texts) == sorted(p.name for p in ours)
+    assert all(text == (GOLDEN / name).read_text(encoding="utf-8")
+               for name, text in texts.items())
 
 
 @pytest.mark.parametrize("name", list(FAMILIES))
