@@ -1,24 +1,110 @@
 """`tdrl-mj demo`: the main job on an embedded default, as `make demo` runs it.
 
-Today it shows a generated world of a held-out family with its subgoals and, when the
-physics layer is available, runs a few primitives of real MuJoCo physics on it.
+On worlds of the held-out families (M9, M10 — maps the shipped priors never saw), on real
+MuJoCo physics, TDRL with the shipped default priors against flat Q(λ), a few episodes
+each on the same paired tasks. It prints both methods' first-episode primitives and their
+ratio, writes a learning-curve PNG and one recorded episode video, and says where they are.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import time
+from pathlib import Path
+
+DEFAULT_OUT = "demo_out"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("demo", help="show a generated world (the make demo job)")
-    parser.add_argument("--family", default="M9")
-    parser.add_argument("--seed", type=int, default=0)
+    parser = subparsers.add_parser(
+        "demo", help="TDRL vs flat Q(λ) on held-out worlds, on physics (the make demo job)")
+    parser.add_argument("--runs", type=int, default=4, help="paired tasks (default 4)")
+    parser.add_argument("--episodes", type=int, default=8, help="episodes per run (default 8)")
+    parser.add_argument("--backend", default="physics", choices=("physics", "grid"))
+    parser.add_argument("--out", default=DEFAULT_OUT, help="where the PNG and mp4 go")
+    parser.add_argument("--no-video", action="store_true", help="skip the episode video")
     parser.set_defaults(func=run_demo)
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from tdrl_mj.world.cli_map import describe, resolve_layout
+    from tdrl_mj.experiments.runner import run_task
+    from tdrl_mj.experiments.tasks import make_tasks
+    from tdrl_mj.world.cli_map import describe
 
-    layout = resolve_layout(args.family, seed=args.seed)
-    print(describe(layout))
+    if args.runs <= 0 or args.episodes <= 0:
+        from tdrl_mj.cli import CliError
+
+        raise CliError("--runs and --episodes must be positive")
+    began = time.perf_counter()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    slots = make_tasks(("M9", "M10"), args.runs, base_seed=0)
+    print(f"First task, {slots[0].task.id} (held-out family; the priors never saw it):")
+    print(describe(slots[0].task.layout()))
+    curves: dict[str, list[list[float]]] = {"ql": [], "tdrl": []}
+    firsts: dict[str, list[int]] = {"ql": [], "tdrl": []}
+    for slot in slots:
+        for method in curves:
+            record = run_task(slot.task, method, episodes=args.episodes, backend=args.backend,
+                              seed=slot.agent_seed, run_index=slot.index)
+            curves[method].append([e.ratio for e in record.episodes])
+            firsts[method].append(record.episodes[0].primitives)
+            print(f"  {slot.task.id:<12} {method:<5} first episode "
+                  f"{record.episodes[0].primitives:>6} primitives "
+                  f"(optimal {record.optimal}), last {record.episodes[-1].primitives}")
+    _print_summary(firsts)
+    png = _plot(curves, out / "learning_curve.png", args)
+    print(f"learning curve: {png}")
+    if not args.no_video:
+        video = _video(slots[0], out, args)
+        if video is not None:
+            print(f"episode video:  {video}")
+    print(f"demo finished in {time.perf_counter() - began:.0f} s")
     return 0
+
+
+def _print_summary(firsts: dict[str, list[int]]) -> None:
+    ql, tdrl = statistics.median(firsts["ql"]), statistics.median(firsts["tdrl"])
+    print(f"median first-episode primitives: flat Q(λ) {ql:.0f}, TDRL {tdrl:.0f}  "
+          f"(TDRL / Q(λ) = {tdrl / ql:.2f}; over {len(firsts['ql'])} paired tasks)")
+
+
+def _plot(curves: dict[str, list[list[float]]], path: Path, args: argparse.Namespace) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    labels = {"ql": "flat Q(λ)", "tdrl": "TDRL (shipped priors)"}
+    for method, runs in curves.items():
+        data = np.array(runs)
+        episodes = np.arange(1, data.shape[1] + 1)
+        median = np.median(data, axis=0)
+        ax.plot(episodes, median, marker="o", label=labels[method])
+        ax.fill_between(episodes, data.min(axis=0), data.max(axis=0), alpha=0.2)
+    ax.set_yscale("log")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("primitives / optimal (log)")
+    ax.set_title(f"Held-out worlds, {args.backend} backend: median and range of "
+                 f"{len(curves['ql'])} paired runs", fontsize=9)
+    ax.axhline(1.0, color="grey", lw=0.8, ls="--")
+    ax.legend()
+    fig.text(0.01, 0.01, "made by: tdrl-mj demo", fontsize=7, color="grey")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _video(slot, out: Path, args: argparse.Namespace) -> Path | None:
+    try:
+        from tdrl_mj.render.video import record_task_video
+    except ImportError:
+        print("episode video:  skipped (the video module is not available in this build)")
+        return None
+    path = out / f"tdrl_{slot.task.id}.mp4"
+    return record_task_video(slot.task, "tdrl", path, backend=args.backend,
+                             episodes_before=args.episodes - 1, seed=slot.agent_seed)
