@@ -221,14 +221,7 @@ class QLambdaTable:
     def update(self, state: int, action: int, reward: float, next_state: int,
                terminated: bool) -> float:
         """Set e(s, a) = 1, then Q += α·δ·e over the active traces; return δ."""
-        a_count = self.num_actions
-        flat = state * a_count + action
-        if terminated:
-            target = reward
-        else:
-            base = next_state * a_count
-            target = reward + self.gamma * max(self._flat[base:base + a_count].tolist())
-        delta = target - float(self._flat[flat])
+        flat, delta = self._td_error(state, action, reward, next_state, terminated)
         pos = self._pos.get(flat)
         if pos is None:
             pos = self._n
@@ -259,6 +252,13 @@ class QLambdaTable:
                         terminated: bool) -> float:
         """Plain one-step Q-learning, traces untouched: TDRL's off-policy update of the
         other subgoals' tables with the same transition (TDRL_SPEC §9)."""
+        flat, delta = self._td_error(state, action, reward, next_state, terminated)
+        self._flat[flat] += self.alpha * delta
+        return delta
+
+    def _td_error(self, state: int, action: int, reward: float, next_state: int,
+                  terminated: bool) -> tuple[int, float]:
+        """(flat index of (s, a), δ = r + γ·max_b Q(s', b) − Q(s, a)); terminal value 0."""
         a_count = self.num_actions
         flat = state * a_count + action
         if terminated:
@@ -266,9 +266,7 @@ class QLambdaTable:
         else:
             base = next_state * a_count
             target = reward + self.gamma * max(self._flat[base:base + a_count].tolist())
-        delta = target - float(self._flat[flat])
-        self._flat[flat] += self.alpha * delta
-        return delta
+        return flat, target - float(self._flat[flat])
 
 
 # --------------------------------------------------------------------------- agent
