@@ -19,7 +19,9 @@ COMMAND_MODULES = (
     "tdrl_mj.bench",
     "tdrl_mj.experiments.cli_run",
     "tdrl_mj.agents.tdrl.cli_priors",
+    "tdrl_mj.render.cli_video",
     "tdrl_mj.demo",
+    "tdrl_mj.experiments.reproduce",
 )
 
 

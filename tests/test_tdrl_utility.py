@@ -292,3 +292,19 @@ def test_achievability_last_bin_and_round_trip() -> None:
     assert len(R_EDGES) - 1 == ach.nr
     small = ach.normalized(0.5)
     assert small._hist["gold"].sum() == pytest.approx(0.5)
+
+
+def test_h_star_geometric_mixes_in_log_space() -> None:
+    assert h_star(2.0, None, 0.9, "geometric") == 2.0
+    assert h_star(4.0, 1.0, 0.5, "geometric") == pytest.approx(2.0)
+    assert h_star(4.0, 0.5, 1.0, "geometric") == pytest.approx(0.5)
+    assert h_star(4.0, 0.0, 0.25, "geometric") == pytest.approx(3.0)  # H⁺ = 0: linear
+
+
+def test_confidence_normalized_reaches_one_on_exact_repetition() -> None:
+    conf = Confidence(beta=0.0, window_factor=4.0, normalize=True)
+    for _ in range(4):
+        for s in range(3):
+            conf.step(s, 0)
+    conf.end_episode(True, 3)
+    assert conf.raw == pytest.approx(1.0)

@@ -3,6 +3,10 @@
     tdrl-mj run --method ql --families M9,M10 --runs 30 --episodes 50 --out runs/ql \\
                 --workers 8 [--executor ray --ray-address auto]
 
+With ``--video-every N`` episodes 0, N, 2N, ... of every run are also filmed (fast preset,
+top camera) into ``OUT/videos/<method>/<task_id>_ep<k>.mp4``; filming only reads the
+simulation, so the records are bitwise those of the same sweep without videos.
+
 Re-running the same command resumes: finished runs are skipped. Bad input (an unknown
 method, family, backend or executor, a count that is not a positive integer, an output
 directory holding another sweep) is one line on stderr and exit status 2. Numbers are parsed
@@ -57,6 +61,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default=DEFAULTS["size"], help="map side in cells (default: 17)")
     p.add_argument("--priors", default=None,
                    help="TDRL prior directory (from train-priors); default: the shipped set")
+    p.add_argument("--video-every", default=None,
+                   help="film episodes 0, N, 2N, ... of every run into OUT/videos/ "
+                        "(default: no videos)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_command)
 
@@ -150,6 +157,55 @@ def _executor(args: argparse.Namespace, workers: int) -> Any:
     return make_executor(args.executor, workers=workers, address=args.ray_address)
 
 
+def execute_run_filmed(item: tuple[Any, Any]) -> dict[str, Any]:
+    """`sweep.execute_run` with the run's episodes filmed: ``item`` is (SweepVideos,
+    RunSpec). Same arguments to `run_task`, plus the recorders, so the same record."""
+    from tdrl_mj.experiments.runner import run_task
+
+    videos, spec = item
+    record = run_task(spec.task, spec.method, episodes=spec.episodes, backend=spec.backend,
+                      seed=spec.agent_seed, max_primitives=spec.max_primitives,
+                      agent_kwargs=spec.agent_kwargs, size=spec.size,
+                      run_index=spec.run_index,
+                      recorders=videos.for_run(spec.method, spec.task.id))
+    return record.to_dict()
+
+
+class FilmingExecutor:
+    """An executor that runs the sweep's `execute_run` as `execute_run_filmed`.
+
+    The sweep (and its store) stay as they are: videos are not part of a sweep's config,
+    since they do not change a single record. Each item sent to a worker carries the small,
+    picklable `SweepVideos`, so this works with local processes and Ray alike.
+    """
+
+    def __init__(self, inner: Any, videos: Any) -> None:
+        self.inner, self.videos = inner, videos
+
+    def imap(self, fn: Any, items: Any) -> Any:
+        from tdrl_mj.experiments.sweep import execute_run
+
+        if fn is not execute_run:
+            yield from self.inner.imap(fn, items)
+            return
+        for (_, spec), record in self.inner.imap(execute_run_filmed,
+                                                 [(self.videos, s) for s in items]):
+            yield spec, record
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def _videos(args: argparse.Namespace, out: Path) -> Any:
+    """`SweepVideos` for ``--video-every`` (None without it)."""
+    if getattr(args, "video_every", None) is None:
+        return None
+    every = _count(args, "video_every")
+    from tdrl_mj.render.video import SweepVideos
+
+    return SweepVideos(str(out / "videos"), every)
+
+
 def default_out(config: Any) -> Path:
     """runs/<methods>_<families>_s<seed> (git-ignored), when --out is not given."""
     fams = "-".join(config.families)
@@ -173,8 +229,11 @@ def run_command(args: argparse.Namespace) -> int:
 
     config = build_config(args)
     workers = _count(args, "workers")
-    executor = _executor(args, workers)
     out = Path(args.out) if args.out else default_out(config)
+    videos = _videos(args, out)
+    executor = _executor(args, workers)
+    if videos is not None:
+        executor = FilmingExecutor(executor, videos)
     try:
         _check_tasks(config)
     except ValueError as exc:  # LayoutError and generation errors are ValueErrors

@@ -13,13 +13,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, is_dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from tdrl_mj.agents.base import Agent, Observation, TaskInfo
 from tdrl_mj.agents.registry import make_agent, method_spec
-from tdrl_mj.envs.backends import World, make_world
+from tdrl_mj.envs.backends import StepResult, World, make_world
 from tdrl_mj.envs.reward import reward
 from tdrl_mj.experiments.tasks import DEFAULT_SIZE, Task
 from tdrl_mj.world.actions import NUM_ACTIONS
@@ -159,14 +159,40 @@ def observer(world: World, agent: Agent) -> Callable[[Cell], Observation]:
     return observe
 
 
+# --------------------------------------------------------------------------- recording
+class EpisodeRecorder(Protocol):
+    """Watches one episode for a video (`tdrl_mj.render.recorder`). It reads the world and
+    the agent and never changes them, so a recorded episode is the unrecorded one."""
+
+    def begin_episode(self, world: World) -> None:
+        """The world has just been reset to the episode's start."""
+
+    def before_primitive(self, agent: Agent, primitives: int, return_: float) -> None:
+        """The agent has chosen; `primitives` are done so far, earning `return_`."""
+
+    def after_primitive(self, action: int, outcome: StepResult) -> bool:
+        """The primitive is done; True asks to end the episode here (a video's time cap)."""
+        ...
+
+    def end_episode(self, record: EpisodeRecord) -> None:
+        """The episode is over (also called when the recorder ended it)."""
+
+
+RecorderFactory = Callable[[int], "EpisodeRecorder | None"]
+"""Episode index (0-based, within the run) → its recorder, or None to leave it unfilmed.
+A factory with a ``close()`` has it called once the run's record is made."""
+
+
 # --------------------------------------------------------------------------- episodes
 def run_episode(world: World, agent: Agent, *, max_primitives: int, optimal: int | None = None,
                 start: Cell | None = None,
-                observe_fn: Callable[[Cell], Observation] | None = None) -> EpisodeRecord:
+                observe_fn: Callable[[Cell], Observation] | None = None,
+                recorder: EpisodeRecorder | None = None) -> EpisodeRecord:
     """One episode from `start` (the layout's start by default) until the grab or the cap.
 
     `optimal` (BFS moves + grab) is computed when not given; `run_task` passes it once per
-    run, since it does not change between episodes.
+    run, since it does not change between episodes. A `recorder` films the episode; it can
+    end it early (only the `video` command asks that), otherwise nothing changes.
     """
     if max_primitives <= 0:
         raise ValueError(f"max_primitives must be positive, got {max_primitives}")
@@ -178,10 +204,14 @@ def run_episode(world: World, agent: Agent, *, max_primitives: int, optimal: int
     step_reward, gold_reward = reward(False), reward(True)
     began = time.perf_counter()
     obs = make_obs(world.reset(start))
+    if recorder is not None:
+        recorder.begin_episode(world)
     agent.begin_episode(obs)
     total, steps, success = 0.0, 0, False
     while steps < max_primitives:
         action = act(obs)
+        if recorder is not None:
+            recorder.before_primitive(agent, steps, total)
         outcome = step(action)
         steps += 1
         grabbed = outcome.grabbed
@@ -189,21 +219,30 @@ def run_episode(world: World, agent: Agent, *, max_primitives: int, optimal: int
         total += r
         obs = make_obs(outcome.cell)
         learn(action, r, obs, grabbed)
+        stop = recorder is not None and recorder.after_primitive(action, outcome)
         if grabbed:
             success = True
             break
+        if stop:
+            break
     log = agent.end_episode()
-    return EpisodeRecord(primitives=steps, success=success, return_=total, optimal=optimal,
-                         ratio=steps / optimal, wall_time=time.perf_counter() - began, log=log)
+    record = EpisodeRecord(primitives=steps, success=success, return_=total, optimal=optimal,
+                           ratio=steps / optimal, wall_time=time.perf_counter() - began,
+                           log=log)
+    if recorder is not None:
+        recorder.end_episode(record)
+    return record
 
 
 def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", seed: int,
              max_primitives: int = DEFAULT_MAX_PRIMITIVES,
              agent_kwargs: dict[str, Any] | None = None, size: int = DEFAULT_SIZE,
              run_index: int | None = None, backend_options: dict[str, Any] | None = None,
-             on_episode: Callable[[EpisodeRecord], None] | None = None) -> RunRecord:
+             on_episode: Callable[[EpisodeRecord], None] | None = None,
+             recorders: RecorderFactory | None = None) -> RunRecord:
     """`episodes` episodes of a fresh `method` agent on `task`; the agent's RNG is seeded
-    with `seed` (paired across methods by `make_tasks`)."""
+    with `seed` (paired across methods by `make_tasks`). `recorders(k)` may film episode k
+    (`--video-every`); the record is the same with or without them."""
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
     spec = method_spec(method)
@@ -216,23 +255,27 @@ def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", s
     optimal = optimal_primitives(layout)
     make_obs = observer(world, agent)
     records = []
-    for _ in range(episodes):
+    for k in range(episodes):
         record = run_episode(world, agent, max_primitives=max_primitives, optimal=optimal,
-                             observe_fn=make_obs)
+                             observe_fn=make_obs,
+                             recorder=recorders(k) if recorders is not None else None)
         records.append(record)
         if on_episode is not None:
             on_episode(record)
     config = getattr(agent, "config", None)
     agent_config = asdict(config) if is_dataclass(config) else dict(agent_kwargs or {})
     _close(world)
-    return RunRecord(method=method, task=task, agent_seed=int(seed), backend=backend,
-                     max_primitives=max_primitives, optimal=optimal, episodes=records,
-                     agent_config=agent_config, wall_time=time.perf_counter() - began,
-                     run_index=run_index)
+    run = RunRecord(method=method, task=task, agent_seed=int(seed), backend=backend,
+                    max_primitives=max_primitives, optimal=optimal, episodes=records,
+                    agent_config=agent_config, wall_time=time.perf_counter() - began,
+                    run_index=run_index)
+    _close(recorders)  # videos are rendered now, outside the run's own timing
+    return run
 
 
-def _close(world: World) -> None:
-    """Release a backend's resources (the physics may hold a model and renderer)."""
-    close = getattr(world, "close", None)
+def _close(resource: Any) -> None:
+    """Release a backend's resources (the physics may hold a model and renderer), or
+    finish a recorder factory (which renders its videos then)."""
+    close = getattr(resource, "close", None)
     if callable(close):
         close()

@@ -8,6 +8,7 @@ render later without slowing learning.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,16 @@ from tdrl_mj.render.gl import ensure_headless_default, make_renderer
 ensure_headless_default()
 
 import mujoco  # noqa: E402  (MUJOCO_GL must be set first)
+
+from tdrl_mj.render.recorder import GridPose  # noqa: E402
+
+OVERLAY_STACKS = 2
+"""`vis.quality.numstacks` of a renderer's own model (see `SceneRenderer`)."""
+HELD_FINGERS = 0.026
+"""Finger qpos, m, where the 4 cm gold stops them (`SimConfig.finger_closed`)."""
+
+Overlay = Callable[[mujoco.MjvScene, mujoco.MjData], None]
+"""Appends decoration geoms for a state to the scene (see `tdrl_mj.render.overlay`)."""
 
 
 @dataclass(frozen=True)
@@ -28,8 +39,11 @@ class RenderPreset:
 
 
 PRESETS = {
-    "fast": RenderPreset(shadows=False, offsamples=0),    # ~480 fps at 320x240 on llvmpipe
-    "pretty": RenderPreset(shadows=True, offsamples=4),   # ~30 fps at 320x240 on llvmpipe
+    # 320x240 on 2-core llvmpipe (`tdrl-mj bench render`): fast ~400-650 fps, pretty ~150-250.
+    "fast": RenderPreset(shadows=False, offsamples=0),
+    # 4x multisampling, and shadow maps for lights that cast them (the arena's sun does not:
+    # its shadow maps showed acne, see `tdrl_mj.sim.mjcf`).
+    "pretty": RenderPreset(shadows=True, offsamples=4),
 }
 
 
@@ -43,8 +57,14 @@ class SceneRenderer:
         from tdrl_mj.sim.physics import Physics
 
         self.layout = layout
+        owned = physics is None
         self.physics = physics if physics is not None else Physics(layout, config)
         model = self.physics.model
+        if owned:  # nothing steps this model: let mj_forward evaluate the rangefinders too
+            model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+            # The scene has no round geoms; the overlay discs are cylinders, whose default
+            # 16 stacks make ~2,700 lit triangles each (~100 µs on llvmpipe) for a flat disc.
+            model.vis.quality.numstacks = OVERLAY_STACKS
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             raise ValueError(f"render size {width}x{height} exceeds the offscreen buffer "
                              f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} "
@@ -54,18 +74,39 @@ class SceneRenderer:
         self.camera = camera
         self._renderer = make_renderer(model, height, width)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.preset.shadows)
+        # MuJoCo's own rangefinder lines would appear whenever the sensors are on; the
+        # overlays draw the rays when asked, so a bare frame stays bare.
+        self._option = mujoco.MjvOption()
+        self._option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = 0
         self._scratch = mujoco.MjData(model)
+        self._pose_base: dict[tuple, np.ndarray] = {}
 
-    def render_qpos(self, qpos: np.ndarray) -> np.ndarray:
+    @property
+    def width(self) -> int:
+        return self._renderer.width
+
+    @property
+    def height(self) -> int:
+        return self._renderer.height
+
+    def render_qpos(self, qpos: np.ndarray, overlay: Overlay | None = None) -> np.ndarray:
         """A frame of the scene with the given generalized positions (kinematics only)."""
         self._scratch.qpos[:] = qpos
         mujoco.mj_forward(self.physics.model, self._scratch)
-        return self.render_data(self._scratch)
+        return self.render_data(self._scratch, overlay)
 
-    def render_data(self, data) -> np.ndarray:
-        self._renderer.update_scene(data, camera=self.camera)
+    def render_data(self, data, overlay: Overlay | None = None) -> np.ndarray:
+        """A frame of `data` as it is (its kinematics must be current), overlays on top."""
+        self._renderer.update_scene(data, camera=self.camera, scene_option=self._option)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.preset.shadows)
-        return self._renderer.render().copy()
+        if overlay is not None:
+            overlay(self._renderer.scene, data)
+        return self._renderer.render()
+
+    @property
+    def scratch(self) -> mujoco.MjData:
+        """The data `render_qpos` draws (its state is the last frame's)."""
+        return self._scratch
 
     def render_world(self, world) -> np.ndarray:
         """A frame of a `World`'s current state, whichever backend it is."""
@@ -78,6 +119,26 @@ class SceneRenderer:
         """qpos that puts the base on `cell` and the gold on `gold` (the grid's state)."""
         self.physics.set_task(cell, gold)
         return self.physics.data.qpos.copy()
+
+    def pose_qpos(self, pose: GridPose, gold, start) -> np.ndarray:
+        """qpos of a grid-recording pose: the base between cell centres, lift and fingers
+        at their fraction of travel, the gold carried by the lift when held."""
+        key = (tuple(gold), tuple(start))
+        base = self._pose_base.get(key)
+        if base is None:
+            base = self._pose_base[key] = self.grid_qpos(start, gold)
+        ids, cfg, s = self.physics.ids, self.physics.config, self.physics.cell_size
+        qpos = base.copy()
+        qpos[ids.base_q] = (pose.col + 0.5) * s
+        qpos[ids.base_q + 1] = (self.physics.rows - pose.row - 0.5) * s
+        lift = pose.lift * cfg.lift_down
+        qpos[ids.lift_q] = lift
+        fingers = pose.grip * (HELD_FINGERS if pose.holding else cfg.finger_closed)
+        qpos[list(ids.finger_q)] = fingers
+        if pose.holding:
+            qpos[ids.gold_q:ids.gold_q + 2] = qpos[ids.base_q:ids.base_q + 2]
+            qpos[ids.gold_q + 2] = cfg.gold_half_size + lift - cfg.lift_down
+        return qpos
 
     def close(self) -> None:
         self._renderer.close()

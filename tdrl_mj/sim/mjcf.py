@@ -194,6 +194,17 @@ def _attach_robot(spec: mujoco.MjSpec) -> None:
         sensor.objname, sensor.refname = _strip(sensor.objname), _strip(sensor.refname)
 
 
+ROBOT_FRAME_RGBA = (0.8, 0.18, 0.15, 1.0)
+"""Colour of the robot's frame (posts and top plate): robot.xml's slate blue is the walls'
+colour, which hides the robot in a top-down view. Visual only."""
+
+
+def _colour_robot(spec: mujoco.MjSpec) -> None:
+    """Paint the frame geoms so the robot stands out from the walls (rgba: no physics)."""
+    for name in ("plate", "post_ne", "post_nw", "post_se", "post_sw"):
+        spec.geom(name).rgba = list(ROBOT_FRAME_RGBA)
+
+
 def _set_servo(act: mujoco.MjsActuator, kp: float, damping_ratio: float, slew: float,
                force: float) -> None:
     """Override a robot.xml pid servo's gains from the config (pid: bias = [0, -kp, ratio])."""
@@ -235,13 +246,44 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
         spec.add_material(name=name, rgba=rgba, specular=0.15, shininess=0.2)
 
 
+FLOOR_GRID = 1.0
+"""Grid spacing of the floor plane, m: a rendering-only size (collisions use the plane's
+normal). MuJoCo draws a plane as a grid of quads lit per vertex; at 0.05 m a 10 m floor is
+11,000 quads, ~5 ms a frame on llvmpipe, while under directional lights big quads look
+the same."""
+
+
+def _top_camera_height(shape: tuple[int, int], config: SimConfig) -> float:
+    """Height at which the whole map (plus a half-cell margin) fits both fields of view."""
+    rows, cols = shape
+    s = config.cell_size
+    half_v = math.tan(math.radians(config.top_camera_fovy) / 2)
+    aspect = config.offwidth / config.offheight
+    return max((0.5 * rows * s + 0.5 * s) / half_v,
+               (0.5 * cols * s + 0.5 * s) / (half_v * aspect)) + config.wall_height
+
+
+def _floor_half_size(shape: tuple[int, int], config: SimConfig) -> tuple[float, float]:
+    """Half extents of the drawn floor: the map plus 1 m, and at least what the top camera
+    sees (else a wide frame shows black bars beside the map). Rendering only: a plane
+    collides as an infinite plane whatever its size."""
+    rows, cols = shape
+    s = config.cell_size
+    reach = _top_camera_height(shape, config) * math.tan(
+        math.radians(config.top_camera_fovy) / 2)
+    aspect = max(1.0, config.offwidth / config.offheight)
+    return (max(0.5 * cols * s + 1.0, reach * aspect + 0.5),
+            max(0.5 * rows * s + 1.0, reach + 0.5))
+
+
 def _add_floor_and_walls(spec: mujoco.MjSpec, walls: np.ndarray, config: SimConfig) -> None:
     rows, cols = walls.shape
     s, h = config.cell_size, config.wall_height
     world = spec.worldbody
+    half_x, half_y = _floor_half_size(walls.shape, config)
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, group=FLOOR_GROUP,
                    pos=[0.5 * cols * s, 0.5 * rows * s, 0.0],
-                   size=[0.5 * cols * s + 1.0, 0.5 * rows * s + 1.0, 0.05],
+                   size=[half_x, half_y, FLOOR_GRID],
                    contype=BIT_FLOOR, conaffinity=BIT_GOLD, material="floor")
     for i, box in enumerate(make_wall_boxes(walls)):
         (cx, cy), (hx, hy) = box_geometry(box, rows, s)
@@ -271,10 +313,7 @@ def _add_lights_and_camera(spec: mujoco.MjSpec, shape: tuple[int, int],
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.3, 0.3, 0.3]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
-    # Height at which the whole map (plus a half-cell margin) fits both fields of view.
-    half_v = math.tan(math.radians(config.top_camera_fovy) / 2)
-    aspect = config.offwidth / config.offheight
-    height = max((cy + 0.5 * s) / half_v, (cx + 0.5 * s) / (half_v * aspect)) + config.wall_height
+    height = _top_camera_height(shape, config)
     world.add_camera(name="top", pos=[cx, cy, height], quat=[1.0, 0.0, 0.0, 0.0],
                      fovy=config.top_camera_fovy)
 
@@ -288,6 +327,7 @@ def build_spec(layout: Layout, config: SimConfig | None = None) -> mujoco.MjSpec
     _add_floor_and_walls(spec, layout.walls, config)
     _add_lights_and_camera(spec, layout.shape, config)
     _attach_robot(spec)
+    _colour_robot(spec)
     _configure_robot(spec, config)
     _add_gold(spec, cell_center_xy(layout.gold, layout.shape[0], config.cell_size), config)
     return spec

@@ -15,7 +15,7 @@ next one starts from a valid world.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import mujoco
 import numpy as np
@@ -43,23 +43,44 @@ class PrimitiveOutcome:
     """Simulated duration of the primitive, seconds (``physics_steps * timestep``)."""
 
 
-class _Run:
-    """Steps the physics in C batches within a step budget, tracking steps and peak force."""
+class StepRecorder(Protocol):
+    """Watches the physics step by step (videos); it reads the data and never writes it."""
 
-    def __init__(self, physics: Physics, budget: int) -> None:
+    next_time: float
+    """Sim time at which `capture` wants to be called next (inf: never again)."""
+
+    def capture(self, data: mujoco.MjData) -> None:
+        """Called after the first step whose time reaches `next_time`."""
+        ...
+
+
+class _Run:
+    """Steps the physics in C batches within a step budget, tracking steps and peak force.
+
+    With a `recorder`, each batch is stepped one `mj_step` at a time so that frames land on
+    their sim times. The controller acts only between batches, so the states are bitwise
+    those of the batched run (``mj_step(nstep=n)`` is n single steps in C).
+    """
+
+    def __init__(self, physics: Physics, budget: int,
+                 recorder: StepRecorder | None = None) -> None:
         self.model, self.data = physics.model, physics.data
         self.batch = physics.config.batch_steps
         self.elliptic = physics.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         self.remaining = budget
         self.steps = 0
         self.peak_force = 0.0
+        self.recorder = recorder
 
     def step(self) -> bool:
         """One batch; False (and no step) once the budget is spent."""
         n = min(self.batch, self.remaining)
         if n <= 0:
             return False
-        mujoco.mj_step(self.model, self.data, nstep=n)
+        if self.recorder is None:
+            mujoco.mj_step(self.model, self.data, nstep=n)
+        else:
+            _step_recorded(self.model, self.data, n, self.recorder)
         self.steps += n
         self.remaining -= n
         if self.data.ncon:
@@ -80,13 +101,24 @@ class _Run:
         return peak
 
 
+def _step_recorded(model: mujoco.MjModel, data: mujoco.MjData, n: int,
+                   recorder: StepRecorder) -> None:
+    """`n` single steps, calling the recorder whenever sim time reaches its next frame."""
+    for _ in range(n):
+        mujoco.mj_step(model, data)
+        if data.time >= recorder.next_time:
+            recorder.capture(data)
+
+
 def execute(physics: Physics, action: Action | int,
-            rng: np.random.Generator | None = None) -> PrimitiveOutcome:
+            rng: np.random.Generator | None = None,
+            recorder: StepRecorder | None = None) -> PrimitiveOutcome:
     """Run one primitive to completion and report its outcome.
 
     `rng` drives the optional actuator noise (`SimConfig.actuator_noise_std`); it is never
     drawn from when the noise is 0, and a positive noise without an `rng` is an error (no
-    hidden global RNG).
+    hidden global RNG). `recorder` (videos) sees the state after every step; the outcome
+    and the final state are the same with or without it.
     """
     action = Action(action)
     cfg = physics.config
@@ -94,11 +126,11 @@ def execute(physics: Physics, action: Action | int,
         raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
     noise = rng if cfg.actuator_noise_std > 0 else None
     if action is Action.GRAB:
-        run = _Run(physics, cfg.grab_budget_steps)
+        run = _Run(physics, cfg.grab_budget_steps, recorder)
         grabbed = _grab(physics, run)
         blocked = False
     else:
-        run = _Run(physics, cfg.move_budget_steps)
+        run = _Run(physics, cfg.move_budget_steps, recorder)
         blocked = not _move(physics, run, action, noise)
         grabbed = False
     cell = physics.base_cell()

@@ -18,7 +18,7 @@ import numpy as np
 
 from tdrl_mj.sim.mjcf import SimConfig
 from tdrl_mj.sim.physics import Physics, SimulationError
-from tdrl_mj.sim.primitives import PrimitiveOutcome, execute
+from tdrl_mj.sim.primitives import PrimitiveOutcome, StepRecorder, execute
 from tdrl_mj.sim.sensors import SubgoalSensor
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, feature_vector, max_distance
@@ -56,6 +56,8 @@ class PhysicsWorld:
         self.layout = layout
         self.set_task(layout)
         self.last_outcome: PrimitiveOutcome | None = None
+        self.recorder: StepRecorder | None = None
+        """Sees every physics step of the next primitives (videos); None: batched stepping."""
 
     # ----------------------------------------------------------------- task
     def set_task(self, layout: Layout) -> None:
@@ -96,7 +98,7 @@ class PhysicsWorld:
         if not 0 <= int(action) < NUM_ACTIONS:
             raise ValueError(f"action {action!r} outside Discrete({NUM_ACTIONS})")
         try:
-            outcome = execute(self.physics, Action(int(action)), self.rng)
+            outcome = execute(self.physics, Action(int(action)), self.rng, self.recorder)
         except SimulationError as exc:
             raise SimulationError(f"{self.layout.label} task start={self.physics.start} "
                                   f"gold={self.layout.gold} primitive {Action(int(action)).name}"

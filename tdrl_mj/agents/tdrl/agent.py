@@ -133,6 +133,20 @@ class Pursuit:
     """Instances visible when the pursuit was chosen: they were weighed then, so only
     newly encountered ones may trigger a switch."""
     length: int = 0
+    origin: frozenset[str] = frozenset()
+    """Instances at the cell the pursuit began on (`search_success='reach_new'`)."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """What the agent pursues now, as a video overlay shows it."""
+
+    key: str
+    """Table key: 'gold', 'door:5', 'search:corner', ..."""
+    cell: tuple[int, int] | None
+    """The instance's (row, col); None for a search (no instance in sight)."""
+    h_star: float
+    """H* of the subgoal at the decision that chose it."""
 
 
 class TDRLAgent:
@@ -191,7 +205,7 @@ class TDRLAgent:
             self._num_cells)
         self._gold_cell: int | None = self._oracle_gold()
         self._invfreq = InvFreq(cfg.f1, cfg.f2)
-        self._conf = Confidence(cfg.beta, cfg.window_factor)
+        self._conf = Confidence(cfg.beta, cfg.window_factor, cfg.conf_normalize)
         self._ach = priors.achievability.copy()
         self._std = RunningStd()
         self._rel = RelDiscr()
@@ -387,6 +401,10 @@ class TDRLAgent:
             self._success = True
         self._reached |= view.here_keys
         reached = self._reaches(pursuit.key, view, terminated)
+        if (reached and pursuit.search_kind is not None and pursuit.origin
+                and self.config.search_success == "reach_new"
+                and view.here_keys <= pursuit.origin):
+            reached = False  # back on the instance the search left: not a find
         self._learn(pursuit.key, prev, view, action, reached, terminated)
         self._s, self._cur_view = s2, view
         if terminated:
@@ -452,25 +470,41 @@ class TDRLAgent:
         return out
 
     def _h_plus(self, s: int, cand: Candidate) -> float | None:
-        if cand.search or self._gold_cell is None or not (
+        if self._gold_cell is None or not (
                 self._conf.goal_reached or self.config.oracle_distances):
             return None
-        return h_plus(self._graph, s, cand.cell, self._gold_cell, self.config.p_online,
-                      g_is_goal=cand.key == GOLD)
+        if cand.search:
+            if cand.key != GOLD and self.config.h_plus_unexperienced == "zero" \
+                    and math.isfinite(self._graph.distances_to(self._gold_cell)[s]):
+                return 0.0  # no instance in sight, so no experienced path through one
+            if cand.key != GOLD:
+                return None
+        hp = h_plus(self._graph, s, cand.cell, self._gold_cell, self.config.p_online,
+                    g_is_goal=cand.key == GOLD)
+        if hp is None and self.config.h_plus_unexperienced == "zero" and math.isfinite(
+                self._graph.distances_to(self._gold_cell)[s]):
+            return 0.0  # G is known reachable from s, but never via g: eq. (1) with D = ∞
+        return hp
 
     def score(self, view: CellView, cand: Candidate, *, record: bool = False
               ) -> tuple[float, float]:
         """(H*·InvFreq·A, H*·A) of a candidate at `view`."""
         hp = self._h_plus(view.index, cand)
-        hs = h_star(cand.h_minus, hp, self._conf.conf)
+        conf = self._conf.conf
+        hs = h_star(cand.h_minus, hp, conf, self.config.h_star_form)
         a = self._ach.static(cand.ach_kind, cand.d0)
+        if self.config.achievability_fade and conf > 0.0:
+            a = a ** (1.0 - conf)
         if record and not cand.search:
             self._rel.add(cand.h_minus, hp)
             if self.config.std_source == "h_star":
                 self._std.add(cand.key, hs)
             elif hp is not None:
                 self._std.add(cand.key, hp)
-        return hs * self._invfreq.value(cand.key) * a, hs * a
+        inv = self._invfreq.value(cand.key)
+        if self.config.invfreq_fade and conf > 0.0:
+            inv = inv ** (1.0 - conf)
+        return hs * inv * a, hs * a
 
     def _decide(self, view: CellView) -> None:
         """pick_next_subgoal: score the candidates, sample one, start its pursuit."""
@@ -491,7 +525,7 @@ class TDRLAgent:
         seen0 = frozenset(c.key for c in cands if not c.search)
         self._pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
                                 cand.kind if cand.search else None, scored[choice][1], std,
-                                cand.d0, seen0)
+                                cand.d0, seen0, origin=view.here_keys)
         table = self._table(cand.key)
         self._ensure_row(cand.key, table, view)
         table.reset_traces()
@@ -552,6 +586,17 @@ class TDRLAgent:
     @property
     def achievability(self) -> Achievability:
         return self._ach
+
+    @property
+    def current_target(self) -> Target | None:
+        """The subgoal being pursued and its H* when it was chosen (for video overlays);
+        None outside a pursuit. A pure read: A of the pursuit's kind and D0 bin only changes
+        when a pursuit ends, so value0 / A is the H* of the decision."""
+        p = getattr(self, "_pursuit", None)
+        if p is None:
+            return None
+        cell = None if p.target is None else (p.target // self._cols, p.target % self._cols)
+        return Target(p.key, cell, p.value0 / self._ach.static(p.ach_kind, p.d0))
 
     def view(self, obs: Observation) -> CellView:
         """The agent's derived view of a cell (priors evaluated; for analysis and figures)."""

@@ -18,8 +18,10 @@ from collections.abc import Hashable
 class Confidence:
     """The moving window of (s, a) pairs and the per-episode momentum."""
 
-    def __init__(self, beta: float = 0.8, window_factor: float = 4.0) -> None:
+    def __init__(self, beta: float = 0.8, window_factor: float = 4.0,
+                 normalize: bool = False) -> None:
         self.beta, self.window_factor = beta, window_factor
+        self.normalize = normalize
         self.conf = 0.0
         self.raw = 0.0
         self.best_length: int | None = None
@@ -55,9 +57,13 @@ class Confidence:
                 del self._counts[old]
 
     def raw_confidence(self) -> float:
-        """1 − unique/steps over the current window (0 for an empty window)."""
+        """1 − unique/steps over the current window (0 for an empty window); with `normalize`,
+        divided by its maximum 1 − 1/window_factor (repeating the best path exactly → 1)."""
         steps = len(self._window)
-        return 1.0 - len(self._counts) / steps if steps else 0.0
+        raw = 1.0 - len(self._counts) / steps if steps else 0.0
+        if self.normalize and self.window_factor > 1.0:
+            raw = min(1.0, raw / (1.0 - 1.0 / self.window_factor))
+        return raw
 
     def end_episode(self, success: bool, length: int) -> float:
         """Fold the episode into Conf (momentum β); returns the new Conf."""
@@ -72,10 +78,15 @@ class Confidence:
         return self.conf
 
 
-def h_star(h_minus: float, h_plus: float | None, conf: float) -> float:
-    """H* = Conf·H⁺ + (1 − Conf)·H⁻, or H⁻ where no H⁺ exists yet."""
+def h_star(h_minus: float, h_plus: float | None, conf: float, form: str = "linear") -> float:
+    """H* = Conf·H⁺ + (1 − Conf)·H⁻ ('linear', the spec), or H⁺^Conf · H⁻^(1 − Conf)
+    ('geometric', the same mix in log space); H⁻ where no H⁺ exists yet."""
     if h_plus is None:
         return h_minus
+    if form == "geometric":
+        if h_plus <= 0.0 or h_minus <= 0.0:
+            return conf * h_plus + (1.0 - conf) * h_minus if conf < 1.0 else h_plus
+        return math.exp(conf * math.log(h_plus) + (1.0 - conf) * math.log(h_minus))
     return conf * h_plus + (1.0 - conf) * h_minus
 
 

@@ -2,6 +2,14 @@
 
 The action level shares `QLambdaConfig` with the flat baseline (TDRL_SPEC §11: every method
 uses the same Boltzmann schedule, λ and α); everything else is the subgoal level's.
+
+Options `conf_normalize`, `h_star_form`, `h_plus_unexperienced`, `achievability_fade`,
+`invfreq_fade` and `search_success='reach_new'` are departures kept OFF by default: on the
+training families (M1–M8, 16 paired runs × 30 episodes, base seed 7) no combination of them
+tried so far lifted the fraction of runs reaching near-optimal above 0 (median ratio at
+episode 30 ≈ 4.3–4.5 vs ≈ 5.2 for the defaults). Each addresses a cause measured with
+per-decision logs (see the field); the plateau has further causes (the gold's low InvFreq
+and A, corner priors H⁻ ≈ 2.5–3.5).
 """
 
 from __future__ import annotations
@@ -12,6 +20,7 @@ from typing import Any
 from tdrl_mj.agents.qlearning import QLambdaConfig
 
 COMMITMENT_MODES = ("commit", "decide")
+H_STAR_FORMS = ("linear", "geometric")
 STD_SOURCES = ("h_star", "h_plus")
 
 
@@ -46,6 +55,34 @@ class TDRLConfig:
     """Confidence momentum per episode: Conf ← β·Conf + (1 − β)·raw (eq. 4)."""
     window_factor: float = 4.0
     """Confidence window W = window_factor × the best path length so far, in primitives."""
+    conf_normalize: bool = False
+    """Divide the raw confidence by its maximum 1 − 1/window_factor (a departure; False is
+    the spec's form). With W = 4 × the best path, even repeating the best path exactly gives
+    raw = 0.75, so Conf can never pass 0.75 and H⁻ keeps a weight ≥ 0.25 in H* for good."""
+    h_star_form: str = "linear"
+    """'linear': the spec's H* = Conf·H⁺ + (1 − Conf)·H⁻. 'geometric' (a departure):
+    H* = H⁺^Conf · H⁻^(1 − Conf), the same mix in log space, where the subgoal choice works
+    (Boltzmann over log score). H⁻ (p = 2, above 1 for most corners) and H⁺ (p = 1, never
+    above 1) live on different scales, and the linear mix lets a prior of H⁻ ≈ 2.7 outweigh
+    a measured detour (H⁺ < 1) until Conf is nearly 1."""
+    h_plus_unexperienced: str = "h_minus"
+    """An instance with no experienced path s → g → G while G is known reachable from s:
+    'h_minus' (the spec: H* = H⁻, no H⁺ value) or 'zero' (a departure: H⁺ = 0, what
+    eq. (1) gives for an infinite D1 or D2, so H* = (1 − Conf)·H⁻). With 'h_minus' such an
+    instance keeps its full prior (≈ 2.7 for a corner) however confident the agent is.
+    'zero' also applies to the type-level "search for type i" entries (other than the
+    gold's), which have no instance and so no H⁺ by the spec."""
+    achievability_fade: bool = False
+    """Score with A^(1 − Conf) instead of A (a departure; False is the spec's product).
+    Early pursuits of the gold are mostly cut short by switches, so its static A falls to
+    ≈ 0.2 and a confident agent that knows the way (H⁺ = 1) still rates the final goal
+    below a detour corner with A ≈ 1 (measured on M1 runs)."""
+    invfreq_fade: bool = False
+    """Score with InvFreq^(1 − Conf) instead of InvFreq (a departure; False is the spec's
+    product): the thesis has visitation frequency dominate "at the beginning" and H⁺ later;
+    at full weight it keeps pushing a confident agent off the path it knows. Measured
+    harmful as it stands: without InvFreq nothing stops a confident agent circling two
+    corners 3 cells apart (20,000-primitive episodes, Conf → 1 because loops repeat)."""
     k_std: float = 1.5
     """Commitment margin of eq. (5), in standard deviations of H ("1–2 STD", §3.7)."""
     std_default: float = 0.25
@@ -80,7 +117,11 @@ class TDRLConfig:
     always a fresh pick_next_subgoal (the spec's literal list of decision points)."""
     search_success: str = "reach"
     """When a 'search for type i' pursuit (no instance of i visible) succeeds: 'reach' =
-    standing on any instance of type i. The gold's search is the gold's own table."""
+    standing on any instance of type i. The gold's search is the gold's own table.
+    'reach_new' (a departure): any instance but the one(s) the search began on — with
+    'reach', a search chosen on a door with no other door in sight "succeeds" by stepping
+    off and back on, and with InvFreq faded (Conf → 1) the agent loops there (measured:
+    20,000-primitive episodes of one decision per primitive)."""
     oracle_distances: bool = False
     """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
     `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""
@@ -105,7 +146,11 @@ class TDRLConfig:
                   ("on_other_instance", self.on_other_instance in COMMITMENT_MODES,
                    f"one of {COMMITMENT_MODES}"),
                   ("std_source", self.std_source in STD_SOURCES, f"one of {STD_SOURCES}"),
-                  ("search_success", self.search_success == "reach", "'reach'"))
+                  ("h_star_form", self.h_star_form in H_STAR_FORMS, f"one of {H_STAR_FORMS}"),
+                  ("h_plus_unexperienced", self.h_plus_unexperienced in ("h_minus", "zero"),
+                   "'h_minus' or 'zero'"),
+                  ("search_success", self.search_success in ("reach", "reach_new"),
+                   "'reach' or 'reach_new'"))
         for name, ok, want in checks:
             if not ok:
                 raise ValueError(f"TDRLConfig.{name}={getattr(self, name)!r} must be {want}")

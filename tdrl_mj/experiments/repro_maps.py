@@ -1,0 +1,290 @@
+"""The value-map experiment of the reproduction (thesis Figs. 19–24, Table 2).
+
+Two kinds of maps over the thesis's Table 1 world (`named_layout("thesis_table1")`, the gold
+fixed at instance 15, (9, 9); never transposed here, so every run's maps share the gold):
+
+- **learned** maps need an agent that has learned the task: a few runs of `ql` and `tdrl`
+  (`execute_map_run`, a pure picklable function like the sweep's, so any executor runs
+  them); each run's record keeps its episodes and the extracted maps — V = max_a Q of the
+  flat table (Fig. 19), V_G = max_a Q_G of TDRL's final-goal table and
+  Q_G(grab) − max_a≠grab Q_G on the cells that table has seen (Figs. 20, 22);
+- **prior** maps are functions of the prior nets and the map alone (`prior_maps`), evaluated
+  on the exact grid sensors at cell centres: H⁻ (Fig. 21), Q⁻_G(grab) − max other (Fig. 23),
+  H⁻_a(grab) − max other (Fig. 24) and the argmax-H⁻ subgoal of every cell (Table 2).
+
+Fig. 21 and the gold's H: the priors have no H net for the gold — H_G = 1 by eq. (1) — so
+"H⁻ at the final goal" is constant. The figure shows instead (a) H⁻ of the best visible door
+and (b) the gold's utility relative to the best visible alternative, 1 / max(1, max_g H⁻_g),
+the thesis's "normalised relative to the one of other subgoals" (1: go for the gold).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdrl_mj.experiments.store import atomic_write_json, git_commit, package_versions
+from tdrl_mj.experiments.tasks import Task, agent_seed
+from tdrl_mj.world.actions import Action
+from tdrl_mj.world.layout import Cell, Layout
+
+MAP_LAYOUT = "thesis_table1"
+MAP_METHODS: tuple[str, ...] = ("ql", "tdrl")
+GRAB = int(Action.GRAB)
+GRAB_LABEL = 27
+"""Table 2's number for the grab action on the gold's cell."""
+MAP_SEED_OFFSET = 500
+"""Map runs draw agent seeds from (seed + offset, i): independent of the sweep's pairs."""
+
+
+class MapStoreError(Exception):
+    """The map directory holds runs of another configuration (one-line message)."""
+
+
+def map_layout(seed: int) -> Layout:
+    """The Table 1 world with a start drawn from `seed` (gold at instance 15)."""
+    return Task(MAP_LAYOUT, seed, False).layout()
+
+
+# --------------------------------------------------------------------------- learned maps
+@dataclass(frozen=True)
+class MapRunSpec:
+    """One learning run on the Table 1 world (picklable, sent to workers)."""
+
+    method: str
+    run_index: int
+    task_seed: int
+    agent_seed: int
+    episodes: int
+    backend: str
+    max_primitives: int
+    agent_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def task(self) -> Task:
+        return Task(MAP_LAYOUT, self.task_seed, False)
+
+
+def map_specs(config: dict[str, Any]) -> list[MapRunSpec]:
+    """Every run of the map experiment described by `config` (see `MapConfig`)."""
+    base = int(config["seed"]) + MAP_SEED_OFFSET
+    return [MapRunSpec(method=m, run_index=i, task_seed=i, agent_seed=agent_seed(base, i),
+                       episodes=int(config["episodes"]), backend=str(config["backend"]),
+                       max_primitives=int(config["max_primitives"]),
+                       agent_kwargs=dict(config["agent_kwargs"].get(m, {})))
+            for i in range(int(config["runs"])) for m in config["methods"]]
+
+
+def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
+    """Learn the Table 1 task for `spec.episodes` episodes, then extract the value maps."""
+    from tdrl_mj.agents.registry import make_agent, method_spec
+    from tdrl_mj.envs.backends import make_world
+    from tdrl_mj.experiments.runner import observer, run_episode, task_info
+    from tdrl_mj.world.paths import optimal_primitives
+
+    began = time.perf_counter()
+    layout = spec.task.layout()
+    world = make_world(layout, spec.backend, split_corners=method_spec(spec.method).split_corners)
+    try:
+        agent = make_agent(spec.method, **spec.agent_kwargs)
+        agent.begin_task(task_info(world), np.random.default_rng(spec.agent_seed))
+        optimal = optimal_primitives(layout)
+        make_obs = observer(world, agent)
+        episodes = [run_episode(world, agent, max_primitives=spec.max_primitives,
+                                optimal=optimal, observe_fn=make_obs).to_dict()
+                    for _ in range(spec.episodes)]
+        maps = learned_maps(agent)
+    finally:
+        close = getattr(world, "close", None)
+        if callable(close):
+            close()
+    return {"method": spec.method, "task_id": spec.task.id, "task": spec.task.to_dict(),
+            "run_index": spec.run_index, "agent_seed": spec.agent_seed,
+            "backend": spec.backend, "optimal": optimal, "episodes": episodes,
+            "maps": {k: grid_to_json(v) for k, v in maps.items()},
+            "wall_time": time.perf_counter() - began}
+
+
+def learned_maps(agent: Any) -> dict[str, np.ndarray]:
+    """The maps an agent's tables hold: 'V' (flat Q), or 'V_G' and 'grab_adv_G' (TDRL).
+
+    Reads only the agents' public inspection API (`values`, `table_values`, `state_dict`).
+    """
+    if hasattr(agent, "table_values"):
+        out: dict[str, np.ndarray] = {}
+        values = agent.table_values("gold")
+        state = agent.state_dict()
+        q = state["tables"].get("gold")
+        if values is None or q is None:
+            return out
+        cols = values.shape[1]
+        seen = np.frombuffer(bytes(state["rows"]["gold"]), dtype=np.uint8).astype(bool)
+        out["V_G"] = values
+        out["grab_adv_G"] = np.where(seen, grab_advantage(q), np.nan).reshape(-1, cols)
+        return out
+    return {"V": np.asarray(agent.values(), dtype=float)}
+
+
+def grab_advantage(rows: np.ndarray) -> np.ndarray:
+    """Value of GRAB minus the best other primitive, per row of a (n, 5) array."""
+    rows = np.atleast_2d(rows)
+    others = np.delete(rows, GRAB, axis=1)
+    return rows[:, GRAB] - others.max(axis=1)
+
+
+def grid_to_json(grid: np.ndarray) -> list[list[float | None]]:
+    """NaN-free nested lists (None for NaN), so the record is strict JSON."""
+    return [[None if not math.isfinite(v) else float(v) for v in row]
+            for row in np.asarray(grid, dtype=float)]
+
+
+def grid_from_json(rows: list[list[float | None]]) -> np.ndarray:
+    return np.array([[math.nan if v is None else v for v in row] for row in rows], dtype=float)
+
+
+# --------------------------------------------------------------------------- the store
+def open_map_store(root: Path, config: dict[str, Any]) -> None:
+    """Create `root` with a manifest, or check that its manifest holds the same config."""
+    path = root / "manifest.json"
+    if path.is_file():
+        old = json.loads(path.read_text(encoding="utf-8"))["config"]
+        if old != json.loads(json.dumps(config)):
+            differ = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
+            raise MapStoreError(f"{root} holds a map experiment with other settings "
+                                f"({', '.join(differ)} differ); use another --out")
+        return
+    atomic_write_json(path, {"config": config, "git_commit": git_commit(),
+                             "versions": package_versions()})
+
+
+def map_record_path(root: Path, method: str, task_id: str) -> Path:
+    return root / "runs" / method / f"{task_id}.json"
+
+
+def map_records(root: Path, method: str) -> list[dict[str, Any]]:
+    """The finished map runs of `method`, in run order."""
+    folder = root / "runs" / method
+    found = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
+    return sorted(found, key=lambda r: r["run_index"])
+
+
+def run_map_experiment(root: Path, config: dict[str, Any], executor: Any,
+                       compact: Any = None) -> tuple[int, int]:
+    """Run what `root` lacks; returns (runs done now, runs already there)."""
+    open_map_store(root, config)
+    specs = map_specs(config)
+    todo = [s for s in specs if not map_record_path(root, s.method, s.task.id).is_file()]
+    done = 0
+    for _, record in executor.imap(execute_map_run, todo):
+        if compact is not None:
+            record = compact(record)
+        atomic_write_json(map_record_path(root, record["method"], record["task_id"]), record)
+        done += 1
+    return done, len(specs) - len(todo)
+
+
+def mean_map(records: list[dict[str, Any]], key: str) -> np.ndarray | None:
+    """NaN-aware mean of one map over runs (a cell no run has seen stays NaN)."""
+    grids = [grid_from_json(r["maps"][key]) for r in records if key in r.get("maps", {})]
+    if not grids:
+        return None
+    stack = np.stack(grids)
+    counts = np.sum(np.isfinite(stack), axis=0)
+    sums = np.nansum(stack, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+
+
+# --------------------------------------------------------------------------- prior maps
+@dataclass
+class PriorMaps:
+    """Functions of the priors over the Table 1 grid (NaN on walls)."""
+
+    best_door_h: np.ndarray
+    gold_relative_h: np.ndarray
+    q_grab_adv: np.ndarray
+    ha_grab_adv: np.ndarray
+    choice: dict[Cell, int]
+    """Table 2: the label of the argmax-H⁻ visible instance (27 on the gold's cell)."""
+    choice_h: dict[Cell, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {k: grid_to_json(v) for k, v in asdict(self).items()
+               if isinstance(v, np.ndarray)}
+        out["choice"] = {f"{r},{c}": v for (r, c), v in sorted(self.choice.items())}
+        return out
+
+
+def prior_maps(priors: Any, layout: Layout) -> PriorMaps:
+    """Evaluate the priors at every free cell of `layout` (grid sensors, cell centres)."""
+    from tdrl_mj.agents.tdrl.priors import encode_instance, encode_state
+    from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
+    from tdrl_mj.world.geometry import cell_center
+    from tdrl_mj.world.grid import GridWorld
+
+    world = GridWorld(layout, split_corners=priors.split_corners,
+                      feature_layout=FeatureLayout.split() if priors.split_corners
+                      else FeatureLayout())
+    priors.check_layout(world.feature_layout.describe(), priors.split_corners)
+    rows = layout.shape[0]
+    shape = layout.shape
+    grids = {k: np.full(shape, np.nan) for k in ("door", "rel", "q", "ha")}
+    choice: dict[Cell, int] = {}
+    choice_h: dict[Cell, float] = {}
+    placeholder, scale = max_distance(shape), priors.distance_scale
+    for cell in layout.free_cells:
+        state = encode_state(world.features(cell), placeholder, scale)
+        here = cell_center(cell, rows)
+        visible = world.visible_subgoals(cell)
+        scored: list[tuple[float, int, str]] = []
+        gold_pair = None
+        for sg in visible:
+            pair = instance_feature(here, cell_center(sg.cell, rows))
+            if sg.kind.value == "gold":
+                gold_pair = pair
+            if sg.cell == cell:
+                continue
+            h = float(priors.h_minus(sg.kind.value, state,
+                                     encode_instance(pair, scale)[None, :])[0])
+            scored.append((h, sg.id, sg.kind.value))
+        doors = [h for h, _, kind in scored if kind == "door"]
+        others = [h for h, _, kind in scored if kind != "gold"]
+        r, c = cell
+        grids["door"][r, c] = max(doors) if doors else np.nan
+        grids["rel"][r, c] = 1.0 / max(1.0, max(others, default=1.0))
+        q = priors.q_minus("gold", state, encode_instance(gold_pair, scale)[None, :])
+        grids["q"][r, c] = float(grab_advantage(q)[0])
+        grids["ha"][r, c] = float(grab_advantage(priors.h_action(state)[None, :])[0])
+        if cell == layout.gold:
+            choice[cell], choice_h[cell] = GRAB_LABEL, 1.0
+        elif scored:
+            h, label, _ = max(scored, key=lambda t: (t[0], -t[1]))
+            choice[cell], choice_h[cell] = label, h
+    return PriorMaps(grids["door"], grids["rel"], grids["q"], grids["ha"], choice, choice_h)
+
+
+# --------------------------------------------------------------------------- Table 2
+def thesis_table2(layout: Layout) -> dict[Cell, int]:
+    """The thesis's Table 2 from the map file's [table2] section: label per free cell."""
+    text = dict(layout.extras).get("table2")
+    if text is None:
+        raise ValueError(f"{layout.label}: no [table2] section in the map file")
+    out: dict[Cell, int] = {}
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    for r, line in enumerate(lines):
+        for c, token in enumerate(line.split()):
+            if token != "#":
+                out[(r, c)] = int(token)
+    return out
+
+
+def table2_agreement(ours: dict[Cell, int], thesis: dict[Cell, int]) -> tuple[int, int]:
+    """(cells where both agree, cells compared: the free cells of the thesis's table)."""
+    same = sum(ours.get(cell) == label for cell, label in thesis.items())
+    return same, len(thesis)

@@ -1,0 +1,341 @@
+"""REPORT.md, table2.md and claims.json of the reproduction, written from an `Analysis`.
+
+Nothing here types a number in: every value is formatted from `repro_stats` results (which
+come from the run records) or from the provenance the pipeline passes in (command, config,
+commit, wall times of this invocation). Verdicts follow fixed rules (`repro_stats.
+part_verdict`), and the section on what did not hold is assembled from conditions on the
+data — each sentence there exists because a number crossed a stated threshold.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tdrl_mj.experiments.repro_figures import FIGURES
+from tdrl_mj.experiments.repro_stats import (
+    LABELS,
+    LAST_EPISODES,
+    METRICS,
+    VERDICT_TEXT,
+    Analysis,
+    ClaimResult,
+    Comparison,
+    MethodStats,
+)
+from tdrl_mj.world.layout import Cell, Layout
+
+CLAIM_MARK = {"held": "✔ held", "weaker": "◐ partly", "not shown": "✘ not shown",
+              "did not hold": "✘ did not hold", "reversed": "✘ reversed", "no data": "– no data"}
+
+
+@dataclass
+class Provenance:
+    """What the report says about how it was made (all passed in by the pipeline)."""
+
+    command: str
+    profile: str
+    git_commit: str | None
+    git_dirty: bool | None
+    sweep_manifest: dict[str, Any]
+    priors: dict[str, Any]
+    maps_config: dict[str, Any]
+    timings: dict[str, float]
+    step_notes: dict[str, str] = field(default_factory=dict)
+    episodes_note: str = ""
+
+
+def fmt(x: float, digits: int = 3) -> str:
+    return f"{x:.{digits}f}"
+
+
+def fmt_ci(point: float, low: float, high: float, digits: int = 3) -> str:
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+# --------------------------------------------------------------------------- claims
+def comparison_row(claim_id: str, comp: Comparison, verdict: str) -> str:
+    return (f"| {claim_id} | {LABELS[comp.a]} vs {LABELS[comp.b]} | {comp.metric} | "
+            f"{comp.runs} | {fmt(comp.iqm_a, 2)} | {fmt(comp.iqm_b, 2)} | "
+            f"{fmt_ci(comp.ratio.point, comp.ratio.low, comp.ratio.high)} | "
+            f"{fmt_ci(comp.poi.point, comp.poi.low, comp.poi.high)} | {CLAIM_MARK[verdict]} |")
+
+
+COMPARISON_HEAD = ("| claim | A vs B | score | paired runs | IQM A | IQM B | IQM A ÷ IQM B "
+                   "[95 % CI] | P(A < B) [95 % CI] | verdict |\n"
+                   "|---|---|---|---|---|---|---|---|---|")
+
+
+def claims_section(analysis: Analysis) -> list[str]:
+    out = ["## Thesis claims (§4.3)", "",
+           "Scores (per run, ÷ the task's optimum; lower is better): "
+           + "; ".join(f"**{k}** = {v}" for k, v in METRICS.items()) + ".",
+           "A comparison *A vs B* is paired by run index (same task and seed). The ratio is "
+           "IQM(A) ÷ IQM(B) with a 95 % stratified-bootstrap interval (strata = map family, "
+           "run indices resampled jointly for both methods); P(A < B) is the probability "
+           "of improvement (ties ½) with its stratified-bootstrap interval — on *near* it "
+           "counts a run that never became near-optimal as worse than any that did. "
+           "Verdict rules: **held** = interval entirely below 1 (and, for C1/C2, ratio ≤ ½); "
+           "**partly** = below 1 but ratio > ½; **not shown** = ratio < 1, interval includes "
+           "1; **did not hold** = ratio ≥ 1; **reversed** = interval entirely above 1. A "
+           "claim with several parts holds only if every part does. C1 and C2 use the "
+           "scores the thesis names; C3–C6 compare learning curves (Figs. 14, 15, 17) and "
+           "are judged on *total*, the area under the curve.", "",
+           "| claim | thesis | source | verdict |", "|---|---|---|---|"]
+    for result in analysis.claims:
+        out.append(f"| {result.spec.id} | {result.spec.text} | {result.spec.source} | "
+                   f"{CLAIM_MARK[result.verdict]} |")
+    out += ["", COMPARISON_HEAD]
+    for result in analysis.claims:
+        for comp, verdict in zip(result.parts, result.part_verdicts, strict=True):
+            out.append(comparison_row(result.spec.id, comp, verdict))
+    return out
+
+
+def supporting_section(analysis: Analysis) -> list[str]:
+    out = ["## Every claim pair on every score", "",
+           "The same comparisons on all three scores (the verdict column applies the "
+           "below-1 rule without a target factor).", "", COMPARISON_HEAD]
+    from tdrl_mj.experiments.repro_stats import part_verdict
+
+    for comp in analysis.supporting:
+        out.append(comparison_row("–", comp, part_verdict(comp.ratio, None)))
+    return out
+
+
+def method_section(analysis: Analysis) -> list[str]:
+    out = ["## Per method", "",
+           f"Late = median over runs of each run's median relative path length in its last "
+           f"{LAST_EPISODES} episodes. Near-optimal = 5 successive successful episodes at ≤ "
+           "1.1 × optimal. Capped = episodes that hit the per-episode primitive cap without "
+           "reaching the gold.", "",
+           "| method | runs | first: IQM [95 % CI] | first: median | first: max | "
+           "near-optimal runs | median episode reached | late | total: IQM [95 % CI] | "
+           "capped episodes (runs) | across-run STD (mean over episodes) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for s in analysis.stats.values():
+        reached = "–" if s.median_episodes_to_near is None else fmt(s.median_episodes_to_near,
+                                                                     1)
+        out.append(f"| {LABELS[s.method]} | {s.runs} | "
+                   f"{fmt_ci(s.first_iqm.point, s.first_iqm.low, s.first_iqm.high, 2)} | "
+                   f"{fmt(s.first_median, 2)} | {fmt(s.first_max, 2)} | "
+                   f"{round(100 * s.near_fraction)} % | {reached} | {fmt(s.late_median, 2)} | "
+                   f"{fmt_ci(s.total_iqm.point, s.total_iqm.low, s.total_iqm.high, 1)} | "
+                   f"{s.capped_episodes} ({s.capped_runs}) | {fmt(s.mean_std, 2)} |")
+    return out
+
+
+# --------------------------------------------------------------------------- what failed
+def observations(result: ClaimResult, analysis: Analysis) -> list[str]:
+    """Sentences about a claim that did not fully hold, each triggered by a data condition."""
+    lines = []
+    for comp, verdict in zip(result.parts, result.part_verdicts, strict=True):
+        if verdict == "held":
+            continue
+        a, b = analysis.stats[comp.a], analysis.stats[comp.b]
+        lines.append(f"- **{LABELS[comp.a]} vs {LABELS[comp.b]}, score *{comp.metric}***: "
+                     f"IQM {fmt(comp.iqm_a, 2)} vs {fmt(comp.iqm_b, 2)}, ratio "
+                     f"{fmt_ci(comp.ratio.point, comp.ratio.low, comp.ratio.high)}, P(A < B) "
+                     f"{fmt_ci(comp.poi.point, comp.poi.low, comp.poi.high)} — "
+                     f"{VERDICT_TEXT[verdict]}.")
+        lines += [f"  - {_curve_facts(s)}" for s in (a, b)]
+        lines += [f"  - {text}" for text in _conditions(comp, verdict, a, b, analysis)]
+    return lines
+
+
+def _curve_facts(s: MethodStats) -> str:
+    reached = ("" if s.median_episodes_to_near is None
+               else f" (median episode {fmt(s.median_episodes_to_near, 1)})")
+    return (f"{LABELS[s.method]}: first episode IQM {fmt(s.first_iqm.point, 2)} × optimal; "
+            f"near-optimal in {round(100 * s.near_fraction)} % of {s.runs} runs{reached}; "
+            f"late median {fmt(s.late_median, 2)} × optimal over the last "
+            f"{min(LAST_EPISODES, s.episodes)} of {s.episodes} episodes; "
+            + (f"{s.capped_episodes} episodes capped (in {s.capped_runs} runs)."
+               if s.capped_episodes else "no episode capped."))
+
+
+def _find(analysis: Analysis, a: str, b: str, metric: str) -> Comparison | None:
+    return next((c for c in analysis.supporting if (c.a, c.b, c.metric) == (a, b, metric)),
+                None)
+
+
+def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
+                analysis: Analysis) -> list[str]:
+    out = []
+    if comp.metric in ("near", "total") and a.near_fraction < 0.5 <= b.near_fraction:
+        out.append(f"{LABELS[a.method]}'s learning curve does not settle near the optimum "
+                   f"within the {a.episodes} episodes (late {fmt(a.late_median, 2)} × vs "
+                   f"{fmt(b.late_median, 2)} × for {LABELS[b.method]}): after the goal has "
+                   "been found, every further episode still costs it more.")
+    if comp.metric == "near" and a.near_fraction == 0.0 == b.near_fraction:
+        out.append("Neither method became near-optimal in any run, so on this score both "
+                   "count their whole budget: the comparison is one of total cost.")
+    elif comp.metric == "near" and a.near_fraction < 1.0:
+        out.append(f"{round(100 * (1 - a.near_fraction))} % of {LABELS[a.method]}'s runs never "
+                   "became near-optimal; their *near* score is the whole budget's primitives, "
+                   "a lower bound on the true cost.")
+    first = _find(analysis, comp.a, comp.b, "first")
+    if comp.metric != "first" and first is not None and first.ratio.high < 1.0:
+        out.append(f"On the first episode alone {LABELS[comp.a]} is cheaper (ratio "
+                   f"{fmt_ci(first.ratio.point, first.ratio.low, first.ratio.high)}); the "
+                   "difference arises in the later episodes.")
+    if a.capped_episodes:
+        out.append(f"{LABELS[a.method]} hit the per-episode cap in {a.capped_episodes} "
+                   f"episodes of {a.capped_runs} runs: those runs got stuck and dominate its "
+                   "mean curve (Fig. 14/17).")
+    if verdict == "weaker":
+        out.append(f"{LABELS[comp.a]} is cheaper by a factor {fmt(1 / comp.ratio.point, 2)}, "
+                   "short of the thesis's factor ≥ 2.")
+    if comp.ratio.low < 1.0 <= comp.ratio.high:
+        out.append(f"The interval includes 1 with {comp.runs} paired runs: this sample cannot "
+                   "tell the two apart.")
+    return out
+
+
+def failures_section(analysis: Analysis) -> list[str]:
+    out = ["## What did not hold (generated from the records)", ""]
+    failed = [r for r in analysis.claims if r.verdict != "held"]
+    if not failed:
+        return [*out, "Every claim held on this data."]
+    out.append("Each line below is printed because the numbers met its condition (see "
+               "`tdrl_mj/experiments/repro_report.py`, `_conditions`); none is typed in.")
+    for result in failed:
+        out += ["", f"### {result.spec.id}: {result.spec.text} — "
+                    f"{CLAIM_MARK[result.verdict]}", ""]
+        out += observations(result, analysis) or ["- no paired runs to compare."]
+    return out
+
+
+# --------------------------------------------------------------------------- report
+def provenance_section(p: Provenance, analysis: Analysis) -> list[str]:
+    commit = p.git_commit or "unknown (not a git checkout)"
+    dirty = {True: " (uncommitted changes in tracked files)", False: " (clean)",
+             None: ""}[p.git_dirty]
+    runs = sum(len(v) for v in analysis.records.values())
+    cfg = p.sweep_manifest.get("config", {})
+    return ["## Command", "", "```", p.command, "```", "",
+            "## Provenance and configuration", "",
+            f"- profile: **{p.profile}**; git commit at report time: `{commit}`{dirty}; the "
+            f"sweep directory was created at commit "
+            f"`{p.sweep_manifest.get('git_commit') or 'unknown'}`.",
+            f"- sweep: {runs} run records — {cfg.get('runs')} runs per method of "
+            f"{', '.join(cfg.get('methods', []))} on {', '.join(cfg.get('families', []))} "
+            f"(round-robin, half transposed), {cfg.get('episodes')} episodes each, backend "
+            f"**{cfg.get('backend')}**, cap {cfg.get('max_primitives')} primitives per "
+            f"episode, base seed {cfg.get('seed')}. {p.episodes_note}",
+            f"- priors: {p.priors.get('status')} — `{p.priors.get('dir')}`",
+            f"- versions: {json.dumps(p.sweep_manifest.get('versions', {}), sort_keys=True)}",
+            "", "<details><summary>full configuration (JSON)</summary>", "", "```json",
+            json.dumps({"sweep": cfg, "priors": p.priors, "maps": p.maps_config}, indent=1,
+                       sort_keys=True), "```", "", "</details>"]
+
+
+def timing_section(p: Provenance, analysis: Analysis, map_seconds: float) -> list[str]:
+    out = ["## Wall time (this invocation)", "", "| step | seconds | what |", "|---|---|---|"]
+    for name, secs in p.timings.items():
+        out.append(f"| {name} | {secs:.1f} | {p.step_notes.get(name, '')} |")
+    stored = sum(r["wall_time"] for rs in analysis.records.values() for r in rs)
+    out += ["", f"Compute time stored in the records (sum over runs, any number of workers, "
+                f"also counts runs finished by earlier invocations): sweep {stored:.1f} s, "
+                f"value-map runs {map_seconds:.1f} s."]
+    return out
+
+
+def figures_section(runs_text: str, analysis: Analysis) -> list[str]:
+    out = ["## Figures", "", f"In `figures/` ({runs_text}):", ""]
+    out += [f"- [{name}](figures/{name}) — {caption}" for name, caption in FIGURES.items()]
+    spread = [f"{LABELS[m]} up to {fmt(analysis.stats[m].first_max, 1)} × optimal (median "
+              f"{fmt(analysis.stats[m].first_median, 1)} ×)" for m in ("ql", "tdrl")
+              if m in analysis.stats]
+    if spread:
+        out += ["", f"Fig. 16's spread of first episodes: {'; '.join(spread)}. The thesis "
+                    "reports about 160 × for Q-learning and 80 × for TDRL."]
+    return out
+
+
+def write_report(path: Path, analysis: Analysis, p: Provenance, *, table2: tuple[int, int],
+                 map_runs: Mapping[str, int], map_seconds: float) -> Path:
+    same, total = table2
+    runs = "; ".join(f"{LABELS[m]} {s.runs} runs" for m, s in analysis.stats.items())
+    maps = ", ".join(f"{LABELS[m]} {n}" for m, n in map_runs.items())
+    lines = ["# Reproduction of the thesis's experiments (§4.2–4.3)", "",
+             "Generated by `tdrl-mj reproduce` from the run records in `sweep/` and `maps/`; "
+             "every number is computed by `tdrl_mj/experiments/repro_stats.py` from those "
+             "records. Re-running the command below regenerates this file.", "",
+             *provenance_section(p, analysis), "", *timing_section(p, analysis, map_seconds),
+             "", *claims_section(analysis), "", *method_section(analysis), "",
+             *supporting_section(analysis), "", *failures_section(analysis), "",
+             *figures_section(f"curves: {runs}; value maps: runs on thesis_table1 of {maps}",
+                              analysis),
+             "", "## Table 2", "",
+             f"The argmax-H⁻ subgoal of every free cell of the Table 1 world agrees with the "
+             f"thesis's Table 2 in **{same} of {total} cells ({100 * same / max(total, 1):.1f} "
+             f"%)**; both grids side by side in [table2.md](table2.md).", "",
+             "## Notes", "",
+             "- Note: the *near* score of a run that never became near-optimal is the "
+             "budget's total primitives (censored); P(A < B) on *near* treats such runs as "
+             "worst instead. Both are shown; the verdict uses the ratio.",
+             "- Note: the thesis's own curves for TDRL use a DP over the best executed "
+             "sub-paths as 'optimal path' (§4.3.1); here every method is scored by the "
+             "primitives it actually executed, which is the stricter reading.",
+             "- Note: value maps (Figs. 19, 20, 22) are means over the map runs; the prior maps "
+             "(Figs. 21, 23, 24, Table 2) are evaluated on the exact grid sensors at cell "
+             "centres."]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def claims_json(analysis: Analysis) -> dict[str, Any]:
+    """The claims and statistics as data (the report's numbers, unformatted)."""
+    def comp(c: Comparison) -> dict[str, Any]:
+        return {"a": c.a, "b": c.b, "metric": c.metric, "runs": c.runs, "iqm_a": c.iqm_a,
+                "iqm_b": c.iqm_b, "ratio": vars(c.ratio), "poi": vars(c.poi)}
+
+    return {"claims": [{"id": r.spec.id, "text": r.spec.text, "verdict": r.verdict,
+                        "parts": [comp(c) | {"verdict": v}
+                                  for c, v in zip(r.parts, r.part_verdicts, strict=True)]}
+                       for r in analysis.claims],
+            "supporting": [comp(c) for c in analysis.supporting],
+            "methods": {m: {"runs": s.runs, "first_iqm": vars(s.first_iqm),
+                            "total_iqm": vars(s.total_iqm), "near_fraction": s.near_fraction,
+                            "late_median": s.late_median, "capped_episodes": s.capped_episodes}
+                        for m, s in analysis.stats.items()}}
+
+
+# --------------------------------------------------------------------------- Table 2
+def _grid_text(layout: Layout, labels: Mapping[Cell, int]) -> list[str]:
+    rows, cols = layout.shape
+    return ["".join(f"{labels.get((r, c), '·') if layout.is_free((r, c)) else '#':>3}"
+                    for c in range(cols)) for r in range(rows)]
+
+
+def write_table2(path: Path, layout: Layout, ours: Mapping[Cell, int],
+                 thesis: Mapping[Cell, int], *, command: str, priors_dir: str) -> tuple[int, int]:
+    """Ours beside the thesis's, a cell-by-cell agreement grid, and the rate."""
+    same = sum(ours.get(c) == v for c, v in thesis.items())
+    total = len(thesis)
+    marks = {c: ("=" if ours.get(c) == v else "x") for c, v in thesis.items()}
+    rows, cols = layout.shape
+    agree = ["".join(f"{marks.get((r, c), '#'):>3}" for c in range(cols)) for r in range(rows)]
+    lines = ["# Table 2 — subgoal of choice (argmax H) per cell of the Table 1 world", "",
+             f"Command: `{command}` (no runs: computed from the prior nets in "
+             f"`{priors_dir}/unsplit`).", "",
+             "Ours: for each free cell, the visible instance (the one the cell is on excluded) "
+             "with the highest prior H⁻ from the cell's features; the gold's H is 1 by eq. (1); "
+             "27 = grab on the gold's cell. Labels are the thesis's instance numbers.", "",
+             f"**Agreement: {same} of {total} free cells ({100 * same / max(total, 1):.1f} %).**",
+             "", "Left: ours; middle: the thesis's Table 2; right: agreement (= same, "
+             "x differs, # wall).", "", "```"]
+    for a, b, c in zip(_grid_text(layout, ours), _grid_text(layout, thesis), agree,
+                       strict=True):
+        lines.append(f"{a}   |{b}   |{c}")
+    lines.append("```")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return same, total
+
+
+def runs_per_method(records: Mapping[str, Sequence[Any]]) -> dict[str, int]:
+    return {m: len(v) for m, v in records.items()}

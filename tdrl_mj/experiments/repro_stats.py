@@ -1,0 +1,320 @@
+"""The numbers of the thesis reproduction, computed from the stored run records only.
+
+Everything `tdrl-mj reproduce` reports is a function of the JSON records under
+``<out>/sweep/runs`` (and the seeds below), so anyone can recompute it: the report's test
+does. Three per-run scores, all in units of the task's optimum (BFS moves + grab), so that
+maps of different sizes weigh alike and the paired runs of two methods share the divisor:
+
+- ``first``: primitives of the first episode ÷ optimal (thesis Fig. 16: "until the goal was
+  encountered for the first time");
+- ``near``: primitives spent until the near-optimal streak begins (5 successive successful
+  episodes at ≤ 1.1 × optimal, `metrics.primitives_to_near_optimal`) ÷ optimal. A run that
+  never gets there counts as the *whole budget's* primitives (all E episodes) — a lower
+  bound on its true cost, which flatters a method that fails to converge. The probability
+  of improvement on this score treats "never" as worse than any finite value instead;
+- ``total``: primitives over all E episodes ÷ optimal: the area under the Fig. 14 curve,
+  the learning cost the mechanism claims (§4.3.1) are read from.
+
+Comparisons are paired (run i of every method shares task and seed): the ratio of the IQMs
+IQM(A)/IQM(B) gets a stratified bootstrap interval that resamples run *indices* within each
+map family and applies them to both methods; P(A < B) uses `metrics`' stratified bootstrap.
+Each comparison draws from its own generator, seeded from (seed, A, B, metric), so a number
+does not depend on which other comparisons were computed before it.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tdrl_mj.experiments.metrics import (
+    Interval,
+    as_scores,
+    iqm,
+    near_optimal_index,
+    probability_of_improvement_ci,
+    stratified_resamples,
+)
+
+METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping",
+                            "tdrl_split_corners")
+"""The methods of TDRL_SPEC §11, in the order the figures and tables list them."""
+LABELS: dict[str, str] = {"ql": "Q(λ) (flat)", "tdrl": "TDRL",
+                          "tdrl_no_decomposition": "TDRL without decomposition (∇)",
+                          "tdrl_no_shaping": "TDRL without shaping (Δ)",
+                          "tdrl_split_corners": "TDRL, split corners"}
+METRICS: dict[str, str] = {
+    "first": "first-episode primitives ÷ optimal",
+    "near": "primitives to near-optimal ÷ optimal (never: the budget's total)",
+    "total": "primitives over all episodes ÷ optimal",
+}
+REPS = 2_000
+CONFIDENCE = 0.95
+LAST_EPISODES = 10
+"""Window at the end of a run for "where does the learning curve settle"."""
+
+
+# --------------------------------------------------------------------------- per run
+@dataclass(frozen=True)
+class RunScore:
+    """One run's scores (see the module doc) and what the report says about censoring."""
+
+    run_index: int
+    family: str
+    task_id: str
+    first: float
+    near: float
+    near_reached: bool
+    total: float
+    episodes_to_near: int | None
+    capped_episodes: int
+    late_ratio: float
+    """Median relative path length over the run's last `LAST_EPISODES` episodes."""
+
+
+def score_run(record: Mapping[str, Any]) -> RunScore:
+    """The scores of one stored run record."""
+    eps = record["episodes"]
+    optimal = float(record["optimal"])
+    prims = [int(e["primitives"]) for e in eps]
+    k = near_optimal_index([e["ratio"] for e in eps], [bool(e["success"]) for e in eps])
+    near_prims = sum(prims) if k is None else sum(prims[:k + 1])
+    late = [e["ratio"] for e in eps[-LAST_EPISODES:]]
+    return RunScore(run_index=int(record["run_index"]), family=str(record["task"]["family"]),
+                    task_id=str(record["task_id"]), first=prims[0] / optimal,
+                    near=near_prims / optimal, near_reached=k is not None,
+                    total=sum(prims) / optimal, episodes_to_near=None if k is None else k + 1,
+                    capped_episodes=sum(not e["success"] for e in eps),
+                    late_ratio=float(np.median(late)))
+
+
+def ratio_matrix(records: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    """(runs, episodes) relative path lengths; runs of unequal length are cut to the
+    shortest (a sweep in progress never has them: all runs share E)."""
+    if not records:
+        return np.zeros((0, 0))
+    n = min(len(r["episodes"]) for r in records)
+    return np.array([[e["ratio"] for e in r["episodes"][:n]] for r in records], dtype=float)
+
+
+# --------------------------------------------------------------------------- comparisons
+@dataclass(frozen=True)
+class Comparison:
+    """Method A against method B on one score, over their paired runs."""
+
+    a: str
+    b: str
+    metric: str
+    runs: int
+    iqm_a: float
+    iqm_b: float
+    ratio: Interval
+    """IQM(A) / IQM(B) with its paired stratified-bootstrap interval (< 1: A is cheaper)."""
+    poi: Interval
+    """P(A < B), ties ½: the chance that A's run costs less than B's."""
+
+
+def comparison_rng(seed: int, a: str, b: str, metric: str) -> np.random.Generator:
+    """The generator of one comparison's bootstrap (documented so it can be recomputed)."""
+    return np.random.default_rng([seed, zlib.crc32(f"{a}|{b}|{metric}".encode())])
+
+
+def metric_values(scores: Sequence[RunScore], metric: str, *, for_poi: bool = False
+                  ) -> np.ndarray:
+    """The score column; for P(A < B) on `near`, runs that never got there are +inf."""
+    if metric == "near" and for_poi:
+        return as_scores(s.near if s.near_reached else None for s in scores)
+    return np.array([getattr(s, metric) for s in scores], dtype=float)
+
+
+def paired_ratio_ci(x: np.ndarray, y: np.ndarray, strata: Sequence[str], *,
+                    rng: np.random.Generator, reps: int = REPS,
+                    confidence: float = CONFIDENCE) -> Interval:
+    """IQM(x)/IQM(y) for paired runs; run indices resampled within strata, used for both."""
+    labels = np.asarray(strata)
+    groups = [np.flatnonzero(labels == key) for key in sorted(set(labels.tolist()))]
+    idx = stratified_resamples(groups, reps, rng)
+    boot = iqm(x[idx], axis=-1) / iqm(y[idx], axis=-1)
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.percentile(boot, [100 * alpha, 100 * (1 - alpha)])
+    return Interval(float(iqm(x) / iqm(y)), float(low), float(high))
+
+
+def paired(scores_a: Sequence[RunScore], scores_b: Sequence[RunScore]
+           ) -> tuple[list[RunScore], list[RunScore]]:
+    """The runs both methods finished, matched by run index."""
+    by_b = {s.run_index: s for s in scores_b}
+    common = [s for s in scores_a if s.run_index in by_b]
+    return common, [by_b[s.run_index] for s in common]
+
+
+def compare(scores: Mapping[str, Sequence[RunScore]], a: str, b: str, metric: str, *,
+            seed: int = 0, reps: int = REPS) -> Comparison | None:
+    """A against B on `metric`; None when they share no finished run."""
+    sa, sb = paired(scores.get(a, ()), scores.get(b, ()))
+    if not sa:
+        return None
+    rng = comparison_rng(seed, a, b, metric)
+    strata = [s.family for s in sa]
+    x, y = metric_values(sa, metric), metric_values(sb, metric)
+    ratio = paired_ratio_ci(x, y, strata, rng=rng, reps=reps)
+    poi = probability_of_improvement_ci(metric_values(sa, metric, for_poi=True),
+                                        metric_values(sb, metric, for_poi=True), strata,
+                                        strata, reps=reps, rng=rng)
+    return Comparison(a, b, metric, len(sa), float(iqm(x)), float(iqm(y)), ratio, poi)
+
+
+# --------------------------------------------------------------------------- claims
+VERDICT_ORDER = ("held", "weaker", "not shown", "did not hold", "reversed")
+VERDICT_TEXT = {
+    "held": "held",
+    "weaker": "partly: A is cheaper (interval below 1) but by less than the target factor",
+    "not shown": "not shown: A is cheaper on this sample, but the interval includes 1",
+    "did not hold": "did not hold: A is not cheaper (ratio ≥ 1)",
+    "reversed": "did not hold, reversed: A costs more (interval above 1)",
+}
+
+
+@dataclass(frozen=True)
+class ClaimSpec:
+    """A thesis claim as paired comparisons "A cheaper than B on metric" (all must hold)."""
+
+    id: str
+    text: str
+    source: str
+    parts: tuple[tuple[str, str, str], ...]
+    target: float | None = None
+    """Ratio the point estimate must not exceed (the halving claims); None: below 1."""
+
+
+CLAIMS: tuple[ClaimSpec, ...] = (
+    ClaimSpec("C1", "TDRL needs at most half of Q(λ)'s primitives to reach the goal the "
+              "first time", "§4.3.1, Figs. 14 and 16", (("tdrl", "ql", "first"),), 0.5),
+    ClaimSpec("C2", "TDRL needs at most half of Q(λ)'s primitives to reach a near-optimal "
+              "policy", "§4.3.1, Fig. 14", (("tdrl", "ql", "near"),), 0.5),
+    ClaimSpec("C3", "each mechanism alone helps: shaping alone (∇) and decomposition alone "
+              "(Δ) each beat Q(λ)", "§4.3.1, Figs. 14 and 15",
+              (("tdrl_no_decomposition", "ql", "total"), ("tdrl_no_shaping", "ql", "total"))),
+    ClaimSpec("C4", "decomposition helps more than shaping (Δ beats ∇)", "§4.3.1, Fig. 14",
+              (("tdrl_no_shaping", "tdrl_no_decomposition", "total"),)),
+    ClaimSpec("C5", "both mechanisms together beat either alone", "§4.3.1, Fig. 15",
+              (("tdrl", "tdrl_no_decomposition", "total"), ("tdrl", "tdrl_no_shaping", "total"))),
+    ClaimSpec("C6", "splitting corners into convex and concave helps slightly",
+              "§4.3.2, Fig. 17", (("tdrl_split_corners", "tdrl", "total"),)),
+)
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    spec: ClaimSpec
+    parts: tuple[Comparison, ...]
+    part_verdicts: tuple[str, ...]
+    verdict: str
+    """One of `VERDICT_ORDER`, the worst of the parts; 'no data' without paired runs."""
+
+
+def part_verdict(ratio: Interval, target: float | None) -> str:
+    """Classify one comparison's ratio interval (see `VERDICT_TEXT`)."""
+    if ratio.high < 1.0:
+        return "held" if target is None or ratio.point <= target else "weaker"
+    if ratio.point < 1.0:
+        return "not shown"
+    return "reversed" if ratio.low > 1.0 else "did not hold"
+
+
+def evaluate_claim(spec: ClaimSpec, scores: Mapping[str, Sequence[RunScore]], *,
+                   seed: int = 0, reps: int = REPS) -> ClaimResult:
+    comps = [compare(scores, a, b, m, seed=seed, reps=reps) for a, b, m in spec.parts]
+    if any(c is None for c in comps):
+        return ClaimResult(spec, (), (), "no data")
+    found = tuple(c for c in comps if c is not None)
+    verdicts = tuple(part_verdict(c.ratio, spec.target) for c in found)
+    worst = max(verdicts, key=VERDICT_ORDER.index)
+    return ClaimResult(spec, found, verdicts, worst)
+
+
+# --------------------------------------------------------------------------- per method
+@dataclass(frozen=True)
+class MethodStats:
+    """What the report's per-method table and its generated observations need."""
+
+    method: str
+    runs: int
+    first_iqm: Interval
+    first_median: float
+    first_max: float
+    total_iqm: Interval
+    near_fraction: float
+    median_episodes_to_near: float | None
+    """Over the runs that got there; None when none did."""
+    late_median: float
+    capped_episodes: int
+    capped_runs: int
+    episodes: int
+    mean_std: float
+    """Across-run STD of the relative path length, averaged over episodes (Fig. 17's band)."""
+
+
+def method_stats(method: str, records: Sequence[Mapping[str, Any]],
+                 scores: Sequence[RunScore], *, seed: int = 0, reps: int = REPS
+                 ) -> MethodStats:
+    from tdrl_mj.experiments.metrics import stratified_bootstrap_ci
+
+    strata = [s.family for s in scores]
+    rng = comparison_rng(seed, method, method, "summary")
+    first = np.array([s.first for s in scores])
+    reached = [s.episodes_to_near for s in scores if s.episodes_to_near is not None]
+    mat = ratio_matrix(records)
+    return MethodStats(
+        method=method, runs=len(scores),
+        first_iqm=stratified_bootstrap_ci(first, strata, reps=reps, rng=rng),
+        first_median=float(np.median(first)), first_max=float(first.max()),
+        total_iqm=stratified_bootstrap_ci([s.total for s in scores], strata, reps=reps,
+                                          rng=rng),
+        near_fraction=float(np.mean([s.near_reached for s in scores])),
+        median_episodes_to_near=float(np.median(reached)) if reached else None,
+        late_median=float(np.median([s.late_ratio for s in scores])),
+        capped_episodes=sum(s.capped_episodes for s in scores),
+        capped_runs=sum(s.capped_episodes > 0 for s in scores),
+        episodes=mat.shape[1],
+        mean_std=float(np.mean(mat.std(axis=0))) if mat.size else math.nan)
+
+
+# --------------------------------------------------------------------------- everything
+@dataclass
+class Analysis:
+    """All numbers of one reproduction, from its records."""
+
+    records: dict[str, list[dict[str, Any]]]
+    scores: dict[str, list[RunScore]]
+    stats: dict[str, MethodStats]
+    claims: list[ClaimResult]
+    supporting: list[Comparison] = field(default_factory=list)
+    """Every claim pair on every metric (the report's detail table)."""
+
+
+def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0,
+            reps: int = REPS) -> Analysis:
+    """Scores, per-method statistics, claims and supporting comparisons."""
+    recs = {m: sorted(records.get(m, []), key=lambda r: r["run_index"]) for m in METHODS
+            if records.get(m)}
+    scores = {m: [score_run(r) for r in rs] for m, rs in recs.items()}
+    stats = {m: method_stats(m, recs[m], scores[m], seed=seed, reps=reps) for m in recs}
+    claims = [evaluate_claim(c, scores, seed=seed, reps=reps) for c in CLAIMS]
+    pairs = list(dict.fromkeys((a, b) for c in CLAIMS for a, b, _ in c.parts))
+    supporting = [comp for a, b in pairs for m in METRICS
+                  if (comp := compare(scores, a, b, m, seed=seed, reps=reps)) is not None]
+    return Analysis(recs, scores, stats, claims, supporting)
+
+
+def curve_bands(records: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
+    """Per-episode mean, STD, median and quartiles of the relative path length."""
+    mat = ratio_matrix(records)
+    q25, med, q75 = np.percentile(mat, [25, 50, 75], axis=0)
+    return {"episode": np.arange(1, mat.shape[1] + 1), "mean": mat.mean(axis=0),
+            "std": mat.std(axis=0), "median": med, "q25": q25, "q75": q75}

@@ -1,0 +1,246 @@
+"""Headless rendering and episode videos (EGL on the CPU renderer; no display needed).
+
+What is checked: an exported video decodes with OpenCV to fps x duration frames (± 1) of
+the right size, not black and changing over time; the command works with ``DISPLAY``
+unset, in a fresh process; the same recorded states render to identical frames; and
+recording changes neither the physics (state hashes after every primitive) nor the records
+of a run (``--video-every``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from tdrl_mj.render.gl import RenderError, make_renderer
+from tdrl_mj.render.recorder import GridPose, Recorder
+from tdrl_mj.render.video import (
+    EpisodeVideos,
+    RecordingRenderer,
+    SweepVideos,
+    VideoOptions,
+    VideoWriter,
+    has_h264,
+    render_recording,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+TASK_ID = "M9-s0001-T"
+SMALL = {"width": 160, "height": 120}
+CODECS = ["mp4v", pytest.param("h264", marks=pytest.mark.skipif(
+    not has_h264(), reason="imageio-ffmpeg not installed"))]
+
+
+# --------------------------------------------------------------------------- helpers
+def _layout():
+    from tdrl_mj.experiments.tasks import Task
+
+    return Task.parse(TASK_ID).layout()
+
+
+def _world(backend: str = "physics"):
+    from tdrl_mj.envs.backends import make_world
+
+    return make_world(_layout(), backend)
+
+
+def _agent(world, method: str = "tdrl"):
+    from tdrl_mj.agents.registry import make_agent
+    from tdrl_mj.experiments.runner import task_info
+
+    agent = make_agent(method)
+    agent.begin_task(task_info(world), np.random.default_rng(0))
+    return agent
+
+
+def _film(world, agent, recorder: Recorder, max_primitives: int = 20_000):
+    from tdrl_mj.experiments.runner import run_episode
+
+    return run_episode(world, agent, max_primitives=max_primitives, recorder=recorder)
+
+
+def decode(path: Path) -> tuple[list[np.ndarray], float]:
+    """Every frame of a video (BGR) and its frame rate, as OpenCV reads them."""
+    capture = cv2.VideoCapture(str(path))
+    assert capture.isOpened(), f"OpenCV cannot open {path}"
+    fps = capture.get(cv2.CAP_PROP_FPS)
+    frames = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(frame)
+    capture.release()
+    return frames, fps
+
+
+@pytest.fixture(scope="module")
+def three_seconds():
+    """A 3 s recording of a TDRL episode on physics (the episode stops when it is full)."""
+    world = _world()
+    recorder = Recorder(0, seconds_max=3.0, stop_when_full=True)
+    _film(world, _agent(world), recorder)
+    return recorder.recording
+
+
+# --------------------------------------------------------------------------- export
+@pytest.mark.parametrize("codec", CODECS)
+def test_three_second_video_decodes(three_seconds, tmp_path, codec):
+    path = tmp_path / "episode.mp4"
+    result = render_recording(three_seconds, path, VideoOptions(codec=codec))
+    frames, fps = decode(path)
+    assert fps == pytest.approx(30.0)
+    assert abs(len(frames) - 30 * 3.0) <= 1 and result.frames == len(frames)
+    assert all(f.shape == (240, 320, 3) for f in frames)
+    means = [float(f.mean()) for f in frames]
+    assert min(means) > 30, "black frames"
+    changed = [float(np.abs(a.astype(int) - b).mean()) for a, b in itertools.pairwise(frames)]
+    assert sum(c > 0.05 for c in changed) > len(changed) // 4, "frames do not change"
+    assert not list(tmp_path.glob(".*tmp*")), "the temporary file was left behind"
+
+
+def test_frames_follow_sim_time():
+    """Uncapped: one frame per 1/30 s of simulated time, from the start state on."""
+    world = _world()
+    recorder = Recorder(0)
+    _film(world, _agent(world, "ql"), recorder, max_primitives=6)
+    sim_time = world.physics.time
+    assert len(recorder.recording.frames) == math.floor(sim_time * 30 + 1e-6) + 1
+    assert world.recorder is None, "the hook must be detached after the episode"
+
+
+def test_same_states_render_identical_frames(three_seconds):
+    options = VideoOptions(**SMALL)
+    order = [0, 45, 89, 45, 0, 60]
+    with RecordingRenderer(three_seconds, options) as first:
+        a = [first.frame(i) for i in order]
+    with RecordingRenderer(three_seconds, options) as second:
+        b = [second.frame(i) for i in reversed(order)][::-1]
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(a[0], a[4])  # revisited with other frames in between
+    np.testing.assert_array_equal(a[1], a[3])
+
+
+def test_overlays_and_text_are_drawn(three_seconds):
+    with RecordingRenderer(three_seconds, VideoOptions(**SMALL)) as renderer:
+        bare, full = renderer.bare(45), renderer.frame(45)
+    info = three_seconds.info(45)
+    assert info.target is not None and info.h_star is not None
+    assert (np.abs(bare.astype(int) - full).sum(axis=2) > 60).mean() > 0.01
+    band = full[:renderer.strip.band]
+    assert (band.max(axis=2) > 200).any(), "no text in the strip"
+
+
+def test_grid_recording_interpolates_between_cells(tmp_path):
+    world = _world("grid")
+    recorder = Recorder(0, seconds_max=2.0, stop_when_full=True, frames_per_move=4)
+    _film(world, _agent(world, "ql"), recorder)
+    rec = recorder.recording
+    assert rec.backend == "grid" and len(rec.frames) == 60
+    assert all(isinstance(f, GridPose) for f in rec.frames)
+    fractional = [f for f in rec.frames if f.row % 1 or f.col % 1]
+    assert fractional, "no frame between cell centres"
+    result = render_recording(rec, tmp_path / "grid.mp4", VideoOptions(codec="mp4v", **SMALL))
+    frames, _ = decode(result.path)
+    assert len(frames) == 60 and frames[0].shape == (120, 160, 3)
+
+
+# --------------------------------------------------------------------------- headless
+def test_video_command_without_display(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MUJOCO_GL")}
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    out = tmp_path / "nodisplay.mp4"
+    done = subprocess.run(
+        [sys.executable, "-m", "tdrl_mj.cli", "video", "--method", "ql", "--task", TASK_ID,
+         "--out", str(out), "--seconds-max", "1", "--size", "160x120", "--codec", "mp4v"],
+        env=env, capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "egl" in done.stdout
+    frames, _ = decode(out)
+    assert len(frames) == 30 and frames[0].shape == (120, 160, 3)
+
+
+def test_missing_gl_names_the_fix(monkeypatch):
+    import mujoco
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no EGL here")
+
+    monkeypatch.setattr(mujoco, "Renderer", broken)
+    with pytest.raises(RenderError, match="apt-get install libegl1"):
+        make_renderer(None, 240, 320)
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["--size", "320by240"], "--size must be"),
+    (["--size", "321x240"], "must be even"),
+    (["--size", "800x600"], "exceeds the offscreen buffer"),
+    (["--camera", "side"], "unknown --camera"),
+    (["--task", "M9-1"], "bad task id"),
+])
+def test_video_command_bad_input_is_one_line(capsys, argv, says):
+    from tdrl_mj.cli import main
+
+    assert main(["video", "--out", "/nonexistent/x.mp4", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("tdrl-mj: error:") and says in err and "\n" not in err
+
+
+def test_writer_refuses_a_wrong_frame(tmp_path):
+    with pytest.raises(ValueError, match="does not match"), \
+            VideoWriter(tmp_path / "x.mp4", 160, 120, 30, "mp4v") as writer:
+        writer.write(np.zeros((240, 320, 3), np.uint8))
+    assert not (tmp_path / "x.mp4").exists(), "a failed video must not appear"
+
+
+# --------------------------------------------------------------------------- no side effects
+def test_recording_keeps_the_physics_bitwise():
+    """The recorder steps one mj_step at a time; the states equal the batched run's."""
+    from tdrl_mj.world.actions import Action
+
+    actions = [Action.EAST, Action.SOUTH, Action.WEST, Action.NORTH, Action.GRAB,
+               Action.SOUTH, Action.SOUTH, Action.EAST]
+    plain, filmed = _world(), _world()
+    recorder = Recorder(0)
+    recorder.begin_episode(filmed)
+    for k, action in enumerate(actions):
+        recorder.before_primitive(None, k, 0.0)
+        a, b = plain.step(int(action)), filmed.step(int(action))
+        recorder.after_primitive(int(action), b)
+        assert a == b
+        assert plain.physics.state_hash() == filmed.physics.state_hash(), f"after {k}"
+    recorder.end_episode(None)
+    assert len(recorder.recording.frames) > len(actions)
+
+
+@pytest.mark.parametrize("backend", ["grid", "physics"])
+def test_filmed_runs_give_the_same_records(tmp_path, backend):
+    from tdrl_mj.experiments.cli_run import execute_run_filmed
+    from tdrl_mj.experiments.runner import strip_timing
+    from tdrl_mj.experiments.sweep import RunSpec, execute_run
+    from tdrl_mj.experiments.tasks import Task
+
+    spec = RunSpec(method="tdrl", task=Task.parse(TASK_ID), agent_seed=3, run_index=0,
+                   episodes=3, backend=backend, max_primitives=40, size=17)
+    videos = SweepVideos(str(tmp_path / "videos"), 2,
+                         VideoOptions(codec="mp4v", seconds_max=1.0, **SMALL))
+    filmed = execute_run_filmed((videos, spec))
+    assert strip_timing(filmed) == strip_timing(execute_run(spec))
+    written = sorted(p.name for p in (tmp_path / "videos" / "tdrl").iterdir())
+    assert written == [f"{TASK_ID}_ep0.mp4", f"{TASK_ID}_ep2.mp4"]
+
+
+def test_episode_videos_schedule():
+    videos = EpisodeVideos("/nowhere", "T", 3)
+    assert [k for k in range(8) if videos(k) is not None] == [0, 3, 6]
+    with pytest.raises(ValueError):
+        EpisodeVideos("/nowhere", "T", 0)

@@ -1,0 +1,133 @@
+"""`tdrl-mj reproduce --quick` end to end: every output file appears, the report's numbers
+are the ones the records give when recomputed here independently, and a second invocation
+resumes (no run is done twice, the priors are not retrained)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from tdrl_mj.cli import main
+from tdrl_mj.experiments.repro_figures import FIGURES
+from tdrl_mj.experiments.repro_stats import (
+    Interval,
+    comparison_rng,
+    paired_ratio_ci,
+    part_verdict,
+)
+from tdrl_mj.experiments.reproduce import compact_record
+
+METHODS = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping", "tdrl_split_corners")
+
+
+def _args(out: Path, *extra: str) -> list[str]:
+    return ["reproduce", "--quick", "--out", str(out), "--no-progress", *extra]
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("repro") / "results"
+    assert main(_args(out)) == 0
+    return out
+
+
+def _records(out: Path) -> dict[str, list[dict]]:
+    found: dict[str, list[dict]] = {}
+    for path in sorted((out / "sweep" / "runs").glob("*/*.json")):
+        record = json.loads(path.read_text())
+        found.setdefault(record["method"], []).append(record)
+    return {m: sorted(v, key=lambda r: r["run_index"]) for m, v in found.items()}
+
+
+def _row(report: str, claim: str, pair: str) -> str:
+    rows = [ln for ln in report.splitlines() if ln.startswith(f"| {claim} | {pair} |")]
+    assert rows, f"no row for {claim} {pair}"
+    return rows[0]
+
+
+def test_quick_profile_writes_every_output(quick: Path) -> None:
+    for name in FIGURES:
+        assert (quick / "figures" / name).stat().st_size > 5_000, name
+    report = (quick / "REPORT.md").read_text()
+    assert "tdrl-mj reproduce --quick" in report and "git commit" in report
+    assert all(name in report for name in FIGURES)
+    assert "## What did not hold" in report and "## Wall time" in report
+    table2 = (quick / "table2.md").read_text()
+    assert "Agreement:" in table2 and "tdrl-mj reproduce --quick" in table2
+    assert json.loads((quick / "claims.json").read_text())["claims"][0]["id"] == "C1"
+    records = _records(quick)
+    assert sorted(records) == sorted(METHODS)
+    assert all(len(v) == 2 for v in records.values())
+    for method in ("ql", "tdrl"):
+        assert len(list((quick / "maps" / "runs" / method).glob("*.json"))) == 1
+
+
+def test_report_numbers_equal_numbers_recomputed_from_records(quick: Path) -> None:
+    report = (quick / "REPORT.md").read_text()
+    records = _records(quick)
+
+    def score(method: str, kind: str) -> np.ndarray:
+        out = []
+        for r in records[method]:
+            prims = [e["primitives"] for e in r["episodes"]]
+            out.append((prims[0] if kind == "first" else sum(prims)) / r["optimal"])
+        return np.array(out)
+
+    strata = [r["task"]["family"] for r in records["ql"]]
+    cases = (("C1", "TDRL vs Q(λ) (flat)", "tdrl", "ql", "first"),
+             ("C6", "TDRL, split corners vs TDRL", "tdrl_split_corners", "tdrl", "total"),
+             ("C4", "TDRL without shaping (Δ) vs TDRL without decomposition (∇)",
+              "tdrl_no_shaping", "tdrl_no_decomposition", "total"))
+    for claim, pair, a, b, kind in cases:
+        x, y = score(a, kind), score(b, kind)
+        point = stats.trim_mean(x, 0.25) / stats.trim_mean(y, 0.25)
+        ci = paired_ratio_ci(x, y, strata, rng=comparison_rng(0, a, b, kind))
+        assert ci.point == pytest.approx(point)
+        row = _row(report, claim, pair)
+        assert f"{point:.3f} [{ci.low:.3f}, {ci.high:.3f}]" in row
+        assert f"| {stats.trim_mean(x, 0.25):.2f} | {stats.trim_mean(y, 0.25):.2f} |" in row
+    stored = json.loads((quick / "claims.json").read_text())
+    c1 = stored["claims"][0]["parts"][0]
+    assert c1["ratio"]["point"] == pytest.approx(stats.trim_mean(score("tdrl", "first"), 0.25)
+                                                 / stats.trim_mean(score("ql", "first"), 0.25))
+
+
+def test_rerun_resumes_without_new_runs(quick: Path, capsys: pytest.CaptureFixture) -> None:
+    paths = sorted((quick / "sweep" / "runs").glob("*/*.json"))
+    paths += sorted((quick / "maps" / "runs").glob("*/*.json"))
+    before = {p: p.stat().st_mtime_ns for p in paths}
+    capsys.readouterr()
+    assert main(_args(quick)) == 0
+    printed = capsys.readouterr().out
+    assert "cached" in printed
+    assert "0 runs done now, 10 kept from before" in printed
+    assert "0 value-map runs done now, 2 kept from before" in printed
+    assert {p: p.stat().st_mtime_ns for p in paths} == before
+
+
+def test_other_settings_in_the_same_directory_are_refused(quick: Path,
+                                                          capsys: pytest.CaptureFixture) -> None:
+    assert main(_args(quick, "--runs", "3")) == 2
+    assert "other settings" in capsys.readouterr().err
+
+
+def test_verdict_rules() -> None:
+    assert part_verdict(Interval(0.4, 0.3, 0.6), 0.5) == "held"
+    assert part_verdict(Interval(0.7, 0.5, 0.9), 0.5) == "weaker"
+    assert part_verdict(Interval(0.7, 0.5, 0.9), None) == "held"
+    assert part_verdict(Interval(0.9, 0.7, 1.2), None) == "not shown"
+    assert part_verdict(Interval(1.1, 0.9, 1.3), None) == "did not hold"
+    assert part_verdict(Interval(1.5, 1.2, 1.9), None) == "reversed"
+
+
+def test_compaction_keeps_counts_and_drops_decision_lists() -> None:
+    record = {"episodes": [{"primitives": 3, "log": {"subgoals": [[0, "gold", 1.0]],
+                                                      "abandonments": [], "decisions": 1,
+                                                      "conf": 0.2}}]}
+    log = compact_record(record)["episodes"][0]["log"]
+    assert log == {"decisions": 1, "conf": 0.2}
+    assert "subgoals" in record["episodes"][0]["log"]  # the input is not modified
