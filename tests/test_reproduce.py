@@ -122,6 +122,9 @@ def test_verdict_rules() -> None:
     assert part_verdict(Interval(0.9, 0.7, 1.2), None) == "not shown"
     assert part_verdict(Interval(1.1, 0.9, 1.3), None) == "did not hold"
     assert part_verdict(Interval(1.5, 1.2, 1.9), None) == "reversed"
+    # on the censored near score P(A < B) must agree: the worse reading counts
+    assert part_verdict(Interval(0.4, 0.3, 0.6), 0.5, Interval(0.9, 0.8, 1.0)) == "held"
+    assert part_verdict(Interval(0.9, 0.8, 0.95), None, Interval(0.03, 0.0, 0.08)) == "reversed"
 
 
 def test_compaction_keeps_counts_and_drops_decision_lists() -> None:

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -299,3 +300,19 @@ def test_feature_agents_get_features_and_instance_features() -> None:
         for g, (dist, _) in zip(obs.visible, obs.subgoal_features, strict=True):
             assert dist == pytest.approx(math.hypot(g.cell[0] - obs.cell[0],
                                                     g.cell[1] - obs.cell[1]))
+
+
+def test_a_prior_path_resumes_under_another_spelling(tmp_path: Path, monkeypatch) -> None:
+    """A manifest written with an absolute prior path accepts the relative spelling of the
+    same directory (and keeps it), so a committed results/ resumes from any checkout."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "priors").mkdir()
+    absolute = replace(SMALL, agent_kwargs={"ql": {"priors": str(tmp_path / "priors")}})
+    relative = replace(SMALL, agent_kwargs={"ql": {"priors": "priors"}})
+    SweepStore.open(tmp_path / "s", absolute)
+    SweepStore.open(tmp_path / "s", relative)
+    manifest = json.loads((tmp_path / "s" / "manifest.json").read_text())
+    assert manifest["config"]["agent_kwargs"]["ql"]["priors"] == "priors"
+    other = replace(SMALL, agent_kwargs={"ql": {"priors": "elsewhere"}})
+    with pytest.raises(SweepConfigError, match="differ"):
+        SweepStore.open(tmp_path / "s", other)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -153,14 +154,25 @@ def open_map_store(root: Path, config: dict[str, Any]) -> None:
     """Create `root` with a manifest, or check that its manifest holds the same config."""
     path = root / "manifest.json"
     if path.is_file():
-        old = json.loads(path.read_text(encoding="utf-8"))["config"]
-        if old != json.loads(json.dumps(config)):
-            differ = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+        old, new = manifest["config"], json.loads(json.dumps(config))
+        if _same_paths(old) != _same_paths(new):
+            differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise MapStoreError(f"{root} holds a map experiment with other settings "
                                 f"({', '.join(differ)} differ); use another --out")
+        if old != new:  # only a path's spelling differs: keep the caller's form
+            manifest["config"] = new
+            atomic_write_json(path, manifest)
         return
     atomic_write_json(path, {"config": config, "git_commit": git_commit(),
                              "versions": package_versions()})
+
+
+def _same_paths(config: dict[str, Any]) -> dict[str, Any]:
+    """The config with prior directories resolved, so two spellings of one path are equal."""
+    kwargs = {m: {k: os.path.realpath(v) if k == "priors" else v for k, v in kw.items()}
+              for m, kw in config.get("agent_kwargs", {}).items()}
+    return {**config, "agent_kwargs": kwargs}
 
 
 def map_record_path(root: Path, method: str, task_id: str) -> Path:

@@ -25,6 +25,8 @@ from tdrl_mj.experiments.repro_stats import (
     ClaimResult,
     Comparison,
     MethodStats,
+    poi_verdict,
+    ratio_verdict,
 )
 from tdrl_mj.world.layout import Cell, Layout
 
@@ -81,7 +83,10 @@ def claims_section(analysis: Analysis) -> list[str]:
            "Verdict rules: **held** = interval entirely below 1 (and, for C1/C2, ratio ≤ ½); "
            "**partly** = below 1 but ratio > ½; **not shown** = ratio < 1, interval includes "
            "1; **did not hold** = ratio ≥ 1; **reversed** = interval entirely above 1. A "
-           "claim with several parts holds only if every part does. C1 and C2 use the "
+           "claim with several parts holds only if every part does. On *near* the same "
+           "rules are applied to P(A < B) against ½ as well and the worse reading counts, "
+           "since the censored ratio credits a run that never converges with its budget. "
+           "C1 and C2 use the "
            "scores the thesis names; C3–C6 compare learning curves (Figs. 14, 15, 17) and "
            "are judged on *total*, the area under the curve.", "",
            "| claim | thesis | source | verdict |", "|---|---|---|---|"]
@@ -102,7 +107,8 @@ def supporting_section(analysis: Analysis) -> list[str]:
     from tdrl_mj.experiments.repro_stats import part_verdict
 
     for comp in analysis.supporting:
-        out.append(comparison_row("–", comp, part_verdict(comp.ratio, None)))
+        poi = comp.poi if comp.metric == "near" else None
+        out.append(comparison_row("–", comp, part_verdict(comp.ratio, None, poi)))
     return out
 
 
@@ -140,10 +146,23 @@ def observations(result: ClaimResult, analysis: Analysis) -> list[str]:
                      f"IQM {fmt(comp.iqm_a, 2)} vs {fmt(comp.iqm_b, 2)}, ratio "
                      f"{fmt_ci(comp.ratio.point, comp.ratio.low, comp.ratio.high)}, P(A < B) "
                      f"{fmt_ci(comp.poi.point, comp.poi.low, comp.poi.high)} — "
-                     f"{VERDICT_TEXT[verdict]}.")
+                     f"{_reading(comp, verdict, result.spec.target)}.")
         lines += [f"  - {_curve_facts(s)}" for s in (a, b)]
         lines += [f"  - {text}" for text in _conditions(comp, verdict, a, b, analysis)]
     return lines
+
+
+def _reading(comp: Comparison, verdict: str, target: float | None) -> str:
+    """The verdict in words; on *near* also what each of the two readings says."""
+    text = f"{CLAIM_MARK[verdict]}: {VERDICT_TEXT[verdict]}"
+    if comp.metric != "near":
+        return text
+    return (f"{text} (by the ratio: {ratio_verdict(comp.ratio, target)}; by P(A < B) "
+            f"against ½: {poi_verdict(comp.poi)}; the worse counts)")
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 def _curve_facts(s: MethodStats) -> str:
@@ -153,8 +172,9 @@ def _curve_facts(s: MethodStats) -> str:
             f"near-optimal in {round(100 * s.near_fraction)} % of {s.runs} runs{reached}; "
             f"late median {fmt(s.late_median, 2)} × optimal over the last "
             f"{min(LAST_EPISODES, s.episodes)} of {s.episodes} episodes; "
-            + (f"{s.capped_episodes} episodes capped (in {s.capped_runs} runs)."
-               if s.capped_episodes else "no episode capped."))
+            + (f"{_plural(s.capped_episodes, 'episode')} capped, in "
+               f"{_plural(s.capped_runs, 'run')}." if s.capped_episodes
+               else "no episode capped."))
 
 
 def _find(analysis: Analysis, a: str, b: str, metric: str) -> Comparison | None:
@@ -183,13 +203,14 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
                    f"{fmt_ci(first.ratio.point, first.ratio.low, first.ratio.high)}); the "
                    "difference arises in the later episodes.")
     if a.capped_episodes:
-        out.append(f"{LABELS[a.method]} hit the per-episode cap in {a.capped_episodes} "
-                   f"episodes of {a.capped_runs} runs: those runs got stuck and dominate its "
-                   "mean curve (Fig. 14/17).")
+        out.append(f"{LABELS[a.method]} hit the per-episode cap in "
+                   f"{_plural(a.capped_episodes, 'episode')} of "
+                   f"{_plural(a.capped_runs, 'run')} ({', '.join(a.capped_tasks)}): it got "
+                   "stuck there, and those runs dominate its mean curve (Figs. 14, 17).")
     if verdict == "weaker":
         out.append(f"{LABELS[comp.a]} is cheaper by a factor {fmt(1 / comp.ratio.point, 2)}, "
                    "short of the thesis's factor ≥ 2.")
-    if comp.ratio.low < 1.0 <= comp.ratio.high:
+    if verdict == "not shown":
         out.append(f"The interval includes 1 with {comp.runs} paired runs: this sample cannot "
                    "tell the two apart.")
     return out
@@ -277,7 +298,11 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table2: tuple
              "## Notes", "",
              "- Note: the *near* score of a run that never became near-optimal is the "
              "budget's total primitives (censored); P(A < B) on *near* treats such runs as "
-             "worst instead. Both are shown; the verdict uses the ratio.",
+             "worst instead. Both are shown, and a *near* verdict is the worse of the two.",
+             f"- Note: an episode that hits the cap counts with the cap's "
+             f"{p.sweep_manifest.get('config', {}).get('max_primitives')} primitives, a lower "
+             "bound on what it would have cost; a first-episode maximum equal to the cap ÷ "
+             "the optimum is such an episode.",
              "- Note: the thesis's own curves for TDRL use a DP over the best executed "
              "sub-paths as 'optimal path' (§4.3.1); here every method is scored by the "
              "primitives it actually executed, which is the stricter reading.",

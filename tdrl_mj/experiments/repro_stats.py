@@ -173,10 +173,10 @@ def compare(scores: Mapping[str, Sequence[RunScore]], a: str, b: str, metric: st
 VERDICT_ORDER = ("held", "weaker", "not shown", "did not hold", "reversed")
 VERDICT_TEXT = {
     "held": "held",
-    "weaker": "partly: A is cheaper (interval below 1) but by less than the target factor",
-    "not shown": "not shown: A is cheaper on this sample, but the interval includes 1",
-    "did not hold": "did not hold: A is not cheaper (ratio ≥ 1)",
-    "reversed": "did not hold, reversed: A costs more (interval above 1)",
+    "weaker": "A is cheaper, but by less than the target factor",
+    "not shown": "A is cheaper on this sample, but the interval includes no difference",
+    "did not hold": "A is not cheaper",
+    "reversed": "A costs more (the interval excludes no difference)",
 }
 
 
@@ -218,13 +218,34 @@ class ClaimResult:
     """One of `VERDICT_ORDER`, the worst of the parts; 'no data' without paired runs."""
 
 
-def part_verdict(ratio: Interval, target: float | None) -> str:
-    """Classify one comparison's ratio interval (see `VERDICT_TEXT`)."""
+def ratio_verdict(ratio: Interval, target: float | None) -> str:
+    """Classify a ratio interval IQM(A)/IQM(B) (see `VERDICT_TEXT`)."""
     if ratio.high < 1.0:
         return "held" if target is None or ratio.point <= target else "weaker"
     if ratio.point < 1.0:
         return "not shown"
     return "reversed" if ratio.low > 1.0 else "did not hold"
+
+
+def poi_verdict(poi: Interval) -> str:
+    """Classify a P(A < B) interval against ½ (no difference)."""
+    if poi.low > 0.5:
+        return "held"
+    if poi.point > 0.5:
+        return "not shown"
+    return "reversed" if poi.high < 0.5 else "did not hold"
+
+
+def part_verdict(ratio: Interval, target: float | None, poi: Interval | None = None) -> str:
+    """The verdict of one comparison: the ratio's, or with `poi` the worse of both.
+
+    Both readings count on the censored `near` score: there the ratio alone would credit a
+    method that never converges with its budget's total, while P(A < B) ranks "never" last.
+    """
+    verdict = ratio_verdict(ratio, target)
+    if poi is None:
+        return verdict
+    return max(verdict, poi_verdict(poi), key=VERDICT_ORDER.index)
 
 
 def evaluate_claim(spec: ClaimSpec, scores: Mapping[str, Sequence[RunScore]], *,
@@ -233,7 +254,8 @@ def evaluate_claim(spec: ClaimSpec, scores: Mapping[str, Sequence[RunScore]], *,
     if any(c is None for c in comps):
         return ClaimResult(spec, (), (), "no data")
     found = tuple(c for c in comps if c is not None)
-    verdicts = tuple(part_verdict(c.ratio, spec.target) for c in found)
+    verdicts = tuple(part_verdict(c.ratio, spec.target, c.poi if c.metric == "near" else None)
+                     for c in found)
     worst = max(verdicts, key=VERDICT_ORDER.index)
     return ClaimResult(spec, found, verdicts, worst)
 
@@ -255,6 +277,8 @@ class MethodStats:
     late_median: float
     capped_episodes: int
     capped_runs: int
+    capped_tasks: tuple[str, ...]
+    """Task ids of the runs with a capped episode (where the method got stuck)."""
     episodes: int
     mean_std: float
     """Across-run STD of the relative path length, averaged over episodes (Fig. 17's band)."""
@@ -281,6 +305,7 @@ def method_stats(method: str, records: Sequence[Mapping[str, Any]],
         late_median=float(np.median([s.late_ratio for s in scores])),
         capped_episodes=sum(s.capped_episodes for s in scores),
         capped_runs=sum(s.capped_episodes > 0 for s in scores),
+        capped_tasks=tuple(s.task_id for s in scores if s.capped_episodes),
         episodes=mat.shape[1],
         mean_std=float(np.mean(mat.std(axis=0))) if mat.size else math.nan)
 

@@ -29,14 +29,16 @@ TDRL variants of this build get stuck in a few tasks (2–5 of 30 per variant, m
 M9-s0008-N, M9-s0018-T, M10-s0011-T — thousands of subgoal decisions per episode)
 and there every capped episode costs the full cap: with a 10,000 cap and E = 50, 309
 capped episodes were 3.1M of the sweep's 5.1M primitives. With E = 40 and the 6,000 cap
-the same runs come to ≈ 0.30M primitives for `ql` and ≈ 2.8M for the four TDRL methods.
+the same runs came to 0.30M primitives for `ql` and 2.73M for the four TDRL methods
+(measured: `--backend grid`, 3.1 min on 2 cores, of which 2.7 min the sweep).
 Measured costs per primitive (one core): physics ~0.35 ms for `ql`, ~0.75 ms for TDRL
-(physics plus TDRL's own ~0.2 ms of bookkeeping, which alone is the whole cost on the grid).
-Estimate for the full physics profile on 2 cores: ≈ (0.30M × 0.35 + 2.8M × 0.75 ms) / 2 ≈
+(physics plus TDRL's own 0.12–0.2 ms of bookkeeping, which alone is the cost on the grid).
+Estimate for the full physics profile on 2 cores: ≈ (0.30M × 0.35 + 2.73M × 0.75 ms) / 2 ≈
 18 min for the sweep, + ~15 s of prior training, ~30 s of map runs and ~10 s of outputs ≈
-19 min (≈ 23 min if physics runs at the low end, 1,500 primitives/s). On the grid the same
-profile is TDRL-bound: ≈ 2.8M × 0.2 ms / 2 ≈ 4.7 min. A TDRL that stops getting stuck and
-converges (late episodes ~1–2 × optimal instead of ~8 ×) would cut both by ~3×.
+19 min (≈ 23 min if physics runs at the low end, 1,500 primitives/s). The grid profile
+misses 2 min because 233 capped (stuck) TDRL episodes are 1.4M of its 3.0M primitives; a
+TDRL that stops getting stuck and converges (late episodes ~1–2 × optimal instead of ~8 ×)
+would cut both profiles by ~2–3×.
 """
 
 from __future__ import annotations
@@ -288,6 +290,16 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
 
 
 # --------------------------------------------------------------------------- b. sweep
+def portable_path(path: Path) -> str:
+    """`path` relative to the working directory when it lies below it, so a committed
+    manifest (results/) resumes from any checkout run from its root."""
+    resolved = Path(path).resolve()
+    try:
+        return str(resolved.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(resolved)
+
+
 def sweep_config(settings: Settings, priors_dir: Path) -> Any:
     from tdrl_mj.experiments.repro_stats import METHODS
     from tdrl_mj.experiments.store import SweepConfig
@@ -296,7 +308,7 @@ def sweep_config(settings: Settings, priors_dir: Path) -> Any:
     return SweepConfig(methods=METHODS, families=HELD_OUT_FAMILIES, runs=settings.runs,
                        episodes=settings.episodes, backend=settings.backend,
                        max_primitives=settings.profile.max_primitives, seed=settings.seed,
-                       agent_kwargs={m: {"priors": str(priors_dir)} for m in METHODS
+                       agent_kwargs={m: {"priors": portable_path(priors_dir)} for m in METHODS
                                      if m.startswith("tdrl")})
 
 
@@ -348,7 +360,7 @@ def maps_config(settings: Settings, priors_dir: Path) -> dict[str, Any]:
             "runs": settings.profile.map_runs, "episodes": settings.episodes,
             "backend": settings.backend, "max_primitives": settings.profile.max_primitives,
             "seed": settings.seed, "transposed": False,
-            "agent_kwargs": {"tdrl": {"priors": str(priors_dir)}}}
+            "agent_kwargs": {"tdrl": {"priors": portable_path(priors_dir)}}}
 
 
 def run_maps(settings: Settings, config: dict[str, Any], executor: Any) -> tuple[int, int]:
@@ -371,60 +383,83 @@ def load_records(settings: Settings, config: Any) -> dict[str, list[dict[str, An
             for m in config.methods}
 
 
-def write_outputs(settings: Settings, config: Any, priors: PriorsInfo,
-                  map_config: dict[str, Any], steps: Steps) -> dict[str, Any]:
-    """Figures, table2.md, REPORT.md, claims.json from the records on disk."""
-    from tdrl_mj.agents.tdrl.priors import resolve_priors
-    from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
-    from tdrl_mj.experiments.repro_stats import analyse
-    from tdrl_mj.experiments.store import (
-        SweepStore,
-        atomic_write_json,
-        git_commit,
-        git_dirty,
-    )
+def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]]) -> None:
+    """Figs. 14–18 from the sweep's records."""
+    from tdrl_mj.experiments import repro_figures
 
-    out = settings.out
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    records = load_records(settings, config)
-    analysis = analyse(records, seed=settings.seed)
     n = {len(v) for v in records.values()}
     runs_text = f"{n.pop() if len(n) == 1 else sorted(n)} runs per method"
-    curve_footer = (f"{settings.command}  ·  {runs_text}, {settings.backend}, "
-                    f"E = {settings.episodes}, M9/M10")
-    repro_figures.curve_figures(figures, records, curve_footer)
-    root = out / "maps"
-    map_recs = {m: repro_maps.map_records(root, m) for m in map_config["methods"]}
+    footer = (f"{settings.command}  ·  {runs_text}, {settings.backend}, "
+              f"E = {settings.episodes}, M9/M10")
+    repro_figures.curve_figures(settings.out / "figures", records, footer)
+
+
+def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, Any]
+                ) -> tuple[tuple[int, int], dict[str, list[dict[str, Any]]]]:
+    """Figs. 19–24 and table2.md; returns (Table 2 agreement, the map runs' records)."""
+    from tdrl_mj.agents.tdrl.priors import resolve_priors
+    from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
+
+    root = settings.out / "maps"
+    recs = {m: repro_maps.map_records(root, m) for m in map_config["methods"]}
     layout = repro_maps.map_layout(0)
-    unsplit = resolve_priors(priors.dir, False)
-    pmaps = repro_maps.prior_maps(unsplit, layout)
-    learned = {"V": repro_maps.mean_map(map_recs["ql"], "V"),
-               "V_G": repro_maps.mean_map(map_recs["tdrl"], "V_G"),
-               "grab_adv_G": repro_maps.mean_map(map_recs["tdrl"], "grab_adv_G")}
+    pmaps = repro_maps.prior_maps(resolve_priors(priors.dir, False), layout)
+    learned = {"V": repro_maps.mean_map(recs["ql"], "V"),
+               "V_G": repro_maps.mean_map(recs["tdrl"], "V_G"),
+               "grab_adv_G": repro_maps.mean_map(recs["tdrl"], "grab_adv_G")}
     base = f"{settings.command}  ·  thesis_table1"
-    footers = {"learned_ql": f"{base}: mean of {len(map_recs['ql'])} Q(λ) runs, "
-                             f"{settings.episodes} episodes each ({settings.backend})",
-               "learned_tdrl": f"{base}: mean of {len(map_recs['tdrl'])} TDRL runs, "
-                               f"{settings.episodes} episodes each ({settings.backend})",
+    each = f"{settings.episodes} episodes each ({settings.backend})"
+    footers = {"learned_ql": f"{base}: mean of {len(recs['ql'])} Q(λ) runs, {each}",
+               "learned_tdrl": f"{base}: mean of {len(recs['tdrl'])} TDRL runs, {each}",
                "priors": f"{base}: computed from the priors {priors.dir.name}/unsplit "
                          "(no runs)"}
-    repro_figures.map_figures(figures, layout, learned, pmaps, footers)
-    table2 = repro_report.write_table2(out / "table2.md", layout, pmaps.choice,
+    repro_figures.map_figures(settings.out / "figures", layout, learned, pmaps, footers)
+    table2 = repro_report.write_table2(settings.out / "table2.md", layout, pmaps.choice,
                                        repro_maps.thesis_table2(layout),
                                        command=settings.command, priors_dir=str(priors.dir))
-    atomic_write_json(out / "claims.json", repro_report.claims_json(analysis))
-    provenance = repro_report.Provenance(
+    return table2, recs
+
+
+def provenance(settings: Settings, config: Any, priors: PriorsInfo,
+               map_config: dict[str, Any], steps: Steps) -> Any:
+    """What REPORT.md says about how it was made (timings are filled in last)."""
+    from tdrl_mj.experiments.repro_report import Provenance
+    from tdrl_mj.experiments.store import SweepStore, git_commit, git_dirty
+
+    return Provenance(
         command=settings.command, profile=settings.profile.name, git_commit=git_commit(),
-        git_dirty=git_dirty(), sweep_manifest=SweepStore(out / "sweep", config).manifest(),
+        git_dirty=git_dirty(),
+        sweep_manifest=SweepStore(settings.out / "sweep", config).manifest(),
         priors={"dir": str(priors.dir), "status": priors.status, "spec": priors.spec},
         maps_config=map_config, timings={}, step_notes=steps.notes,
-        episodes_note=("E and the cap are chosen in tdrl_mj/experiments/reproduce.py "
-                       "(module docstring)."))
-    return {"analysis": analysis, "provenance": provenance, "table2": table2,
-            "map_runs": {m: len(v) for m, v in map_recs.items()},
-            "map_seconds": sum(r.get("wall_time", 0.0) for v in map_recs.values()
-                               for r in v)}
+        episodes_note=("E and the cap are chosen and measured in "
+                       "tdrl_mj/experiments/reproduce.py (module docstring)."))
+
+
+def write_outputs(settings: Settings, config: Any, priors: PriorsInfo,
+                  map_config: dict[str, Any], steps: Steps) -> str:
+    """Step d: figures, table2.md, claims.json and REPORT.md from the records on disk;
+    returns the step's one-line summary."""
+    from tdrl_mj.experiments.repro_report import claims_json, write_report
+    from tdrl_mj.experiments.repro_stats import analyse
+    from tdrl_mj.experiments.store import atomic_write_json
+
+    began = time.perf_counter()
+    (settings.out / "figures").mkdir(parents=True, exist_ok=True)
+    records = load_records(settings, config)
+    analysis = analyse(records, seed=settings.seed)
+    curve_outputs(settings, records)
+    table2, map_recs = map_outputs(settings, priors, map_config)
+    atomic_write_json(settings.out / "claims.json", claims_json(analysis))
+    prov = provenance(settings, config, priors, map_config, steps)
+    prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
+                    "total so far": steps.elapsed()}
+    write_report(settings.out / "REPORT.md", analysis, prov, table2=table2,
+                 map_runs={m: len(v) for m, v in map_recs.items()},
+                 map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
+                                 for r in v))
+    return (f"figures, table2.md, REPORT.md in {settings.out} "
+            f"(Table 2 agreement {table2[0]}/{table2[1]})")
 
 
 @dataclass
@@ -443,7 +478,6 @@ class ReproResult:
 def reproduce(settings: Settings) -> ReproResult:
     """Run steps a–d (see the module doc) and print each step's wall time and the total."""
     from tdrl_mj.experiments.executor import make_executor
-    from tdrl_mj.experiments.repro_report import write_report
     from tdrl_mj.experiments.store import atomic_write_json
 
     settings.out.mkdir(parents=True, exist_ok=True)
@@ -467,16 +501,7 @@ def reproduce(settings: Settings) -> ReproResult:
     finally:
         executor.close()
     with steps.step("outputs") as note:
-        began = time.perf_counter()
-        made = write_outputs(settings, config, priors, map_config, steps)
-        provenance = made["provenance"]
-        provenance.timings = {**steps.seconds, "outputs (before REPORT.md)":
-                              time.perf_counter() - began, "total so far": steps.elapsed()}
-        write_report(settings.out / "REPORT.md", made["analysis"], provenance,
-                     table2=made["table2"], map_runs=made["map_runs"],
-                     map_seconds=made["map_seconds"])
-        note["text"] = (f"figures, table2.md, REPORT.md in {settings.out} "
-                        f"(Table 2 agreement {made['table2'][0]}/{made['table2'][1]})")
+        note["text"] = write_outputs(settings, config, priors, map_config, steps)
     total = steps.elapsed()
     atomic_write_json(settings.out / "timing.json", {"command": settings.command,
                                                      "seconds": steps.seconds, "total": total})

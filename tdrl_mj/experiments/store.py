@@ -89,8 +89,18 @@ def config_conflicts(old: SweepConfig, new: SweepConfig) -> list[str]:
     a, b = old.to_dict(), new.to_dict()
     keys = [k for k in a if k not in ("methods", "agent_kwargs") and a[k] != b[k]]
     keys += [f"agent_kwargs[{m}]" for m in sorted(set(old.methods) & set(new.methods))
-             if old.kwargs_for(m) != new.kwargs_for(m)]
+             if _same_paths(old.kwargs_for(m)) != _same_paths(new.kwargs_for(m))]
     return keys
+
+
+PATH_KWARGS = ("priors",)
+"""Agent options that name a directory: equal when they name the same one, so a sweep
+written with an absolute path resumes from a relative spelling and vice versa."""
+
+
+def _same_paths(kwargs: dict[str, Any]) -> dict[str, Any]:
+    return {k: os.path.realpath(v) if k in PATH_KWARGS and isinstance(v, str) else v
+            for k, v in kwargs.items()}
 
 
 # --------------------------------------------------------------------------- provenance
@@ -176,6 +186,12 @@ class SweepStore:
                 raise SweepConfigError(
                     f"{root} holds a sweep with other settings ({', '.join(differ)} differ); "
                     "use another --out, or repeat that sweep's settings to resume it")
+            if old.to_dict() != replace(config, methods=old.methods).to_dict() and \
+                    set(config.methods) <= set(old.methods):
+                # Only a path's spelling differs: keep the caller's (e.g. relative) form.
+                manifest["config"] = replace(config, methods=old.methods).to_dict()
+                atomic_write_json(path, manifest)
+                old = SweepConfig.from_dict(manifest["config"])
             added = [m for m in config.methods if m not in old.methods]
             if added:  # a new method joins the same paired sweep
                 merged = dict(old.agent_kwargs)
