@@ -10,12 +10,12 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import cv2  # noqa: E402
+import cv2
 
-from tdrl_mj.render.overlay import OverlayPainter  # noqa: E402
-from tdrl_mj.render.renderer import SceneRenderer  # noqa: E402
-from tdrl_mj.sim.world import PhysicsWorld  # noqa: E402
-from tdrl_mj.world.generate import named_layout  # noqa: E402
+from tdrl_mj.render.overlay import OverlayPainter
+from tdrl_mj.render.renderer import SceneRenderer
+from tdrl_mj.sim.world import PhysicsWorld
+from tdrl_mj.world.generate import named_layout
 
 COMMAND = "python scripts/render_world_frame.py"
 
