@@ -48,6 +48,9 @@ class Provenance:
     timings: dict[str, float]
     step_notes: dict[str, str] = field(default_factory=dict)
     episodes_note: str = ""
+    history: list[dict[str, Any]] = field(default_factory=list)
+    """Earlier invocations on this directory (from timing.json): the one that computed the
+    records is usually not this one, which may only have redrawn the outputs."""
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -258,6 +261,13 @@ def timing_section(p: Provenance, analysis: Analysis, map_seconds: float) -> lis
     out = ["## Wall time (this invocation)", "", "| step | seconds | what |", "|---|---|---|"]
     for name, secs in p.timings.items():
         out.append(f"| {name} | {secs:.1f} | {p.step_notes.get(name, '')} |")
+    if p.history:
+        out += ["", "Earlier invocations on this directory (timing.json, oldest first):", "",
+                "| command | steps (s) | total (s) |", "|---|---|---|"]
+        for entry in p.history:
+            steps = ", ".join(f"{k} {v:.1f}" for k, v in entry.get("seconds", {}).items())
+            out.append(f"| `{entry.get('command', '?')}` | {steps} | "
+                       f"{entry.get('total', float('nan')):.1f} |")
     stored = sum(r["wall_time"] for rs in analysis.records.values() for r in rs)
     out += ["", f"Compute time stored in the records (sum over runs, any number of workers, "
                 f"also counts runs finished by earlier invocations): sweep {stored:.1f} s, "

@@ -203,6 +203,18 @@ def reproduce_command(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- timing
+def timing_history(out: Path) -> list[dict[str, Any]]:
+    """The invocations recorded in `<out>/timing.json`, oldest first (an older file holding
+    a single invocation counts as one)."""
+    path = Path(out) / "timing.json"
+    if not path.is_file():
+        return []
+    data = json.loads(path.read_text(encoding="utf-8"))
+    if "invocations" in data:
+        return list(data["invocations"])
+    return [data] if "command" in data else []
+
+
 class Steps:
     """Times the pipeline's steps and prints one line per step."""
 
@@ -454,6 +466,7 @@ def write_outputs(settings: Settings, config: Any, priors: PriorsInfo,
     prov = provenance(settings, config, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
                     "total so far": steps.elapsed()}
+    prov.history = timing_history(settings.out)
     write_report(settings.out / "REPORT.md", analysis, prov, table2=table2,
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
@@ -503,8 +516,10 @@ def reproduce(settings: Settings) -> ReproResult:
     with steps.step("outputs") as note:
         note["text"] = write_outputs(settings, config, priors, map_config, steps)
     total = steps.elapsed()
-    atomic_write_json(settings.out / "timing.json", {"command": settings.command,
-                                                     "seconds": steps.seconds, "total": total})
+    entry = {"command": settings.command, "seconds": steps.seconds, "total": total,
+             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    atomic_write_json(settings.out / "timing.json",
+                      {"invocations": [*timing_history(settings.out), entry]})
     print(f"total: {total:.1f} s", flush=True)
     return ReproResult(settings.out, done, kept, mdone, mkept, dict(steps.seconds), total)
 
