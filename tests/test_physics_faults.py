@@ -60,3 +60,24 @@ def test_noise_needs_an_explicit_generator():
     diff = noisy.features() - clean.features()
     diff[1::2] = (diff[1::2] + np.pi) % (2 * np.pi) - np.pi  # bearings wrap at ±pi
     assert np.abs(diff).max() > 0 and np.abs(diff).max() < 0.1
+
+
+def test_vectorised_chords_equal_the_slab_reference():
+    """`SubgoalSensor._chords` (numpy over all hit rays) equals the per-ray `_slab`."""
+    import math
+
+    world = PhysicsWorld(generate("M10", 0))
+    sensor = world._sensor
+    walls = np.flatnonzero(~np.isnan(sensor._wall_lo[:, 0]))
+    rng = np.random.default_rng(3)
+    origin = np.array([4.1, 3.7, 0.1])
+    vecs = np.zeros((200, 3))
+    vecs[:, :2] = rng.uniform(-4.0, 4.0, size=(200, 2))
+    vecs[:5, 1] = 0.0  # axis-parallel rays exercise the flat-slab branch
+    geoms = rng.choice(walls, size=200)
+    fast = sensor._chords(origin, vecs, geoms)
+    for k in range(200):
+        t_in, t_out = sensor._slab(origin, vecs[k], int(geoms[k]))
+        slow = max(0.0, t_out - t_in) * math.hypot(vecs[k, 0], vecs[k, 1])
+        assert fast[k] == pytest.approx(slow, abs=1e-12), k
+    assert (fast > 0).any() and (fast == 0).any()

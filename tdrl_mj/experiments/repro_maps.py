@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -30,7 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from tdrl_mj.experiments.store import atomic_write_json, git_commit, package_versions
+from tdrl_mj.experiments.store import (
+    atomic_write_json,
+    git_commit,
+    package_versions,
+    same_paths,
+)
 from tdrl_mj.experiments.tasks import Task, agent_seed
 from tdrl_mj.world.actions import Action
 from tdrl_mj.world.layout import Cell, Layout
@@ -170,8 +174,7 @@ def open_map_store(root: Path, config: dict[str, Any]) -> None:
 
 def _same_paths(config: dict[str, Any]) -> dict[str, Any]:
     """The config with prior directories resolved, so two spellings of one path are equal."""
-    kwargs = {m: {k: os.path.realpath(v) if k == "priors" else v for k, v in kw.items()}
-              for m, kw in config.get("agent_kwargs", {}).items()}
+    kwargs = {m: same_paths(kw) for m, kw in config.get("agent_kwargs", {}).items()}
     return {**config, "agent_kwargs": kwargs}
 
 

@@ -89,7 +89,7 @@ def config_conflicts(old: SweepConfig, new: SweepConfig) -> list[str]:
     a, b = old.to_dict(), new.to_dict()
     keys = [k for k in a if k not in ("methods", "agent_kwargs") and a[k] != b[k]]
     keys += [f"agent_kwargs[{m}]" for m in sorted(set(old.methods) & set(new.methods))
-             if _same_paths(old.kwargs_for(m)) != _same_paths(new.kwargs_for(m))]
+             if same_paths(old.kwargs_for(m)) != same_paths(new.kwargs_for(m))]
     return keys
 
 
@@ -98,7 +98,7 @@ PATH_KWARGS = ("priors",)
 written with an absolute path resumes from a relative spelling and vice versa."""
 
 
-def _same_paths(kwargs: dict[str, Any]) -> dict[str, Any]:
+def same_paths(kwargs: dict[str, Any]) -> dict[str, Any]:
     return {k: os.path.realpath(v) if k in PATH_KWARGS and isinstance(v, str) else v
             for k, v in kwargs.items()}
 
