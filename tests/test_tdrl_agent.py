@@ -200,3 +200,94 @@ def test_run_command_passes_priors_to_tdrl_methods(tmp_path: Path,
                  str(tmp_path / "y")]) == 2
     err = capsys.readouterr().err
     assert "--priors only applies" in err and "no prior set" in err
+
+
+def _agent_after_a_success(priors, **options) -> tuple[TDRLAgent, Observation]:
+    """An agent that has reached the gold once on TWO_ROOMS, back at the start cell."""
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(**options), priors=priors)
+    agent.begin_task(task_info(world), np.random.default_rng(4))
+    assert run_episode(world, agent, max_primitives=20_000).success
+    return agent, observer(world, agent)(world.reset())
+
+
+def _gold(agent: TDRLAgent, obs: Observation):
+    return next(c for c in agent.candidates(agent.view(obs)) if c.key == "gold")
+
+
+@pytest.mark.parametrize("exempt", [True, False])
+def test_a_goal_with_a_known_path_is_not_discounted(m1_priors, exempt: bool) -> None:
+    """known_goal_exempt: where an executed path s → G is known, the goal scores its H*
+    alone; the spec's product keeps multiplying by InvFreq and the static A."""
+    agent, obs = _agent_after_a_success(m1_priors, known_goal_exempt=exempt)
+    gold = _gold(agent, obs)
+    for _ in range(3):
+        agent._invfreq.chosen("gold")     # picked again and again: InvFreq ≤ 1/8
+    score, _ = agent.score(agent.view(obs), gold)
+    if exempt:
+        assert score == pytest.approx(1.0)   # H⁺ = 1 on a known path, H⁻ = 1: H* = 1
+    else:
+        assert score <= 0.125 + 1e-12
+
+
+@pytest.mark.parametrize("commit", [True, False])
+def test_a_pursuit_of_a_known_goal_is_not_switched(m1_priors, commit: bool) -> None:
+    """commit_to_known_goal: eq. 5 no longer interrupts a pursuit of G begun where a path
+    to G was known; achievability still may."""
+    agent, obs = _agent_after_a_success(m1_priors, commit_to_known_goal=commit,
+                                        theta=0.0)
+    agent.begin_episode(obs)
+    view = agent.view(obs)
+    gold = _gold(agent, obs)
+    agent._pursuit.key, agent._pursuit.known_goal = "gold", agent._known_goal_pursuit(view,
+                                                                                      gold)
+    agent._best_switch = lambda view, pursuit: 1e9   # an irresistible encountered subgoal
+    reason = agent._abandon_reason(view, agent._pursuit)
+    assert reason == (None if commit else "switch")
+
+
+def test_normalised_confidence_can_pass_three_quarters() -> None:
+    """conf_normalize: repeating the best path exactly gives raw confidence 1 (the spec's
+    form caps it at 1 − 1/window_factor = 0.75)."""
+    from tdrl_mj.agents.tdrl.confidence import Confidence
+
+    for normalize, cap in ((True, 1.0), (False, 0.75)):
+        conf = Confidence(beta=0.0, window_factor=4.0, normalize=normalize)
+        for _ in range(4):
+            for state in range(10):
+                conf.step(state, 0)
+            conf.end_episode(True, 10)
+        assert conf.raw == pytest.approx(cap)
+
+
+@pytest.mark.parametrize("memory", ["none", "remember", "reprime"])
+def test_gold_memory_primes_the_goal_table_from_the_remembered_gold(m1_priors,
+                                                                    memory: str) -> None:
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(gold_memory=memory), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(0))
+    observe = observer(world, agent)
+
+    def see(cell):
+        return observe(world.reset(cell))
+
+    corner = agent.view(see((1, 1)))                  # the gold is out of sight up here
+    assert corner.gold is None
+    table = agent._table("gold")
+    agent._ensure_row("gold", table, corner)
+    before = table.q[corner.index].copy()
+    empty = corner.q_type["gold"]
+    np.testing.assert_array_equal(before, empty)
+    agent.view(see(world.layout.gold))                # the gold is found
+    gold_cell = agent._known["gold"]
+    remembered = agent._remembered_row("gold", corner, gold_cell)
+    assert not np.allclose(remembered, empty)
+    expected = before + remembered - empty if memory == "reprime" else before
+    np.testing.assert_allclose(table.q[corner.index], expected)
+    fresh = agent.view(see((1, 15)))                  # primed after the find
+    assert fresh.gold is None
+    want = empty_at = fresh.q_type["gold"]
+    if memory != "none":
+        want = agent._remembered_row("gold", fresh, gold_cell)
+    np.testing.assert_allclose(agent._prior_row("gold", fresh), want)
+    assert memory == "none" or not np.allclose(want, empty_at)

@@ -246,14 +246,18 @@ class PriorsInfo:
 
 
 def priors_spec(settings: Settings) -> dict[str, Any]:
-    """What decides the trained priors (their cache key)."""
+    """What decides the trained priors (their cache key): the training settings, and the
+    TDRL configuration whose pursuits fill the achievability histograms."""
+    from tdrl_mj.agents.tdrl.config import TDRLConfig
     from tdrl_mj.agents.tdrl.training import TrainConfig
     from tdrl_mj.experiments.tasks import DEFAULT_SIZE, TRAIN_FAMILIES
 
     cfg = replace(TrainConfig(), **settings.profile.train)
+    agent = {k: v for k, v in asdict(TDRLConfig()).items()
+             if k not in ("priors", "split_corners")}
     return {"families": list(TRAIN_FAMILIES), "tasks": settings.profile.prior_tasks,
             "seed": settings.seed, "size": DEFAULT_SIZE, "variants": ["unsplit", "split"],
-            "train_config": asdict(cfg)}
+            "train_config": asdict(cfg), "achievability_agent": agent}
 
 
 def prepare_priors(settings: Settings) -> PriorsInfo:

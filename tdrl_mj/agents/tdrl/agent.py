@@ -135,6 +135,8 @@ class Pursuit:
     length: int = 0
     origin: frozenset[str] = frozenset()
     """Instances at the cell the pursuit began on (`search_success='reach_new'`)."""
+    known_goal: bool = False
+    """A pursuit of G begun where an executed path to G was known (`commit_to_known_goal`)."""
 
 
 @dataclass(frozen=True)
@@ -258,7 +260,9 @@ class TDRLAgent:
             cell = sg.cell[0] * cols + sg.cell[1]
             if kind == GOLD:
                 gold = (cell, float(pair[0]))
-                self._known[GOLD] = cell
+                if GOLD not in self._known:
+                    self._known[GOLD] = cell
+                    self._gold_found()
                 continue
             if kind not in by_type:
                 continue
@@ -297,7 +301,11 @@ class TDRLAgent:
                 if sg.kind.value == GOLD:
                     gold_pair = (float(pair[0]), float(pair[1]))
             enc = encode_instance(gold_pair, scale)[None, :]
-            view.q_rows[GOLD] = priors.q_minus(GOLD, view.state_enc, enc)[0]
+            row = priors.q_minus(GOLD, view.state_enc, enc)[0]
+            if gold_pair is None:
+                view.q_type[GOLD] = row     # the gold out of sight: the empty-slot prior
+            else:
+                view.q_rows[GOLD] = row
             view.h_action = priors.h_action(view.state_enc).tolist()
         else:
             view.h_action = [0.0] * self._actions
@@ -323,13 +331,31 @@ class TDRLAgent:
             return view.q_type.get(key[7:])
         kind = key.split(":", 1)[0]
         cell = self._known.get(key)
-        if cell is None:
+        if cell is None or (key == GOLD and self.config.gold_memory == "none"):
             return view.q_type.get(kind)
+        return self._remembered_row(kind, view, cell)
+
+    def _remembered_row(self, kind: str, view: CellView, cell: int) -> np.ndarray:
+        """Q⁻ at `view` for an instance of `kind` out of sight at a known `cell`."""
         cols, rows = self._cols, self._map_rows
         here = cell_center((view.index // cols, view.index % cols), rows)
         pair = instance_feature(here, cell_center((cell // cols, cell % cols), rows))
         enc = encode_instance(pair, self._scale, in_sight=False)[None, :]
         return self.priors.q_minus(kind, view.state_enc, enc)[0]
+
+    def _gold_found(self) -> None:
+        """The gold's cell just became known (`gold_memory='reprime'`): every Q_G row primed
+        with the empty-slot prior swaps that prior for the remembered-gold one, keeping what
+        the row has learned since (row += Q⁻_remembered − Q⁻_empty)."""
+        table = self._tables.get(GOLD)
+        if self.config.gold_memory != "reprime" or table is None or not self.config.shaping:
+            return
+        cell = self._known[GOLD]
+        mask = self._rows[GOLD]
+        for index, view in self._views.items():
+            empty = view.q_type.get(GOLD)
+            if mask[index] and empty is not None and index != cell:
+                table.q[index] += self._remembered_row(GOLD, view, cell) - empty
 
     def _ensure_row(self, key: str, table: QLambdaTable, view: CellView) -> None:
         mask = self._rows[key]
@@ -504,6 +530,8 @@ class TDRLAgent:
         inv = self._invfreq.value(cand.key)
         if self.config.invfreq_fade and conf > 0.0:
             inv = inv ** (1.0 - conf)
+        if self.config.known_goal_exempt and cand.key == GOLD and hp is not None:
+            a = inv = 1.0  # an executed path s → G is known: the goal is achievable
         return hs * inv * a, hs * a
 
     def _decide(self, view: CellView) -> None:
@@ -525,11 +553,17 @@ class TDRLAgent:
         seen0 = frozenset(c.key for c in cands if not c.search)
         self._pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
                                 cand.kind if cand.search else None, scored[choice][1], std,
-                                cand.d0, seen0, origin=view.here_keys)
+                                cand.d0, seen0, origin=view.here_keys,
+                                known_goal=self._known_goal_pursuit(view, cand))
         table = self._table(cand.key)
         self._ensure_row(cand.key, table, view)
         table.reset_traces()
         self._cur_table = table
+
+    def _known_goal_pursuit(self, view: CellView, cand: Candidate) -> bool:
+        if not self.config.commit_to_known_goal or cand.key != GOLD:
+            return False
+        return self._h_plus(view.index, cand) is not None
 
     def _abandon_reason(self, view: CellView, pursuit: Pursuit) -> str | None:
         cfg = self.config
@@ -540,6 +574,8 @@ class TDRLAgent:
         r = r_value(pursuit.length, pursuit.d0)
         if self._ach.p_beyond(pursuit.ach_kind, r) < cfg.theta:
             return "achievability"
+        if pursuit.known_goal:
+            return None
         best = self._best_switch(view, pursuit)
         if best is not None and best > pursuit.value0 + cfg.k_std * pursuit.std:
             return "switch"

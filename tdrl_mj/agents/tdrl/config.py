@@ -3,13 +3,23 @@
 The action level shares `QLambdaConfig` with the flat baseline (TDRL_SPEC §11: every method
 uses the same Boltzmann schedule, λ and α); everything else is the subgoal level's.
 
-Options `conf_normalize`, `h_star_form`, `h_plus_unexperienced`, `achievability_fade`,
-`invfreq_fade` and `search_success='reach_new'` are departures kept OFF by default: on the
-training families (M1–M8, 16 paired runs × 30 episodes, base seed 7) no combination of them
-tried so far lifted the fraction of runs reaching near-optimal above 0 (median ratio at
-episode 30 ≈ 4.3–4.5 vs ≈ 5.2 for the defaults). Each addresses a cause measured with
-per-decision logs (see the field); the plateau has further causes (the gold's low InvFreq
-and A, corner priors H⁻ ≈ 2.5–3.5).
+Departures from the spec's forms are options, each with the spec's form one value away and
+the measured reason in its docstring. Three are ON by default since the tuning round of
+2026-12-13 (training families M1–M8 only, grid, 24 paired runs × 40 episodes, base seeds 7
+and 8; `ql` reached near-optimal in 16/24 and 19/24 runs):
+
+- `known_goal_exempt` — the final goal is scored without A and InvFreq where a path to it
+  is known. Alone it removed every capped (6,000-primitive) episode (78 → 0 over 16 runs)
+  and cut the late ratio from 8.8 to 2.2;
+- `commit_to_known_goal` — eq. 5 does not interrupt such a pursuit: near-optimal in 0/16 →
+  6/16 runs on top of the first;
+- `conf_normalize` — Conf can pass 0.75: 16/24 → 18/24 runs near-optimal (seed 8).
+
+With the three, primitives to near-optimal were 0.34–0.37 of `ql`'s on those families (all
+of them before: never near-optimal). Tried and left off (no gain, or worse, in the same
+round): `h_star_form='geometric'`, `h_plus_unexperienced='zero'`, `achievability_fade` with
+`invfreq_fade`, `gold_memory`, β = 0.5, window_factor = 2, f2 = 0.05, T0 = 0.15. The
+held-out families M9/M10 were not used for any of it.
 """
 
 from __future__ import annotations
@@ -22,6 +32,7 @@ from tdrl_mj.agents.qlearning import QLambdaConfig
 COMMITMENT_MODES = ("commit", "decide")
 H_STAR_FORMS = ("linear", "geometric")
 STD_SOURCES = ("h_star", "h_plus")
+GOLD_MEMORY = ("none", "remember", "reprime")
 
 
 @dataclass(frozen=True)
@@ -55,7 +66,7 @@ class TDRLConfig:
     """Confidence momentum per episode: Conf ← β·Conf + (1 − β)·raw (eq. 4)."""
     window_factor: float = 4.0
     """Confidence window W = window_factor × the best path length so far, in primitives."""
-    conf_normalize: bool = False
+    conf_normalize: bool = True
     """Divide the raw confidence by its maximum 1 − 1/window_factor (a departure; False is
     the spec's form). With W = 4 × the best path, even repeating the best path exactly gives
     raw = 0.75, so Conf can never pass 0.75 and H⁻ keeps a weight ≥ 0.25 in H* for good."""
@@ -83,6 +94,28 @@ class TDRLConfig:
     at full weight it keeps pushing a confident agent off the path it knows. Measured
     harmful as it stands: without InvFreq nothing stops a confident agent circling two
     corners 3 cells apart (20,000-primitive episodes, Conf → 1 because loops repeat)."""
+    known_goal_exempt: bool = True
+    """Score the final goal with A = InvFreq = 1 wherever an executed path from s to G is
+    known (a departure; False is the spec's product). A and InvFreq estimate whether a
+    pursuit will succeed and push exploration elsewhere; for the final goal, once the agent
+    has executed a path from s to G, neither estimate applies — yet early pursuits of the
+    gold, mostly cut short by switches, leave its A ≈ 0.2 and its InvFreq halved at every
+    choice, so a confident agent rates a detour corner above the goal it knows the way to."""
+    commit_to_known_goal: bool = True
+    """No switch (eq. 5) away from a pursuit of the final goal begun where an executed path
+    to G was known (a departure; False is the spec's rule). Eq. 5 weighs the encountered
+    subgoal's H*·A against the goal's 1 + k·STD with STD ≈ 0 (the goal's H is always 1), so
+    any corner whose prior H⁻ exceeds 1 interrupts a pursuit whose way is known, and the
+    decision that follows mostly picks the goal again: the trace is cut for nothing."""
+    gold_memory: str = "none"
+    """Q⁻ rows of the final goal's table at cells where the gold is out of sight but its cell
+    is known: 'none' (the empty-slot prior, as before the gold was seen), 'remember' (the
+    remembered-gold prior, as for every other instance; the nets are trained on both codes),
+    'reprime' ('remember', and rows primed before the gold was found swap their empty-slot
+    prior for the remembered one, keeping what they learned). Measured (M1–M8, seed 8, 24
+    runs): primitives to near-optimal 0.342 / 0.341 / 0.339 of `ql`'s — no gain, so 'none'.
+    After the first success 98 % of the primitives are spent in gold pursuits whose rows were
+    mostly primed (and then lowered by visits) long before the gold was seen."""
     k_std: float = 1.5
     """Commitment margin of eq. (5), in standard deviations of H ("1–2 STD", §3.7)."""
     std_default: float = 0.25
@@ -149,6 +182,7 @@ class TDRLConfig:
                   ("h_star_form", self.h_star_form in H_STAR_FORMS, f"one of {H_STAR_FORMS}"),
                   ("h_plus_unexperienced", self.h_plus_unexperienced in ("h_minus", "zero"),
                    "'h_minus' or 'zero'"),
+                  ("gold_memory", self.gold_memory in GOLD_MEMORY, f"one of {GOLD_MEMORY}"),
                   ("search_success", self.search_success in ("reach", "reach_new"),
                    "'reach' or 'reach_new'"))
         for name, ok, want in checks:
