@@ -83,6 +83,7 @@ class ForagingEnv(gym.Env):
         self._renderer = None
         self._primitives = 0
         self._done = True
+        self._label_of: tuple[Layout | None, str] = (None, "")
 
     # ----------------------------------------------------------------- episode
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -124,18 +125,27 @@ class ForagingEnv(gym.Env):
         if self.world is None or self._done:
             raise RuntimeError("step() called after the episode ended (or before reset()); "
                                "call reset() first")
-        if not self.action_space.contains(action):
+        if not self._valid_action(action):
             raise ValueError(f"action {action!r} is outside the action space Discrete(5)")
         outcome = self.world.step(int(action))
         self._primitives += 1
         terms = reward_terms(outcome.grabbed)
         reward = 0.0
-        for value in terms.values():
+        for value in terms.values():  # in their fixed order: the sum `reward.reward` takes
             reward += value
         terminated = bool(outcome.grabbed)
         truncated = not terminated and self._primitives >= self.max_primitives
         self._done = terminated or truncated
         return self._observation(), reward, terminated, truncated, self._info(outcome, terms)
+
+    def _valid_action(self, action: Any) -> bool:
+        """`action_space.contains`, with a fast path for the plain ints (and numpy integers)
+        an agent passes on every step: for those, contains is exactly the range test. Any
+        other value goes to `contains` itself."""
+        if type(action) is int or isinstance(action, np.integer):
+            space = self.action_space
+            return int(space.start) <= int(action) < int(space.start) + int(space.n)
+        return self.action_space.contains(action)
 
     # ----------------------------------------------------------------- observation
     def _observation(self) -> dict[str, np.ndarray]:
@@ -151,11 +161,13 @@ class ForagingEnv(gym.Env):
 
     def _info(self, outcome, terms: dict[str, float] | None = None) -> dict[str, Any]:
         layout = self.world.layout
-        info: dict[str, Any] = {"layout": layout.label, "start": layout.start,
+        if layout is not self._label_of[0]:  # `Layout.label` is computed: once per layout
+            self._label_of = (layout, layout.label)
+        info: dict[str, Any] = {"layout": self._label_of[1], "start": layout.start,
                                 "gold": layout.gold, "primitives": self._primitives}
         if outcome is not None:
             info.update(cell=outcome.cell, blocked=outcome.blocked, grabbed=outcome.grabbed,
-                        reward_terms=dict(terms or {}),
+                        reward_terms=terms if terms is not None else {},
                         physics_steps=getattr(outcome, "physics_steps", 0),
                         peak_contact_force=getattr(outcome, "peak_contact_force", 0.0))
         return info

@@ -6,6 +6,9 @@ Rows printed:
   set, features, rangefinder scan) — the full cost an agent sees;
 - the physics-only limit: bare `mj_step` calls of the same total step count (same batches)
   on the same model, no Python control logic — and the ratio of the two (target ≥ 0.8);
+  measured twice: with the robot holding its cell (no contacts: the cheapest steps), and
+  replaying the primitives' own batches of controls (the same states bitwise, checked: the
+  physics those primitives cost, without the controller, the sensors or the observations);
 - new-layout reset (build + compile + data) and same-layout reset (a state write);
 - simulated seconds per wall second through the Gymnasium API, beside Gymnasium-Robotics'
   `PointMaze_Large-v3` when that optional package is installed (``pip install
@@ -53,6 +56,57 @@ def _raw_step_rate(world: PhysicsWorld, total_steps: int) -> float:
         mujoco.mj_step(model, data, nstep=n)
         done += n
     return total_steps / (time.perf_counter() - start)
+
+
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def _state(physics_model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    out = np.empty(mujoco.mj_stateSize(physics_model, _STATE))
+    mujoco.mj_getState(physics_model, data, out, _STATE)
+    return out
+
+
+def _replayed_step_rate(world: PhysicsWorld, actions: np.ndarray) -> tuple[float, int]:
+    """Bare `mj_step` over the primitives' own control sequence: the controller's batches
+    are recorded once (ctrl, nstep), then replayed from the same start with no Python
+    between them but the ctrl write. Raises if the replay does not end in the recorded
+    final state bitwise (then it would not be the same physics)."""
+    from tdrl_mj.sim import primitives
+
+    physics = world.physics
+    model, data = physics.model, physics.data
+    events: list[tuple[np.ndarray, int]] = []
+
+    def recording_step(m: mujoco.MjModel, d: mujoco.MjData, n: int) -> None:
+        events.append((d.ctrl.copy(), n))
+        mujoco.mj_step(m, d, n)
+
+    world.reset()
+    initial = _state(model, data)
+    primitives._mj_step = recording_step
+    try:
+        for a in actions:
+            if world.step(int(a)).grabbed:
+                world.reset()
+                events.append((_state(model, data), 0))   # a reset: a state write
+    finally:
+        primitives._mj_step = mujoco.mj_step
+    final = _state(model, data)
+    steps = sum(n for _, n in events)
+    mujoco.mj_setState(model, data, initial, _STATE)
+    start = time.perf_counter()
+    for values, n in events:
+        if n:
+            data.ctrl[:] = values
+            mujoco.mj_step(model, data, n)
+        else:
+            mujoco.mj_setState(model, data, values, _STATE)
+    elapsed = time.perf_counter() - start
+    if not np.array_equal(_state(model, data), final):
+        raise RuntimeError("bench sim: the replayed controls did not reproduce the "
+                           "primitives' final state; the replay limit would be meaningless")
+    return steps / elapsed, steps
 
 
 def _reset_times(repeats: int) -> tuple[float, float]:
@@ -115,6 +169,8 @@ def print_bench_sim(quick: bool = False) -> None:
     bare_rate, _ = _primitive_rate(world, actions, sensors=False)
     raw_steps = _raw_step_rate(world, steps)
     limit = raw_steps / (steps / primitives)
+    replay_steps, replayed = _replayed_step_rate(world, actions)
+    replay_limit = replay_steps / (replayed / primitives)
     new_layout, same_layout = _reset_times(10 if quick else 50)
     seconds = 1.0 if quick else 3.0
     ours = _gym_sim_seconds_per_second(seconds)
@@ -123,8 +179,11 @@ def print_bench_sim(quick: bool = False) -> None:
         ("primitives/s, sensors + observations", f"{full_rate:,.0f}", ""),
         ("primitives/s, no sensors", f"{bare_rate:,.0f}", ""),
         ("physics-only limit (bare mj_step, same steps)", f"{limit:,.0f}",
-         f"{steps / primitives:.1f} steps/primitive, {raw_steps:,.0f} steps/s"),
+         f"{steps / primitives:.1f} steps/primitive, {raw_steps:,.0f} steps/s, robot idle"),
         ("ratio with sensors / limit", f"{full_rate / limit:.2f}", "target >= 0.8"),
+        ("physics-only limit, the primitives' controls replayed", f"{replay_limit:,.0f}",
+         f"{replay_steps:,.0f} steps/s, same states bitwise"),
+        ("ratio with sensors / replayed limit", f"{full_rate / replay_limit:.2f}", ""),
         ("new-layout reset (build+compile)", f"{new_layout * 1e3:.2f} ms", "target <= 3 ms"),
         ("same-layout reset (state write)", f"{same_layout * 1e6:.1f} us", ""),
         ("Gymnasium API: simulated s per wall s", f"{ours:,.0f}", ""),

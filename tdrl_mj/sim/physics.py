@@ -15,6 +15,7 @@ state, so a restored run continues bitwise like the original.
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -121,7 +122,10 @@ class Physics:
         self.rows, self.cols = layout.shape
         self.cell_size = self.config.cell_size
         self.timestep = float(self.model.opt.timestep)
+        self.elliptic_cone = self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        """Friction cone type, read once (`model.opt` builds a wrapper on every access)."""
         self._warnings = self._warning_counts()
+        self._warning_total = int(self._warnings.sum())
         start = layout.start if layout.start is not None else _first_other(layout, layout.gold)
         self.start: Cell = start
         self.gold: Cell = layout.gold
@@ -149,6 +153,7 @@ class Physics:
         mujoco.mj_forward(m, d)
         self.start, self.gold = start, gold
         self._warnings = self._warning_counts()
+        self._warning_total = int(self._warnings.sum())
 
     # ----------------------------------------------------------------- queries
     def cell_center(self, cell: Cell) -> tuple[float, float]:
@@ -156,8 +161,9 @@ class Physics:
         return cell_center_xy(cell, self.rows, self.cell_size)
 
     def nearest_cell(self, x: float, y: float) -> Cell:
-        """The cell containing world point (x, y), i.e. the one whose centre is nearest."""
-        return self.rows - 1 - int(np.floor(y / self.cell_size)), int(np.floor(x / self.cell_size))
+        """The cell containing world point (x, y), i.e. the one whose centre is nearest.
+        (`math.floor` on a float is `np.floor` without the numpy call: it runs per primitive.)"""
+        return self.rows - 1 - math.floor(y / self.cell_size), math.floor(x / self.cell_size)
 
     def base_xy(self) -> np.ndarray:
         """World (x, y) of the base centre (a copy)."""
@@ -166,8 +172,8 @@ class Physics:
 
     def base_cell(self) -> Cell:
         """The cell the base centre is in."""
-        q = self.ids.base_q
-        return self.nearest_cell(float(self.data.qpos[q]), float(self.data.qpos[q + 1]))
+        q, qpos = self.ids.base_q, self.data.qpos
+        return self.nearest_cell(qpos.item(q), qpos.item(q + 1))
 
     def gold_pos(self) -> np.ndarray:
         """World (x, y, z) of the gold's centre (a copy)."""
@@ -212,7 +218,26 @@ class Physics:
         """Raise `SimulationError` naming `context` if the state is non-finite or MuJoCo has
         issued a warning since `set_task` (bad qpos/qvel/qacc, full contact or constraint
         buffers, ...). MuJoCo auto-resets after a bad qacc, so the warning counter is what
-        reveals it."""
+        reveals it.
+
+        Runs after every primitive, so a healthy state is recognised with three sums: a sum
+        is finite whenever every entry is (a NaN or an inf anywhere makes it NaN or inf), and
+        the counters only grow between `set_task`/`restore_state`, so an unchanged total
+        means no new warning. Anything else — or a finite state whose sum overflows — goes
+        to `_check_health_reference`, which decides and names the fault."""
+        if not self.is_healthy():
+            self._check_health_reference(context)
+
+    def is_healthy(self) -> bool:
+        """The fast half of `check_health`: True means healthy for certain; False means
+        `check_health` must look (and will raise, unless a finite sum overflowed)."""
+        d = self.data
+        return (math.isfinite(d.qpos.sum() + d.qvel.sum() + d.act.sum())
+                and int(d.warning.number.sum()) == self._warning_total)
+
+    def _check_health_reference(self, context: str) -> None:
+        """The obvious check: every qpos, qvel and act finite; no counter above its value at
+        `set_task`."""
         d = self.data
         for name in ("qpos", "qvel", "act"):
             if not np.isfinite(getattr(d, name)).all():
@@ -235,6 +260,7 @@ class Physics:
         mujoco.mj_copyData(self.data, self.model, state.data)
         self.start, self.gold = state.start, state.gold
         self._warnings = np.array(state.warnings, dtype=np.int64)
+        self._warning_total = int(self._warnings.sum())
 
 
 def _first_other(layout: Layout, gold: Cell) -> Cell:

@@ -43,6 +43,10 @@ class PrimitiveOutcome:
     """Simulated duration of the primitive, seconds (``physics_steps * timestep``)."""
 
 
+_mj_step = mujoco.mj_step
+"""Bound once: the controller calls it positionally between every batch."""
+
+
 class StepRecorder(Protocol):
     """Watches the physics step by step (videos); it reads the data and never writes it."""
 
@@ -60,13 +64,17 @@ class _Run:
     With a `recorder`, each batch is stepped one `mj_step` at a time so that frames land on
     their sim times. The controller acts only between batches, so the states are bitwise
     those of the batched run (``mj_step(nstep=n)`` is n single steps in C).
+
+    `step` runs once per batch, ~5 times a primitive, so it is kept lean: the bound
+    `mj_step` and the batch size are looked up once, and the contact scan only runs when
+    MuJoCo reports contacts.
     """
 
     def __init__(self, physics: Physics, budget: int,
                  recorder: StepRecorder | None = None) -> None:
         self.model, self.data = physics.model, physics.data
         self.batch = physics.config.batch_steps
-        self.elliptic = physics.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self.elliptic = physics.elliptic_cone
         self.remaining = budget
         self.steps = 0
         self.peak_force = 0.0
@@ -74,17 +82,19 @@ class _Run:
 
     def step(self) -> bool:
         """One batch; False (and no step) once the budget is spent."""
-        n = min(self.batch, self.remaining)
+        n = self.batch if self.remaining > self.batch else self.remaining
         if n <= 0:
             return False
         if self.recorder is None:
-            mujoco.mj_step(self.model, self.data, nstep=n)
+            _mj_step(self.model, self.data, n)
         else:
             _step_recorded(self.model, self.data, n, self.recorder)
         self.steps += n
         self.remaining -= n
         if self.data.ncon:
-            self.peak_force = max(self.peak_force, self._max_normal_force())
+            force = self._max_normal_force()
+            if force > self.peak_force:
+                self.peak_force = force
         return True
 
     def _max_normal_force(self) -> float:
@@ -120,7 +130,7 @@ def execute(physics: Physics, action: Action | int,
     hidden global RNG). `recorder` (videos) sees the state after every step; the outcome
     and the final state are the same with or without it.
     """
-    action = Action(action)
+    action = action if type(action) is Action else Action(action)
     cfg = physics.config
     if cfg.actuator_noise_std > 0 and rng is None:
         raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
@@ -134,7 +144,8 @@ def execute(physics: Physics, action: Action | int,
         blocked = not _move(physics, run, action, noise)
         grabbed = False
     cell = physics.base_cell()
-    physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
+    if not physics.is_healthy():  # the message is only built for a fault
+        physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
     return PrimitiveOutcome(cell=cell, blocked=blocked, grabbed=grabbed,
                             physics_steps=run.steps, peak_contact_force=run.peak_force,
                             sim_time=run.steps * physics.timestep)
@@ -157,26 +168,37 @@ def _move(physics: Physics, run: _Run, action: Action,
 def _drive(physics: Physics, run: _Run, target: tuple[float, float],
            noise: np.random.Generator | None, travel: tuple[float, float] | None) -> bool:
     """Servo the base to `target` until settled (True), out of budget (False) or, when a
-    `travel` direction is given, pressed against a contact ahead without progress (False)."""
+    `travel` direction is given, pressed against a contact ahead without progress (False).
+
+    The loop body runs once per batch; it reads the base state as Python floats
+    (``ndarray.item``) from views taken once, which is what keeps the controller's share of a
+    primitive small. The settle test is `_settled`, unchanged."""
     cfg, d, ids = physics.config, physics.data, physics.ids
     q, v, u, a = ids.base_q, ids.base_v, ids.base_u, ids.base_a
     tx, ty = target
     pos_tol, vel_tol, std = cfg.settle_pos_tol, cfg.settle_vel_tol, cfg.actuator_noise_std
-    d.ctrl[u], d.ctrl[u + 1] = tx, ty
+    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+    ctrl[u], ctrl[u + 1] = tx, ty
     while True:
         if noise is not None:  # perturb the targets while the setpoint ramps, then exact
             ramping = abs(d.act[a] - tx) + abs(d.act[a + 1] - ty) > _NOISE_UNTIL
-            d.ctrl[u] = tx + noise.normal(0.0, std) if ramping else tx
-            d.ctrl[u + 1] = ty + noise.normal(0.0, std) if ramping else ty
+            ctrl[u] = tx + noise.normal(0.0, std) if ramping else tx
+            ctrl[u + 1] = ty + noise.normal(0.0, std) if ramping else ty
         if not run.step():
             return False
-        ex, ey = tx - d.qpos[q], ty - d.qpos[q + 1]
-        vx, vy = d.qvel[v], d.qvel[v + 1]
-        if (abs(ex) < pos_tol and abs(ey) < pos_tol and abs(vx) < vel_tol
-                and abs(vy) < vel_tol):
+        ex, ey = tx - qpos.item(q), ty - qpos.item(q + 1)
+        vx, vy = qvel.item(v), qvel.item(v + 1)
+        if _settled(ex, ey, vx, vy, pos_tol, vel_tol):
             return True
         if travel is not None and d.ncon and _stopped_short(physics, travel, ex, ey, vx, vy):
             return False
+
+
+def _settled(ex: float, ey: float, vx: float, vy: float, pos_tol: float,
+             vel_tol: float) -> bool:
+    """The settle criterion: within `pos_tol` of the target and slower than `vel_tol`, per
+    axis."""
+    return abs(ex) < pos_tol and abs(ey) < pos_tol and abs(vx) < vel_tol and abs(vy) < vel_tol
 
 
 def _stopped_short(physics: Physics, travel: tuple[float, float], ex: float, ey: float,
@@ -247,11 +269,12 @@ def _servo_phase(physics: Physics, run: _Run, servos: tuple[_Servo, ...],
 
 def _servos_done(physics: Physics, servos: tuple[_Servo, ...], target: float) -> bool:
     d, tol = physics.data, physics.config.joint_settle_tol
+    qpos, qvel, act = d.qpos, d.qvel, d.act
     for servo in servos:
-        if abs(d.qvel[servo.v]) > 10 * tol:
+        if abs(qvel.item(servo.v)) > 10 * tol:
             return False
-        at_target = abs(d.qpos[servo.q] - target) < tol
-        ramped = abs(d.act[servo.a] - target) < 1e-9  # setpoint arrived, joint has stopped
+        at_target = abs(qpos.item(servo.q) - target) < tol
+        ramped = abs(act.item(servo.a) - target) < 1e-9  # setpoint arrived, joint has stopped
         if not (at_target or ramped):
             return False
     return True

@@ -11,11 +11,25 @@ Traps handled here (see DESIGN.md): a zero-length ray (the robot on the subgoal'
 never cast — `mj_ray` would kill the process — the instance is simply visible at distance 0;
 `mj_multiRay` distances are in units of each vector's length, so 0 ≤ dist < 1 means a wall
 before the target.
+
+Two paths, kept side by side (the project rule for fast paths):
+
+- `SubgoalSensor.visible` is the reference: one `mj_multiRay` over the line-of-sight rays,
+  the vectorised `_chords` over every hit, then `_clear_past` (one `mj_ray` per wall
+  followed) for the grazes. The MJCF rangefinders are read separately (`Physics.sensordata`).
+- `SubgoalSensor.observe` is the per-primitive path: *one* `mj_multiRay` casts the
+  line-of-sight rays and the rangefinder ring together (after `mj_kinematics`, not a full
+  `mj_forward`). A hit ray can be a graze only if its hit point is within the graze tolerance
+  of a corner of the box it hit (`_near_corner`, proof there); every other hit is blocked with
+  no chord computed. The few near-corner rays get their chord in every wall box at once
+  (`_clear_of_all_walls`), which is what `_clear_past` computes wall by wall.
+  `tests/test_sim_sensors.py` checks both paths agree, exactly for the visible set.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -26,13 +40,54 @@ from tdrl_mj.world.subgoals import Subgoal
 
 _MIN_RAY = 1e-9
 _MAX_PASSES = 64
+_NEAR_SLACK = 1e-9
+"""Extra margin (m) on the near-corner test, far above the rounding of a hit point."""
+
+
+@dataclass(frozen=True)
+class RangeRing:
+    """The rangefinder ring as rays from the sensor site: world directions and the common
+    distance of the ring sites from the sensor site. Built once per model by `range_ring`."""
+
+    directions: np.ndarray
+    """(k, 3) unit directions, in the order the readings are wanted."""
+    radius: float
+
+
+def range_ring(model: mujoco.MjModel, data: mujoco.MjData, sites: tuple[int, ...]
+               ) -> RangeRing:
+    """The ring of rangefinder `sites` as rays from the ``sensor`` site, checked, not assumed:
+
+    - every ring site sits on the sensor site's body, on its own ray from the sensor site
+      (robot.xml places each one 8 cm out along its axis), so a ray cast from the sensor
+      site along a ring direction reads that rangefinder plus `radius`;
+    - the body and its ancestors move on slide joints only, so the directions never turn
+      and are read once here (`data` needs current kinematics).
+    """
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "sensor")
+    idx = np.asarray(sites, dtype=np.int64)
+    body = int(model.site_bodyid[sensor])
+    if sensor < 0 or (model.site_bodyid[idx] != body).any():
+        raise ValueError("the rangefinder sites must be on the sensor site's body")
+    while body > 0:
+        joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
+        if any(model.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE for j in joints):
+            raise ValueError("the sensor body must only translate for a fixed ring")
+        body = int(model.body_parentid[body])
+    directions = np.array(data.site_xmat[idx][:, 2::3])
+    offset = data.site_xpos[idx] - data.site_xpos[sensor]
+    radius = np.linalg.norm(offset, axis=1)
+    if np.abs(offset - radius[:, None] * directions).max() > 1e-6 or np.ptp(radius) > 1e-6:
+        raise ValueError("every rangefinder site must sit on its own ray from the sensor "
+                         "site, all at one radius")
+    return RangeRing(directions=directions, radius=float(radius.mean()))
 
 
 class SubgoalSensor:
     """Visibility of a fixed list of subgoal instances from the robot's sensor site."""
 
     def __init__(self, model: mujoco.MjModel, subgoals: tuple[Subgoal, ...], rows: int,
-                 cell_size: float) -> None:
+                 cell_size: float, ring: RangeRing | None = None) -> None:
         self.model = model
         self.cell_size = cell_size
         self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "sensor")
@@ -53,6 +108,33 @@ class SubgoalSensor:
         self._vec = np.zeros((n, 3))
         self._dist = np.zeros(n)
         self._geomid = np.zeros(n, dtype=np.int32)
+        self._init_fast_path(walls, ring, rows)
+
+    def _init_fast_path(self, walls: np.ndarray, ring: RangeRing | None, rows: int) -> None:
+        """Tables and buffers of `observe`, built once per task: the hot path allocates as
+        little as it can. The ring's directions are written into the ray buffer here, once
+        (they are constant, see `RangeRing`); each observation rewrites only the rest."""
+        n = len(self.subgoals)
+        self.ring = ring
+        k = 0 if ring is None else len(ring.directions)
+        self._all_vec = np.zeros((n + k, 3))
+        if ring is not None:
+            self._all_vec[n:] = ring.directions
+        self._flat_vec = self._all_vec.reshape(-1)
+        self._all_dist = np.zeros(n + k)
+        self._all_geomid = np.zeros(n + k, dtype=np.int32)
+        self._rows = rows
+        self._all_visible = np.ones(n, dtype=bool)
+        self._tol = GRAZE_TOLERANCE * self.cell_size
+        near = self._tol * (1.0 + 1e-6) + _NEAR_SLACK
+        # per geom: centre and half size less the near-corner band (NaN off the walls)
+        self._box = np.concatenate([0.5 * (self._wall_lo + self._wall_hi),
+                                    0.5 * (self._wall_hi - self._wall_lo) - near], axis=1)
+        self._box_lo = self._wall_lo[walls][None]  # (1, walls, 2), broadcast over rays
+        self._box_hi = self._wall_hi[walls][None]
+        self._at_cell: dict[tuple[int, int], list[int]] = {}
+        for i, subgoal in enumerate(self.subgoals):
+            self._at_cell.setdefault(tuple(subgoal.cell), []).append(i)
 
     def origin(self, data: mujoco.MjData) -> np.ndarray:
         """World position of the sensor site (a copy)."""
@@ -87,6 +169,110 @@ class SubgoalSensor:
                            geoms[chords <= GRAZE_TOLERANCE * self.cell_size], strict=True):
             out[i] = self._clear_past(data, origin, self._vec[i], int(geom))
         return out
+
+    def observe(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """The visible mask (as `visible`) and the ring's readings (as the MJCF rangefinders:
+        metres from each ring site, -1 for no hit), from one `mj_multiRay`.
+
+        Needs the kinematics of the current state (`mj_kinematics`) and nothing else: the
+        rays read the sensor site's position, and the walls are static. The ring rays start
+        at the sensor site and see walls only; nothing else can cross them past the ring
+        radius (the gold and the fingers hang inside the ring), which
+        `tests/test_sim_sensors.py` checks against the rangefinders themselves.
+        """
+        n = len(self.subgoals)
+        origin = data.site_xpos[self.site_id]
+        vec = self._all_vec
+        np.subtract(self.points_xy, origin[:2], out=vec[:n, :2])
+        short = self._short_rays(origin)
+        for i in short:  # never cast a zero-length ray: aim it anywhere, it is visible anyway
+            vec[i, 0] = 1.0
+        dist, geomid = self._all_dist, self._all_geomid
+        mujoco.mj_multiRay(self.model, data, origin, self._flat_vec, self.geomgroup, 1, -1,
+                           geomid, dist, None, len(dist), mujoco.mjMAXVAL)
+        ranges = self._ring_readings(dist[n:])
+        los = dist[:n]
+        hits = ((los >= 0.0) & (los < 1.0)).nonzero()[0]
+        visible = self._all_visible.copy()
+        if len(hits):
+            visible[hits] = False
+            near = hits[self._near_corner(origin, vec[hits], los[hits], geomid[hits])]
+            if len(near):
+                visible[near] = self._clear_of_all_walls(data, origin, vec[near])
+        visible[short] = True
+        return visible, ranges
+
+    def _short_rays(self, origin: np.ndarray) -> list[int]:
+        """Instances whose ray would be (near) zero length. Only an instance of the cell the
+        sensor is in can be within `_MIN_RAY` cells of it, so only those are measured."""
+        size = self.cell_size
+        x, y = origin.item(0), origin.item(1)
+        cell = (self._rows - 1 - math.floor(y / size), math.floor(x / size))
+        here = self._at_cell.get(cell)
+        if not here:
+            return []
+        vec = self._all_vec
+        return [i for i in here
+                if math.hypot(vec.item(i, 0), vec.item(i, 1)) <= _MIN_RAY * size]
+
+    def _ring_readings(self, dist: np.ndarray) -> np.ndarray:
+        """Distances cast from the sensor site → rangefinder readings from the ring sites."""
+        if self.ring is None:
+            return dist[:0].copy()
+        ranges = dist - self.ring.radius
+        if ranges.min() < -self.ring.radius:  # a miss (-1 from mj_multiRay): as the sensor
+            ranges[dist < 0.0] = -1.0
+        return ranges
+
+    def _near_corner(self, origin: np.ndarray, vecs: np.ndarray, dist: np.ndarray,
+                     geoms: np.ndarray) -> np.ndarray:
+        """Hit rays that may only graze their box: those whose hit point lies within the
+        graze tolerance of the box's corner lines on *both* axes.
+
+        Why the others are blocked without a chord: the hit point is where the segment
+        enters the box. If it leaves through the opposite face, its chord is at least the
+        box's width (a whole cell). If through an adjacent face, the entry point, the shared
+        corner and the exit point make a right triangle whose hypotenuse is the chord, so
+        the chord is at least the entry point's distance to that corner. A chord within the
+        tolerance therefore puts the entry point within the tolerance of a corner, on each
+        axis, i.e. at least half the box's size less the tolerance from its centre.
+        (`_NEAR_SLACK` covers the rounding of `dist`.)
+        """
+        box = self._box[geoms]
+        point = origin[:2] + vecs[:, :2] * dist[:, None]
+        return (np.abs(point - box[:, :2]) >= box[:, 2:]).all(axis=1)
+
+    def _clear_of_all_walls(self, data: mujoco.MjData, origin: np.ndarray,
+                            vecs: np.ndarray) -> np.ndarray:
+        """For segments origin→origin+vec: no wall box holds a chord over the tolerance.
+
+        The whole-path form of `_clear_past`'s rule (which follows the ray wall by wall with
+        `mj_ray`): a segment is clear iff every box it enters is only grazed. Boxes it misses
+        have chord 0. A NaN (a segment exactly along a face line, through 0·inf) falls back
+        to `_clear_past`.
+        """
+        delta = vecs[:, None, :2]  # (rays, 1, 2)
+        start = origin[:2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = (self._box_lo - start) / delta
+            b = (self._box_hi - start) / delta
+            t_in = np.maximum(np.minimum(a, b).max(axis=2), 0.0)
+            t_out = np.minimum(np.maximum(a, b).min(axis=2), 1.0)
+        length = np.hypot(vecs[:, 0], vecs[:, 1])
+        chord = (t_out - t_in) * length[:, None]
+        clear = ~(chord > self._tol).any(axis=1)
+        for k in np.isnan(chord).any(axis=1).nonzero()[0]:
+            clear[k] = self._clear_ray_reference(data, origin, vecs[k])
+        return clear
+
+    def _clear_ray_reference(self, data: mujoco.MjData, origin: np.ndarray,
+                             vec: np.ndarray) -> bool:
+        """One ray through the reference rule: first wall by `mj_ray`, then `_clear_past`."""
+        hit = np.zeros(1, dtype=np.int32)
+        d = mujoco.mj_ray(self.model, data, origin, vec, self.geomgroup, 1, -1, hit)
+        if not 0.0 <= d < 1.0:
+            return True
+        return self._clear_past(data, origin, vec, int(hit[0]))
 
     def _chords(self, origin: np.ndarray, vecs: np.ndarray, geoms: np.ndarray) -> np.ndarray:
         """Chord length (m) of each segment origin→origin+vec inside its hit wall box."""

@@ -2,9 +2,14 @@
 
 It owns one `Physics` per layout (a new start or gold is a state write), runs primitives
 through `tdrl_mj.sim.primitives.execute`, and computes the sensors from the physics state:
-the robot's position from the base joints, the visible subgoal set from rays
-(`SubgoalSensor`), the feature vector with the shared `feature_vector`, and the scan from
-the MJCF rangefinder ring. Observations are computed lazily once per primitive.
+the robot's position from the base joints, the visible subgoal set and the rangefinder ring
+from rays (`SubgoalSensor.observe`: one `mj_kinematics` and one `mj_multiRay` per observed
+primitive), and the feature vector assembled with numpy (`_FeatureTables`). Observations are
+computed lazily once per primitive.
+
+`reference_observation` keeps the slow, obvious path beside it — `mj_forward` with the MJCF
+rangefinders, `SubgoalSensor.visible` and the shared `feature_vector` of the grid model — and
+`tests/test_sim_sensors.py` checks that both agree.
 
 Nothing here consults the grid model; `tests/test_agreement.py` checks that both agree.
 """
@@ -19,12 +24,15 @@ import numpy as np
 from tdrl_mj.sim.mjcf import SimConfig
 from tdrl_mj.sim.physics import Physics, SimulationError
 from tdrl_mj.sim.primitives import PrimitiveOutcome, StepRecorder, execute
-from tdrl_mj.sim.sensors import SubgoalSensor
+from tdrl_mj.sim.sensors import SubgoalSensor, range_ring
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
-from tdrl_mj.world.features import FeatureLayout, feature_vector, max_distance
+from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, feature_vector, max_distance
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS as NUM_RAYS
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.subgoals import Subgoal, extract_subgoals
+
+_ACTIONS = tuple(Action)
+"""Primitives by index, so a step does not build an enum member from an int."""
 
 RANGE_SITE_RADIUS = 0.08
 """Distance of the rangefinder sites from the base centre, metres (robot.xml)."""
@@ -48,11 +56,14 @@ class PhysicsWorld:
         self.config = self.physics.config
         self.rng = rng
         self.sensor_noise_std = sensor_noise_std
-        range_ids = [mujoco.mj_name2id(self.physics.model, mujoco.mjtObj.mjOBJ_SENSOR,
-                                       f"range_{k:02d}") for k in range(NUM_RAYS)]
-        # sensordata addresses in scan order (see `scan`), looked up once.
-        self._scan_adr = np.array([self.physics.model.sensor_adr[range_ids[(3 - j) % NUM_RAYS]]
-                                   for j in range(NUM_RAYS)])
+        model = self.physics.model
+        range_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"range_{k:02d}")
+                     for k in range(NUM_RAYS)]
+        scan_order = [range_ids[(3 - j) % NUM_RAYS] for j in range(NUM_RAYS)]  # see `scan`
+        # sensordata addresses (reference path) and rangefinder sites (fast path), scan order.
+        self._scan_adr = np.array([model.sensor_adr[i] for i in scan_order])
+        self._ring = range_ring(model, self.physics.data,
+                                tuple(int(model.sensor_objid[i]) for i in scan_order))
         self.layout = layout
         self.set_task(layout)
         self.last_outcome: PrimitiveOutcome | None = None
@@ -68,7 +79,10 @@ class PhysicsWorld:
         self.subgoals: tuple[Subgoal, ...] = extract_subgoals(
             layout, split_corners=self.split_corners)
         self._sensor = SubgoalSensor(self.physics.model, self.subgoals, layout.shape[0],
-                                     self.config.cell_size)
+                                     self.config.cell_size, self._ring)
+        self._tables = _FeatureTables(self.subgoals, self.feature_layout,
+                                      self._sensor.points_xy / self.config.cell_size,
+                                      max_distance(layout.shape))
         self._placeholder = max_distance(layout.shape)
         start = layout.start if layout.start is not None else self.physics.start
         self.physics.set_task(start, layout.gold)
@@ -82,12 +96,12 @@ class PhysicsWorld:
         self._invalidate()
         return self.cell
 
-    def _invalidate(self) -> None:
+    def _invalidate(self, cell: Cell | None = None) -> None:
         self._visible_mask: np.ndarray | None = None
         self._features: np.ndarray | None = None
-        self._sensordata: np.ndarray | None = None
+        self._ranges: np.ndarray | None = None
         self._scan: np.ndarray | None = None
-        self._cell = self.physics.base_cell()
+        self._cell = cell if cell is not None else self.physics.base_cell()
 
     # ----------------------------------------------------------------- dynamics
     @property
@@ -95,34 +109,39 @@ class PhysicsWorld:
         return self._cell
 
     def step(self, action: int) -> PrimitiveOutcome:
-        if not 0 <= int(action) < NUM_ACTIONS:
+        index = int(action)
+        if not 0 <= index < NUM_ACTIONS:
             raise ValueError(f"action {action!r} outside Discrete({NUM_ACTIONS})")
+        primitive = _ACTIONS[index]
         try:
-            outcome = execute(self.physics, Action(int(action)), self.rng, self.recorder)
+            outcome = execute(self.physics, primitive, self.rng, self.recorder)
         except SimulationError as exc:
             raise SimulationError(f"{self.layout.label} task start={self.physics.start} "
-                                  f"gold={self.layout.gold} primitive {Action(int(action)).name}"
+                                  f"gold={self.layout.gold} primitive {primitive.name}"
                                   f": {exc}") from exc
         self.last_outcome = outcome
-        self._invalidate()
+        self._invalidate(outcome.cell)  # execute read the settled base's cell already
         return outcome
 
     # ----------------------------------------------------------------- sensing
     def position(self) -> tuple[float, float]:
         """Base centre in cell units (x east, y north), as the grid frame has it."""
-        x, y = self.physics.base_xy() / self.config.cell_size
-        return float(x), float(y)
+        q, qpos, size = self.physics.ids.base_q, self.physics.data.qpos, self.config.cell_size
+        return qpos.item(q) / size, qpos.item(q + 1) / size
 
     def _sense(self) -> None:
-        """One `mj_forward` with sensors on, per primitive: fresh kinematics for the rays
-        (`mj_step` leaves them one step stale) and the rangefinder readings."""
-        if self._sensordata is None:
-            self._sensordata = self.physics.sensordata()
+        """Once per primitive: `mj_kinematics` (`mj_step` leaves the site poses one step
+        stale; the rays need nothing else, so no full `mj_forward`) and one `mj_multiRay`
+        for the line of sight and the rangefinder ring together. Writes derived quantities
+        only, so the physics goes on bitwise as without it."""
+        if self._visible_mask is None:
+            physics = self.physics
+            mujoco.mj_kinematics(physics.model, physics.data)
+            self._visible_mask, self._ranges = self._sensor.observe(physics.data)
 
     def visible_mask(self) -> np.ndarray:
         if self._visible_mask is None:
             self._sense()
-            self._visible_mask = self._sensor.visible(self.physics.data)
         return self._visible_mask
 
     def visible_subgoals(self) -> tuple[Subgoal, ...]:
@@ -135,11 +154,7 @@ class PhysicsWorld:
 
     def features(self) -> np.ndarray:
         if self._features is None:
-            points = self.subgoal_points()
-            visible = [(s, tuple(points[i])) for i, s in enumerate(self.subgoals)
-                       if self.visible_mask()[i]]
-            vec = feature_vector(self.position(), visible, self.feature_layout,
-                                 self._placeholder)
+            vec = self._tables.vector(self.position(), self.visible_mask())
             if self.sensor_noise_std > 0:
                 vec = self._noisy(vec)
             vec.flags.writeable = False
@@ -164,7 +179,7 @@ class PhysicsWorld:
         """
         if self._scan is None:
             self._sense()
-            scan = (self._sensordata[self._scan_adr] + RANGE_SITE_RADIUS) / self.config.cell_size
+            scan = self._scan_from_ranges(self._ranges)
             if self.sensor_noise_std > 0:
                 scan = np.maximum(scan + self.rng.normal(0.0, self.sensor_noise_std, NUM_RAYS), 0)
             scan = scan.astype(np.float32)
@@ -172,8 +187,70 @@ class PhysicsWorld:
             self._scan = scan
         return self._scan
 
+    def _scan_from_ranges(self, ranges: np.ndarray) -> np.ndarray:
+        """Rangefinder readings (m from the ring sites, scan order) → cells from the centre."""
+        return (ranges + RANGE_SITE_RADIUS) / self.config.cell_size
+
+    def reference_observation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(visible mask, features, scan) of the current state by the slow, obvious path:
+        one `mj_forward` with the MJCF rangefinders on, `SubgoalSensor.visible` and the
+        grid model's own `feature_vector`. Noise-free; the tests compare the fast path
+        (`visible_mask`, `features`, `scan`) with it. Leaves the physics state unchanged."""
+        sensordata = self.physics.sensordata()
+        mask = self._sensor.visible(self.physics.data)
+        points = self.subgoal_points()
+        visible = [(s, (float(points[i, 0]), float(points[i, 1])))
+                   for i, s in enumerate(self.subgoals) if mask[i]]
+        features = feature_vector(self.position(), visible, self.feature_layout,
+                                  self._placeholder)
+        scan = self._scan_from_ranges(sensordata[self._scan_adr]).astype(np.float32)
+        return mask, features, scan
+
     @property
     def optimal_primitives(self) -> int:
         from tdrl_mj.world.paths import optimal_primitives
 
         return optimal_primitives(self.layout)
+
+
+class _FeatureTables:
+    """`feature_vector` (tdrl_mj.world.features, the grid model's reference) vectorised.
+
+    Per-layout tables — each instance's slot group, id and point — let one observation be
+    a handful of numpy calls: distances and bearings of the visible instances, one lexsort
+    by (group, distance, id) — the reference's order, ties by instance id — and each group's
+    nearest `count` written into a copy of the placeholder vector.
+    """
+
+    def __init__(self, subgoals: tuple[Subgoal, ...], layout: FeatureLayout,
+                 points: np.ndarray, placeholder: float) -> None:
+        group = {kind: k for k, kind in enumerate(layout.types)}
+        counts = [count for _, count in layout.slots]
+        self.group = np.array([group.get(s.kind, -1) for s in subgoals], dtype=np.int64)
+        self.ids = np.array([s.id for s in subgoals], dtype=np.int64)
+        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        self.count = np.array(counts, dtype=np.int64)
+        self.offset = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
+        self.placeholders = np.tile(np.array([placeholder, PLACEHOLDER_ANGLE],
+                                             dtype=np.float32), sum(counts))
+        self.slotted = self.group >= 0
+
+    def vector(self, position: tuple[float, float], visible: np.ndarray) -> np.ndarray:
+        """f(s) for the robot at `position` (cells) seeing the instances where `visible`."""
+        out = self.placeholders.copy()
+        sel = (visible & self.slotted).nonzero()[0]
+        if not len(sel):
+            return out
+        dx = self.points[sel, 0] - position[0]
+        dy = self.points[sel, 1] - position[1]
+        dist = np.hypot(dx, dy)
+        group = self.group[sel]
+        order = np.lexsort((self.ids[sel], dist, group))
+        group = group[order]
+        rank = np.arange(len(order)) - np.searchsorted(group, group)
+        keep = rank < self.count[group]
+        slot = 2 * (self.offset[group[keep]] + rank[keep])
+        pick = order[keep]
+        out[slot] = dist[pick]
+        out[slot + 1] = np.arctan2(dy[pick], dx[pick])  # (0, 0) gives 0, as `bearing` does
+        return out
