@@ -134,3 +134,37 @@ def test_compaction_keeps_counts_and_drops_decision_lists() -> None:
     log = compact_record(record)["episodes"][0]["log"]
     assert log == {"decisions": 1, "conf": 0.2}
     assert "subgoals" in record["episodes"][0]["log"]  # the input is not modified
+
+
+def _episode(primitives: int, ratio: float, goal: int | None = None,
+             decisions: int = 1) -> dict:
+    log = {} if goal is None else {"goal_primitives": goal, "decisions": decisions}
+    return {"primitives": primitives, "ratio": ratio, "log": log}
+
+
+def test_pursuit_stats_count_where_the_primitives_go() -> None:
+    from tdrl_mj.experiments.repro_stats import pursuit_stats
+
+    runs = [{"episodes": [_episode(100, 10.0, 40, 20), _episode(30, 3.0, 30),
+                          _episode(20, 2.0, 10), _episode(10, 1.0, 10)]},
+            {"episodes": [_episode(60, 6.0, 60, 2), _episode(10, 1.0, 10),
+                          _episode(10, 1.0, 10), _episode(10, 1.0, 10)]}]
+    st = pursuit_stats("tdrl", runs)
+    assert st.goal_share_first == pytest.approx(100 / 160)
+    assert st.goal_share_later == pytest.approx(80 / 90)
+    assert st.per_pursuit_first == pytest.approx(np.median([100 / 20, 60 / 2]))
+    assert st.early_ratio == pytest.approx(np.mean([3.0, 2.0, 1.0, 1.0, 1.0, 1.0]))
+    flat = pursuit_stats("ql", [{"episodes": [_episode(5, 1.0), _episode(5, 1.0)]}])
+    assert flat.goal_share_first is None and flat.per_pursuit_first is None
+    assert flat.early_ratio == pytest.approx(1.0)
+
+
+def test_report_has_the_mechanism_table(quick: Path) -> None:
+    from tdrl_mj.experiments.repro_stats import LABELS, pursuit_stats
+
+    report = (quick / "REPORT.md").read_text()
+    assert "## Mechanisms (measured from the records)" in report
+    st = pursuit_stats("tdrl", _records(quick)["tdrl"])
+    section = report.split("## Mechanisms")[1].split("\n## ")[0]
+    row = next(ln for ln in section.splitlines() if ln.startswith(f"| {LABELS['tdrl']} | "))
+    assert f"{100 * st.goal_share_later:.0f} %" in row

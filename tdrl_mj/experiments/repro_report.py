@@ -17,6 +17,7 @@ from typing import Any
 
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_stats import (
+    EARLY_EPISODES,
     LABELS,
     LAST_EPISODES,
     METRICS,
@@ -25,7 +26,9 @@ from tdrl_mj.experiments.repro_stats import (
     ClaimResult,
     Comparison,
     MethodStats,
+    PursuitStats,
     poi_verdict,
+    pursuit_stats,
     ratio_verdict,
 )
 from tdrl_mj.world.layout import Cell, Layout
@@ -233,6 +236,66 @@ def failures_section(analysis: Analysis) -> list[str]:
     return out
 
 
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.0f} %"
+
+
+def mechanisms_section(analysis: Analysis) -> list[str]:
+    """Where each method's primitives go, and the sentences those numbers trigger."""
+    stats = {m: pursuit_stats(m, rs) for m, rs in analysis.records.items()}
+    lo, hi = EARLY_EPISODES
+    out = ["## Mechanisms (measured from the records)", "",
+           "Where the primitives go. A *pursuit* is one subgoal chosen and followed until it "
+           "is reached or abandoned; the TDRL agents log, per episode, their decisions and "
+           "the primitives spent pursuing the final goal itself.", "",
+           f"| method | episodes {lo}–{hi}: mean relative path length | first episode: "
+           "primitives per pursuit (median over runs) | first episode: share pursuing the "
+           "final goal | episodes 2–E: share pursuing the final goal |",
+           "|---|---|---|---|---|"]
+    for m, st in stats.items():
+        per = "–" if st.per_pursuit_first is None else fmt(st.per_pursuit_first, 1)
+        out.append(f"| {LABELS[m]} | {fmt(st.early_ratio, 2)} | {per} | "
+                   f"{_pct(st.goal_share_first)} | {_pct(st.goal_share_later)} |")
+    findings = _mechanism_findings(stats)
+    return out + (["", *findings] if findings else [])
+
+
+def _mechanism_findings(stats: Mapping[str, PursuitStats]) -> list[str]:
+    """Sentences about the mechanisms, each printed because its condition holds."""
+    out = []
+    tdrl, nodec = stats.get("tdrl"), stats.get("tdrl_no_decomposition")
+    noshape = stats.get("tdrl_no_shaping")
+    lo, hi = EARLY_EPISODES
+    if tdrl is not None and tdrl.goal_share_later is not None and tdrl.goal_share_later >= 0.8:
+        out.append(f"- After its first success TDRL spends {_pct(tdrl.goal_share_later)} of "
+                   "its primitives pursuing the final goal directly: wherever an executed path "
+                   "to G is known, the goal outranks every subgoal and is not interrupted "
+                   "(`TDRLConfig.known_goal_exempt`, `commit_to_known_goal`, chosen on the "
+                   "training families). Its later episodes are exploration shaping alone, so "
+                   "decomposition can only pay off in the first episodes.")
+    if (tdrl is not None and nodec is not None and tdrl.early_ratio > nodec.early_ratio
+            and tdrl.goal_share_first is not None and nodec.goal_share_first is not None):
+        out.append(f"- Right after the first success TDRL costs more than ∇: episodes "
+                   f"{lo}–{hi} cost {fmt(tdrl.early_ratio, 2)} × optimal on average against "
+                   f"{fmt(nodec.early_ratio, 2)} × for {LABELS['tdrl_no_decomposition']}. "
+                   f"In the first episode TDRL pursued the final goal for "
+                   f"{_pct(tdrl.goal_share_first)} of its primitives (∇: "
+                   f"{_pct(nodec.goal_share_first)}), so its goal table Q_G learned that "
+                   "episode mostly off-policy, by the one-step updates made during subgoal "
+                   "pursuits, where ∇ learned it on-policy with traces — the likely reason "
+                   "its goal pursuits are longer then.")
+    if (noshape is not None and tdrl is not None and noshape.per_pursuit_first is not None
+            and tdrl.per_pursuit_first is not None
+            and noshape.per_pursuit_first > 2 * tdrl.per_pursuit_first):
+        out.append(f"- Without shaping a pursuit costs {fmt(noshape.per_pursuit_first, 1)} "
+                   "primitives in the first episode (median over runs) against "
+                   f"{fmt(tdrl.per_pursuit_first, 1)} with it: every subgoal's table starts at "
+                   "0, so each subgoal is searched for without guidance. The decomposition "
+                   "shortens the searches (eq. 1) but does not make them guided, which is "
+                   "what shaping does for every pursuit.")
+    return out
+
+
 # --------------------------------------------------------------------------- report
 def provenance_section(p: Provenance, analysis: Analysis) -> list[str]:
     commit = p.git_commit or "unknown (not a git checkout)"
@@ -299,6 +362,7 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table2: tuple
              *provenance_section(p, analysis), "", *timing_section(p, analysis, map_seconds),
              "", *claims_section(analysis), "", *method_section(analysis), "",
              *supporting_section(analysis), "", *failures_section(analysis), "",
+             *mechanisms_section(analysis), "",
              *figures_section(f"curves: {runs}; value maps: runs on thesis_table1 of {maps}",
                               analysis),
              "", "## Table 2", "",

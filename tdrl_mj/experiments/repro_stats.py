@@ -343,3 +343,45 @@ def curve_bands(records: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
     q25, med, q75 = np.percentile(mat, [25, 50, 75], axis=0)
     return {"episode": np.arange(1, mat.shape[1] + 1), "mean": mat.mean(axis=0),
             "std": mat.std(axis=0), "median": med, "q25": q25, "q75": q75}
+
+
+# --------------------------------------------------------------------------- mechanisms
+EARLY_EPISODES = (2, 5)
+"""Episodes (1-based, inclusive) right after the first success, where decomposition and
+shaping part ways; the mechanism table shows their mean cost."""
+
+
+@dataclass(frozen=True)
+class PursuitStats:
+    """How a method spends its primitives, from the records (the TDRL agents log, per
+    episode, their decision count and the primitives spent pursuing the final goal)."""
+
+    method: str
+    early_ratio: float
+    """Mean over runs and `EARLY_EPISODES` of the relative path length."""
+    goal_share_first: float | None = None
+    """Fraction of the first episodes' primitives spent pursuing the final goal itself
+    (None: no pursuit logs, as for flat Q(λ))."""
+    goal_share_later: float | None = None
+    """The same over episodes 2..E."""
+    per_pursuit_first: float | None = None
+    """Median over runs of first-episode primitives ÷ decisions: the cost of one pursuit."""
+
+
+def pursuit_stats(method: str, records: Sequence[Mapping[str, Any]]) -> PursuitStats:
+    lo, hi = EARLY_EPISODES
+    early = ratio_matrix(records)[:, lo - 1:hi]
+    early_ratio = float(early.mean()) if early.size else math.nan
+    if not records or "goal_primitives" not in (records[0]["episodes"][0].get("log") or {}):
+        return PursuitStats(method, early_ratio)
+    goal, spent = [0, 0], [0, 0]          # [first episode, later episodes]
+    for run in records:
+        for k, episode in enumerate(run["episodes"]):
+            goal[k > 0] += episode["log"]["goal_primitives"]
+            spent[k > 0] += episode["primitives"]
+    per_pursuit = [r["episodes"][0]["primitives"] / max(1, r["episodes"][0]["log"]["decisions"])
+                   for r in records]
+    return PursuitStats(method, early_ratio,
+                        goal[0] / spent[0] if spent[0] else None,
+                        goal[1] / spent[1] if spent[1] else None,
+                        float(np.median(per_pursuit)))

@@ -382,7 +382,7 @@ class TDRLAgent:
         self._temperature = (self.config.q.temperature(self.episode)
                              * self.config.action_temperature_factor)
         self._sub_temperature = self.config.subgoal_temperature(self._conf.conf)
-        self._steps = self._exploratory = 0
+        self._steps = self._exploratory = self._goal_steps = 0
         self._decisions: list[list[Any]] = []
         self._abandons: list[list[Any]] = []
         self._n_decisions = self._n_abandons = 0
@@ -422,6 +422,8 @@ class TDRLAgent:
         self._steps += 1
         pursuit = self._pursuit
         pursuit.length += 1
+        if pursuit.key == GOLD:
+            self._goal_steps += 1
         if terminated:
             self._gold_cell = s2
             self._success = True
@@ -472,6 +474,7 @@ class TDRLAgent:
                "conf": round(conf, 6), "conf_raw": round(self._conf.raw, 6),
                "rel_discr": None if rel is None else round(rel, 6),
                "trace_cut_fraction": self._exploratory / steps if steps else 0.0,
+               "goal_primitives": self._goal_steps,
                "temperature": self._temperature,
                "subgoal_temperature": round(self._sub_temperature, 6),
                "tables": len(self._tables)}
