@@ -291,3 +291,23 @@ def test_gold_memory_primes_the_goal_table_from_the_remembered_gold(m1_priors,
         want = agent._remembered_row("gold", fresh, gold_cell)
     np.testing.assert_allclose(agent._prior_row("gold", fresh), want)
     assert memory == "none" or not np.allclose(want, empty_at)
+
+
+@pytest.mark.parametrize("exempt", [True, False])
+def test_an_instance_on_a_shortest_known_path_is_not_discounted(m1_priors,
+                                                                exempt: bool) -> None:
+    """known_path_exempt: an instance with H⁺ = 1 (on a shortest executed path s → g → G)
+    is scored like the known goal, by H* alone; a detour (H⁺ < 1) still carries A·InvFreq."""
+    agent, obs = _agent_after_a_success(m1_priors, known_path_exempt=exempt)
+    view = agent.view(obs)
+    cand = next(c for c in agent.candidates(view) if c.key != "gold" and not c.search)
+    for _ in range(3):
+        agent._invfreq.chosen(cand.key)
+    for hp, free in ((1.0, exempt), (0.8, False)):
+        agent._h_plus = lambda s, c, hp=hp: hp
+        score, _ = agent.score(view, cand)
+        h = agent._conf.conf * hp + (1.0 - agent._conf.conf) * cand.h_minus
+        if free:
+            assert score == pytest.approx(h)
+        else:
+            assert score <= h * 0.125 + 1e-12

@@ -308,3 +308,19 @@ def test_confidence_normalized_reaches_one_on_exact_repetition() -> None:
             conf.step(s, 0)
     conf.end_episode(True, 3)
     assert conf.raw == pytest.approx(1.0)
+
+
+def test_achievability_open_last_bin_has_a_pareto_tail() -> None:
+    """Censored samples pile up in the open last bin [256, ∞); its P(R > r) falls as
+    lo / r there, so any pursuit is abandoned eventually (θ = 0.05 here at r = 4 × 256)."""
+    ach = Achievability()
+    lo = R_EDGES[-2]
+    for _ in range(8):
+        ach.success("door", 1.0, 2.0)
+    for _ in range(2):
+        ach.failure("door", lo + 1.0, 2.0)       # in the last bin: it keeps the mass
+    share = 2 / 10
+    assert ach.p_beyond("door", lo) == pytest.approx(share)
+    assert ach.p_beyond("door", 2 * lo) == pytest.approx(share / 2)
+    assert ach.p_beyond("door", 4 * lo) == pytest.approx(0.05)
+    assert ach.p_beyond("door", 1e9) < 1e-6

@@ -91,7 +91,10 @@ class Achievability:
 
     # ----------------------------------------------------------------- queries
     def p_beyond(self, kind: Hashable, r: float) -> float:
-        """P(R > r) from the histogram; 1 with no data."""
+        """P(R > r) from the histogram; 1 with no data. Linear inside a bounded bin; the
+        open last bin [lo, ∞) gets a Pareto tail, P(R > r | R > lo) = lo / r, so that a
+        pursuit running ever longer is eventually abandoned (with a flat tail the censored
+        mass every abandonment puts there would keep P above θ for good)."""
         hist = self._hist.get(str(kind))
         if hist is None:
             return 1.0
@@ -100,7 +103,7 @@ class Achievability:
             return 1.0
         b = self.r_bin(r)
         lo, hi = R_EDGES[b], R_EDGES[b + 1]
-        inside = 1.0 if math.isinf(hi) else (hi - r) / (hi - lo)
+        inside = lo / r if math.isinf(hi) else (hi - r) / (hi - lo)
         beyond = float(hist[b + 1:].sum()) + float(hist[b]) * max(0.0, min(1.0, inside))
         return beyond / total
 

@@ -533,8 +533,8 @@ class TDRLAgent:
         inv = self._invfreq.value(cand.key)
         if self.config.invfreq_fade and conf > 0.0:
             inv = inv ** (1.0 - conf)
-        if self.config.known_goal_exempt and cand.key == GOLD and hp is not None:
-            a = inv = 1.0  # an executed path s → G is known: the goal is achievable
+        if self.config.known_goal_exempt and self._on_known_path(cand, hp):
+            a = inv = 1.0  # an executed path s → (g →) G is known: g is achievable
         return hs * inv * a, hs * a
 
     def _decide(self, view: CellView) -> None:
@@ -563,10 +563,19 @@ class TDRLAgent:
         table.reset_traces()
         self._cur_table = table
 
-    def _known_goal_pursuit(self, view: CellView, cand: Candidate) -> bool:
-        if not self.config.commit_to_known_goal or cand.key != GOLD:
+    def _on_known_path(self, cand: Candidate, hp: float | None) -> bool:
+        """The final goal with an executed path s → G, or (`known_path_exempt`) an instance
+        on a shortest executed path s → g → G (H⁺ = 1)."""
+        if hp is None:
             return False
-        return self._h_plus(view.index, cand) is not None
+        if cand.key == GOLD:
+            return True
+        return self.config.known_path_exempt and hp >= 1.0 - 1e-9
+
+    def _known_goal_pursuit(self, view: CellView, cand: Candidate) -> bool:
+        if not self.config.commit_to_known_goal:
+            return False
+        return self._on_known_path(cand, self._h_plus(view.index, cand))
 
     def _abandon_reason(self, view: CellView, pursuit: Pursuit) -> str | None:
         cfg = self.config

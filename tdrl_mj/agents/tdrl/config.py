@@ -4,7 +4,7 @@ The action level shares `QLambdaConfig` with the flat baseline (TDRL_SPEC §11: 
 uses the same Boltzmann schedule, λ and α); everything else is the subgoal level's.
 
 Departures from the spec's forms are options, each with the spec's form one value away and
-the measured reason in its docstring. Three are ON by default since the tuning round of
+the measured reason in its docstring. Four are ON by default since the tuning round of
 2026-12-13 (training families M1–M8 only, grid, 24 paired runs × 40 episodes, base seeds 7
 and 8; `ql` reached near-optimal in 16/24 and 19/24 runs):
 
@@ -13,9 +13,12 @@ and 8; `ql` reached near-optimal in 16/24 and 19/24 runs):
   and cut the late ratio from 8.8 to 2.2;
 - `commit_to_known_goal` — eq. 5 does not interrupt such a pursuit: near-optimal in 0/16 →
   6/16 runs on top of the first;
-- `conf_normalize` — Conf can pass 0.75: 16/24 → 18/24 runs near-optimal (seed 8).
+- `conf_normalize` — Conf can pass 0.75: 16/24 → 18/24 runs near-optimal (seed 8);
+- `known_path_exempt` — the same for every instance on a shortest executed path to G, so
+  the known way is followed subgoal by subgoal: total primitives 99k → 85–87k (seed 7),
+  101k → 93–96k (seed 8), against 102k and 106k for `tdrl_no_decomposition`.
 
-With the three, primitives to near-optimal were 0.34–0.37 of `ql`'s on those families (all
+With the four, primitives to near-optimal were 0.27–0.30 of `ql`'s on those families (all
 of them before: never near-optimal). Tried and left off (no gain, or worse, in the same
 round): `h_star_form='geometric'`, `h_plus_unexperienced='zero'`, `achievability_fade` with
 `invfreq_fade`, `gold_memory`, β = 0.5, window_factor = 2, f2 = 0.05, T0 = 0.15. The
@@ -101,6 +104,10 @@ class TDRLConfig:
     has executed a path from s to G, neither estimate applies — yet early pursuits of the
     gold, mostly cut short by switches, leave its A ≈ 0.2 and its InvFreq halved at every
     choice, so a confident agent rates a detour corner above the goal it knows the way to."""
+    known_path_exempt: bool = True
+    """Extend `known_goal_exempt` (and `commit_to_known_goal`) to every instance on a
+    shortest executed path s → g → G (H⁺ = 1): the known way is followed subgoal by
+    subgoal, through tables learned on the way, rather than by the goal's table alone."""
     commit_to_known_goal: bool = True
     """No switch (eq. 5) away from a pursuit of the final goal begun where an executed path
     to G was known (a departure; False is the spec's rule). Eq. 5 weighs the encountered
