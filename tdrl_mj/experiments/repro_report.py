@@ -268,11 +268,14 @@ def _mechanism_findings(stats: Mapping[str, PursuitStats]) -> list[str]:
     lo, hi = EARLY_EPISODES
     if tdrl is not None and tdrl.goal_share_later is not None and tdrl.goal_share_later >= 0.8:
         out.append(f"- After its first success TDRL spends {_pct(tdrl.goal_share_later)} of "
-                   "its primitives pursuing the final goal directly: wherever an executed path "
-                   "to G is known, the goal outranks every subgoal and is not interrupted "
-                   "(`TDRLConfig.known_goal_exempt`, `commit_to_known_goal`, chosen on the "
-                   "training families). Its later episodes are exploration shaping alone, so "
-                   "decomposition can only pay off in the first episodes.")
+                   "its primitives pursuing the final goal directly: wherever an executed "
+                   "path to G is known, "
+                   "the goal and the instances on a shortest such path are scored by H* "
+                   "alone, and such a pursuit is not interrupted (`TDRLConfig."
+                   "known_goal_exempt`, `known_path_exempt`, `commit_to_known_goal`, chosen "
+                   "on the training families). Its later episodes are therefore close to "
+                   "exploration shaping alone, and most of what decomposition adds, it adds "
+                   "in the first episodes.")
     if (tdrl is not None and nodec is not None and tdrl.early_ratio > nodec.early_ratio
             and tdrl.goal_share_first is not None and nodec.goal_share_first is not None):
         out.append(f"- Right after the first success TDRL costs more than ∇: episodes "
