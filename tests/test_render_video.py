@@ -28,6 +28,7 @@ from tdrl_mj.render.video import (
     SweepVideos,
     VideoOptions,
     VideoWriter,
+    bottom_up_rgba,
     has_h264,
     render_recording,
 )
@@ -244,3 +245,55 @@ def test_episode_videos_schedule():
     assert [k for k in range(8) if videos(k) is not None] == [0, 3, 6]
     with pytest.raises(ValueError):
         EpisodeVideos("/nowhere", "T", 0)
+
+
+# --------------------------------------------------------------------------- fast paths
+def test_video_frame_equals_the_plain_render(three_seconds):
+    """`video_frame` (RGBA read-back, rows flipped by stride) is `render_qpos`'s frame."""
+    from functools import partial
+
+    for preset in ("fast", "pretty"):
+        with RecordingRenderer(three_seconds, VideoOptions(preset=preset, **SMALL)) as r:
+            for i in (0, 45, 89):
+                qpos = r.qpos(i)
+                info = three_seconds.info(i)
+                overlay = partial(r.painter.paint, target_cell=info.target_cell)
+                fast = r.scene.video_frame(qpos, overlay)
+                assert fast.shape == (120, 160, 3) and bottom_up_rgba(fast) is not None
+                np.testing.assert_array_equal(fast, r.scene.render_qpos(qpos, overlay))
+                np.testing.assert_array_equal(r.scene.video_frame(qpos), r.bare(i))
+
+
+def test_strip_on_a_view_equals_the_packed_frame(three_seconds):
+    with RecordingRenderer(three_seconds, VideoOptions(**SMALL)) as r:
+        view = r.scene.video_frame(r.qpos(45))
+        packed = np.ascontiguousarray(view)
+        assert bottom_up_rgba(packed) is None
+        for frame in (view, packed):
+            r.strip.draw(frame, three_seconds.info(45), 1.5)
+        np.testing.assert_array_equal(view, packed)
+
+
+@pytest.mark.parametrize("codec", CODECS)
+def test_writer_encodes_views_as_packed_frames(three_seconds, tmp_path, codec):
+    """A `video_frame` view and its packed copy make the same video."""
+    with RecordingRenderer(three_seconds, VideoOptions(**SMALL)) as r:
+        frames = [r.frame(i) for i in range(0, 90, 9)]
+    videos = []
+    for name, convert in (("view", lambda f: f), ("packed", np.ascontiguousarray)):
+        with VideoWriter(tmp_path / f"{name}.mp4", 160, 120, 30, codec) as writer:
+            for frame in frames:
+                writer.write(convert(frame))
+        videos.append(decode(tmp_path / f"{name}.mp4")[0])
+    assert len(videos[0]) == len(frames)
+    for a, b in zip(*videos, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_bottom_up_rgba_refuses_other_arrays():
+    rgba = np.zeros((4, 6, 4), np.uint8)
+    assert bottom_up_rgba(rgba[::-1, :, :3]) is rgba
+    assert bottom_up_rgba(rgba[:, :, :3]) is None  # not flipped
+    assert bottom_up_rgba(rgba[:0:-1, :, :3]) is None  # not every row
+    assert bottom_up_rgba(rgba[::-1, :, 1:]) is None  # not RGB
+    assert bottom_up_rgba(np.zeros((4, 6, 3), np.uint8)) is None

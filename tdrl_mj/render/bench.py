@@ -6,8 +6,12 @@ same process and on the same frames:
 
 * **bare**: `SceneRenderer.render_qpos` of the frame's state — kinematics, scene update,
   render, read-back; no overlays, no text, no encoding;
-* **end to end**: what a video costs per frame — the same render with the overlays and the
-  text strip, then encoded into an mp4 (each codec available here).
+* **end to end**: what a video costs per frame — `RecordingRenderer.frame` (the same render
+  with the overlays and the text strip), then encoded into an mp4 (each codec available
+  here). The two read the same framebuffer differently: the bare render goes through
+  `mujoco.Renderer.render` (RGB read-back, then a flipping copy), a video frame through
+  `SceneRenderer.video_frame` (RGBA read-back, flipped by a view, converted once on the
+  encoder thread) — pixel for pixel the same frame (tests/test_render_video.py).
 
 Targets (CPU llvmpipe): end to end >= 150 frames/s at 320x240 with the fast preset, and
 >= 70 % of the bare render with either preset.

@@ -24,6 +24,7 @@ in sight) geoms a frame.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -59,6 +60,10 @@ class OverlayStyle:
     target_rgba: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
 
 
+_LINE = int(mujoco.mjtGeom.mjGEOM_LINE)
+_DSBL_SENSOR = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
 class _Slots:
     """The scene's geom slots after the model's own, reused from frame to frame.
 
@@ -74,6 +79,7 @@ class _Slots:
     def __init__(self, scene: mujoco.MjvScene) -> None:
         self.scene = scene
         self._wrappers: dict[int, mujoco.MjvGeom] = {}
+        self._runs: dict[tuple[int, int], list[mujoco.MjvGeom]] = {}
 
     def __getitem__(self, index: int) -> mujoco.MjvGeom:
         geom = self._wrappers.get(index)
@@ -92,8 +98,21 @@ class _Slots:
     def init_line(self, index: int, rgba: np.ndarray) -> None:
         self.init(index, mujoco.mjtGeom.mjGEOM_LINE, self._ZERO, self._ZERO, rgba)
 
-    def pose_line(self, index: int, width: float, start: np.ndarray, end: np.ndarray) -> None:
-        mujoco.mjv_connector(self[index], mujoco.mjtGeom.mjGEOM_LINE, width, start, end)
+    def pose_lines(self, first: int, width: float, starts: np.ndarray,
+                   ends: np.ndarray) -> None:
+        """`mjv_connector` of the lines in slots ``first, first + 1, ...``.
+
+        ~22 rays a frame: the loop is kept bare (cached wrappers, no enum lookups). A
+        vectorised version (`mjv_connector`'s arithmetic in numpy, written through a
+        strided view of the scene's geom array) was measured slower at this count: in
+        the render loop ~30 small-array operations cost 0.29 ms, these calls 0.14 ms.
+        """
+        run = self._runs.get((first, len(starts)))
+        if run is None:
+            run = self._runs[first, len(starts)] = [self[first + k] for k in range(len(starts))]
+        connect, line = mujoco.mjv_connector, _LINE
+        for geom, start, end in zip(run, starts, ends, strict=True):
+            connect(geom, line, width, start, end)
 
 
 class OverlayPainter:
@@ -139,10 +158,10 @@ class OverlayPainter:
 
     def visible(self, data: mujoco.MjData) -> np.ndarray:
         """Mask over `subgoals`: in sight from the cell holding the sensor site."""
-        x, y = data.site_xpos[self.sensor.site_id, :2] / self.cell_size
-        row = min(max(self.rows - 1 - int(np.floor(y)), 0), self.rows - 1)
-        col = min(max(int(np.floor(x)), 0), self.cols - 1)
-        return self._visible[row, col]
+        x, y = data.site_xpos[self.sensor.site_id, :2].tolist()  # Python floats: per
+        row = self.rows - 1 - math.floor(y / self.cell_size)  # frame, numpy scalars cost
+        col = math.floor(x / self.cell_size)  # more than the lookup itself
+        return self._visible[min(max(row, 0), self.rows - 1), min(max(col, 0), self.cols - 1)]
 
     @staticmethod
     def _rangefinders(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
@@ -157,8 +176,7 @@ class OverlayPainter:
         return (cell[1] + 0.5) * s, (self.rows - cell[0] - 0.5) * s
 
     def _ranges_on(self) -> bool:
-        off = self.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR
-        return bool(len(self._range_sites)) and not off
+        return bool(len(self._range_sites)) and not self.model.opt.disableflags & _DSBL_SENSOR
 
     def paint(self, scene: mujoco.MjvScene, data: mujoco.MjData,
               target_cell: Cell | None = None) -> None:
@@ -178,7 +196,7 @@ class OverlayPainter:
         if key != self._key:
             self._init(slots, base, seen, target_cell, n_range)
             self._key, self._origin = key, None
-        if self._origin is None or not np.array_equal(origin, self._origin):
+        if self._origin is None or origin.tobytes() != self._origin.tobytes():
             # the rays move with the robot (walls and instances do not)
             self._pose_sight(slots, base + solids, origin, seen)
             if n_range:
@@ -217,9 +235,7 @@ class OverlayPainter:
                     seen: np.ndarray) -> None:
         ends = self._ends[seen]
         ends[:, 2] = origin[2]
-        width = self.style.ray_width
-        for k, end in enumerate(ends):
-            slots.pose_line(first + k, width, origin, end)
+        slots.pose_lines(first, self.style.ray_width, [origin] * len(ends), ends)
 
     def _pose_range(self, slots: _Slots, first: int, data: mujoco.MjData) -> None:
         """Each rangefinder's ray from its site to the wall it hit (none: zero length)."""
@@ -227,6 +243,4 @@ class OverlayPainter:
         axes = data.site_xmat[self._range_sites][:, 2::3]  # the sites' z axes
         dist = np.maximum(data.sensordata[self._range_adr], 0.0)
         ends = starts + axes * dist[:, None]
-        width = self.style.range_width
-        for k in range(len(starts)):
-            slots.pose_line(first + k, width, starts[k], ends[k])
+        slots.pose_lines(first, self.style.range_width, starts, ends)

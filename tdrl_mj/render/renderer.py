@@ -23,6 +23,8 @@ from tdrl_mj.render.recorder import GridPose  # noqa: E402
 
 OVERLAY_STACKS = 2
 """`vis.quality.numstacks` of a renderer's own model (see `SceneRenderer`)."""
+GL_RGBA = 0x1908
+"""OpenGL's RGBA pixel format (`mjrContext.readPixelFormat`; MuJoCo's default is RGB)."""
 HELD_FINGERS = 0.026
 """Finger qpos, m, where the 4 cm gold stops them (`SimConfig.finger_closed`)."""
 
@@ -97,11 +99,51 @@ class SceneRenderer:
 
     def render_data(self, data, overlay: Overlay | None = None) -> np.ndarray:
         """A frame of `data` as it is (its kinematics must be current), overlays on top."""
+        self._update(data, overlay)
+        return self._renderer.render()
+
+    def video_frame(self, qpos: np.ndarray, overlay: Overlay | None = None) -> np.ndarray:
+        """`render_qpos`'s frame, read back the cheap way (what videos are made of).
+
+        The same scene and render; only the read-back differs. llvmpipe keeps pixels as
+        RGBA, so reading them as RGB (`mujoco.Renderer.render`) converts every pixel and
+        then flips the rows with a second copy; here the RGBA rows are copied as they are
+        and the frame is a view of them: RGB channels, rows flipped by a negative stride.
+        `VideoWriter` converts such a frame to its codec's layout in one pass on its own
+        thread. Pixel for pixel equal to `render_qpos` (tested).
+        """
+        self._scratch.qpos[:] = qpos
+        mujoco.mj_forward(self.physics.model, self._scratch)
+        self._update(self._scratch, overlay)
+        return self._read_rgba()[::-1, :, :3]
+
+    def _update(self, data, overlay: Overlay | None) -> None:
         self._renderer.update_scene(data, camera=self.camera, scene_option=self._option)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.preset.shadows)
         if overlay is not None:
             overlay(self._renderer.scene, data)
-        return self._renderer.render()
+
+    def _read_rgba(self) -> np.ndarray:
+        """Render the scene; its pixels bottom-up as a new (height, width, 4) array.
+
+        `mjr_readPixels` reads in the context's `readPixelFormat`, switched to RGBA for
+        this read only (the bare `render_data` path keeps MuJoCo's RGB).
+        """
+        renderer = self._renderer
+        context, rect = renderer._mjr_context, renderer._rect
+        if context is None:
+            raise RuntimeError("render after close")
+        if renderer._gl_context is not None:
+            renderer._gl_context.make_current()
+        rgba = np.empty((self.height, self.width, 4), np.uint8)
+        mujoco.mjr_render(rect, renderer.scene, context)
+        rgb_format = context.readPixelFormat
+        context.readPixelFormat = GL_RGBA
+        try:
+            mujoco.mjr_readPixels(rgba, None, rect, context)
+        finally:
+            context.readPixelFormat = rgb_format
+        return rgba
 
     @property
     def scratch(self) -> mujoco.MjData:

@@ -102,7 +102,8 @@ class VideoWriter:
 
     Encoding runs on a worker thread (OpenCV and the pipe to ffmpeg release the GIL), so it
     overlaps with rendering the next frame; `write` takes ownership of the frame it is given
-    (`Renderer.render` returns a new array per frame, so nothing is copied).
+    (every render reads into a new array, so nothing is copied). A frame that is a flipped
+    RGB view of RGBA rows (`SceneRenderer.video_frame`) is converted from those rows.
     """
 
     QUEUE = 8
@@ -123,6 +124,7 @@ class VideoWriter:
         else:
             self._open_cv(fps)
         self._error: BaseException | None = None
+        self._buffers: dict[str, np.ndarray] = {}
         self._queue: queue.Queue[np.ndarray | None] = queue.Queue(self.QUEUE)
         self._thread = threading.Thread(target=self._drain, name="video-encoder", daemon=True)
         self._thread.start()
@@ -139,7 +141,10 @@ class VideoWriter:
     def _open_ffmpeg(self, fps: float) -> None:
         """x264 'ultrafast' (a 320x240 frame in about half a millisecond). Frames are sent
         as yuv420p, converted here by OpenCV (BT.601 limited range, what ffmpeg assumes for
-        yuv420p): half the bytes through the pipe and no conversion inside ffmpeg."""
+        yuv420p): half the bytes through the pipe and no conversion inside ffmpeg. One x264
+        thread: the renderer keeps the cores busy, and x264's frame threads cost ~10 % more
+        CPU per frame for the same stream (one thread still encodes 640x480 several times
+        faster than it renders)."""
         import imageio_ffmpeg
 
         if self.size[0] % 2 or self.size[1] % 2:
@@ -147,16 +152,39 @@ class VideoWriter:
         self._ffmpeg = imageio_ffmpeg.write_frames(
             str(self._tmp), self.size, fps=fps, codec="libx264", quality=None,
             pix_fmt_in="yuv420p", macro_block_size=2, ffmpeg_log_level="error",
-            output_params=["-preset", "ultrafast", "-crf", "23", "-movflags", "+faststart"])
+            output_params=["-preset", "ultrafast", "-crf", "23", "-threads", "1",
+                           "-movflags", "+faststart"])
         self._ffmpeg.send(None)
 
     def _encode(self, rgb: np.ndarray) -> None:
         import cv2
 
-        if self._ffmpeg is None:
-            self._cv.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        rgba = bottom_up_rgba(rgb)
+        if rgba is None:
+            if self._ffmpeg is None:
+                self._cv.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            else:
+                self._ffmpeg.send(cv2.cvtColor(rgb, cv2.COLOR_RGB2YUV_I420))
+        elif self._ffmpeg is None:
+            # convert, then flip (the same pixels either way: BGR is per pixel)
+            bgr = cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR, dst=self._scratch("bgr", rgba, 3))
+            self._cv.write(cv2.flip(bgr, 0, dst=self._scratch("out", rgba, 3)))
         else:
-            self._ffmpeg.send(cv2.cvtColor(rgb, cv2.COLOR_RGB2YUV_I420))
+            # flip, then convert: OpenCV's I420 takes each 2x2 block's chroma from one of
+            # its rows, so converting first would give another video
+            flipped = cv2.flip(rgba, 0, dst=self._scratch("rgba", rgba, 4))
+            self._ffmpeg.send(cv2.cvtColor(flipped, cv2.COLOR_RGBA2YUV_I420,
+                                           dst=self._scratch("yuv", rgba, 0)))
+
+    def _scratch(self, name: str, like: np.ndarray, channels: int) -> np.ndarray:
+        """A conversion buffer of the encoder thread, reused for every frame (both
+        encoders copy a frame before `write`/`send` returns; 0 channels: I420)."""
+        h, w = like.shape[:2]
+        shape = (h * 3 // 2, w) if channels == 0 else (h, w, channels)
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.shape != shape:
+            buffer = self._buffers[name] = np.empty(shape, np.uint8)
+        return buffer
 
     def _drain(self) -> None:
         """The encoder thread: encode until the end marker; after an error, only drain (so
@@ -215,6 +243,21 @@ class VideoWriter:
         self.close(keep=exc_type is None)
 
 
+def bottom_up_rgba(rgb: np.ndarray) -> np.ndarray | None:
+    """The contiguous bottom-up RGBA array that `rgb` is a flipped RGB view of, else None.
+
+    `SceneRenderer.video_frame` returns such views (the rows as OpenGL read them); the
+    encoder converts from the RGBA rows directly instead of copying the view first.
+    """
+    base = rgb.base
+    if (not isinstance(base, np.ndarray) or base.dtype != np.uint8 or base.ndim != 3
+            or base.shape != (*rgb.shape[:2], 4) or not base.flags.c_contiguous
+            or rgb.strides != (-base.strides[0], 4, 1)):
+        return None
+    last_row = base.__array_interface__["data"][0] + (base.shape[0] - 1) * base.strides[0]
+    return base if rgb.__array_interface__["data"][0] == last_row else None
+
+
 # --------------------------------------------------------------------------- text strip
 class TextStrip:
     """A darkened band along the top of the frame with one line of text (OpenCV).
@@ -232,6 +275,8 @@ class TextStrip:
         self.thickness = 1 if width < 960 else 2
         self._text: str | None = None
         self._glyphs = np.zeros((self.band, width, 3), np.uint8)
+        self._flipped: np.ndarray | None = None
+        """`_glyphs` as bottom-up RGBA rows (for frames that are views of such rows)."""
 
     @staticmethod
     def text(info: FrameInfo, seconds: float) -> str:
@@ -249,14 +294,31 @@ class TextStrip:
             self._glyphs[:] = 0
             cv2.putText(self._glyphs, text, (4, self.baseline), cv2.FONT_HERSHEY_SIMPLEX,
                         self.scale, (255, 255, 255), self.thickness, cv2.LINE_AA)
-            self._text = text
+            self._text, self._flipped = text, None
         return self._glyphs
 
+    def _render_flipped(self, text: str) -> np.ndarray:
+        glyphs = self._render(text)
+        if self._flipped is None:
+            self._flipped = np.zeros((self.band, self.width, 4), np.uint8)
+            self._flipped[:, :, :3] = glyphs[::-1]
+        return self._flipped
+
     def draw(self, rgb: np.ndarray, info: FrameInfo, seconds: float) -> None:
-        """Draw in place (the frame is ours: `Renderer.render` returns a new array)."""
-        band = rgb[:self.band]
+        """Draw in place (the frame is ours: every render reads into a new array).
+
+        On a `SceneRenderer.video_frame` view the band is drawn on the RGBA rows under it
+        (contiguous, alpha included and ignored): numpy on the strided RGB view itself
+        costs several times more.
+        """
+        text = self.text(info, seconds)
+        rgba = bottom_up_rgba(rgb)
+        if rgba is not None:
+            band, glyphs = rgba[len(rgba) - self.band:], self._render_flipped(text)
+        else:
+            band, glyphs = rgb[:self.band], self._render(text)
         np.right_shift(band, 2, out=band)
-        np.maximum(band, self._render(self.text(info, seconds)), out=band)
+        np.maximum(band, glyphs, out=band)
 
 
 # --------------------------------------------------------------------------- rendering
@@ -294,11 +356,15 @@ class RecordingRenderer:
         return self.scene.render_qpos(self.qpos(index))
 
     def frame(self, index: int) -> np.ndarray:
-        """Frame `index` as (height, width, 3) uint8 RGB, overlays and text included."""
+        """Frame `index` as (height, width, 3) uint8 RGB, overlays and text included.
+
+        A new array per frame, but a view (`SceneRenderer.video_frame`): rows flipped by
+        stride, RGB of RGBA pixels; `np.ascontiguousarray` it where a packed one is needed.
+        """
         info = self.recording.info(index)
         overlay = (partial(self.painter.paint, target_cell=info.target_cell)
                    if self.painter is not None else None)
-        rgb = self.scene.render_qpos(self.qpos(index), overlay)
+        rgb = self.scene.video_frame(self.qpos(index), overlay)
         if self.strip is not None:
             self.strip.draw(rgb, info, index / self.recording.fps)
         return rgb
