@@ -142,8 +142,14 @@ def _gym_sim_seconds_per_second(seconds: float) -> float:
 
 def _pointmaze_sim_seconds_per_second(seconds: float) -> float | None:
     try:
+        import contextlib
+        import io
+
         import gymnasium as gym
-        import gymnasium_robotics
+
+        # its import prints a notice about its Adroit envs, unrelated here
+        with contextlib.redirect_stdout(io.StringIO()):
+            import gymnasium_robotics
 
         gym.register_envs(gymnasium_robotics)
         env = gym.make("PointMaze_Large-v3")
