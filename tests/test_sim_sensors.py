@@ -183,3 +183,29 @@ def test_fast_action_check_equals_contains():
     values = [0, 4, 5, -1, np.int64(2), np.int32(7), 2.0, "1", None, np.array(3), True]
     for value in values:
         assert env._valid_action(value) == env.action_space.contains(value), value
+
+
+def test_bench_replay_limit_reproduces_the_primitives_bitwise() -> None:
+    """`tdrl-mj bench sim`'s replayed-controls limit steps exactly the primitives' physics:
+    the recorded batches replayed from the same start end in the same state (it raises
+    otherwise), grabs and their resets included, and the controller's step function is
+    put back afterwards."""
+    import mujoco
+    import numpy as np
+
+    from tdrl_mj.sim import bench, primitives
+    from tdrl_mj.sim.world import PhysicsWorld
+    from tdrl_mj.world.actions import MOVES, Action
+    from tdrl_mj.world.generate import generate
+
+    layout = generate("M6", 0)
+    gold = layout.gold
+    start = next(layout.neighbours(gold))
+    toward = next(a for a, (dr, dc) in MOVES.items()
+                  if (start[0] + dr, start[1] + dc) == gold)
+    world = PhysicsWorld(layout.with_task(start=start, gold=gold))
+    # onto the gold, grab (a success, then a reset to the start), twice; then random moves
+    plan = [toward, Action.GRAB] * 2 + list(np.random.default_rng(3).integers(0, 4, 30))
+    rate, steps = bench._replayed_step_rate(world, np.array([int(a) for a in plan]))
+    assert rate > 0 and steps > len(plan)
+    assert primitives._mj_step is mujoco.mj_step
