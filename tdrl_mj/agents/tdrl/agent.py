@@ -7,7 +7,11 @@ with no instance in sight, and the final goal G. Each is scored
 
     score = H*(s) · InvFreq · A(s)
 
-and sampled by Boltzmann over log score (temperature falling with Conf; or greedy). The final
+and sampled by Boltzmann over log score (temperature falling with Conf; or greedy). Where
+an executed path s → G is known, the goal and every instance on a shortest such path are
+scored by H* alone, and a pursuit of one of them is not switched away from by eq. 5
+(`known_goal_exempt`, `known_path_exempt`, `commit_to_known_goal`: departures, on by
+default; without them the agent never converged, see `TDRLConfig`). The final
 goal has H = 1 by eq. (1) whether it is visible or not — "search for the gold" and "go to
 the gold" are the same pursuit of the same table Q_G, whose rows see the gold's features
 where the gold is in sight and an empty slot elsewhere (the final-goal logic). A search entry
