@@ -57,7 +57,10 @@ class TDRLConfig:
     p_online: float = 1.0
     """Exponent of the online H⁺: the current policy's cost is linear in distance [3.4.1,
     last paragraph]. The agent's H⁺ uses the (D1 + D2) / D3 form, i.e. p = 1; other values
-    apply the same exponent to all three distances."""
+    apply the same exponent to all three distances. Measured with p = 2 (M1–M8, seeds 7
+    and 8, 24 runs × 40 episodes): 8–10 % fewer primitives in all, but near-optimal in
+    9–10 of 24 runs instead of 17–19 — decompositions stay attractive once the way is
+    known, and hopping from subgoal to subgoal leaves the late paths ~1.13 × optimal."""
     f1: float = 0.5
     """InvFreq short-term decay on choice (eq. 3): don't pick the same subgoal again at once."""
     f2: float = 0.01
