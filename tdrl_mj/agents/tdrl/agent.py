@@ -140,7 +140,9 @@ class Pursuit:
     origin: frozenset[str] = frozenset()
     """Instances at the cell the pursuit began on (`search_success='reach_new'`)."""
     known_goal: bool = False
-    """A pursuit of G begun where an executed path to G was known (`commit_to_known_goal`)."""
+    """Begun where an executed path to G through the target was known — G itself, or with
+    `known_path_exempt` an instance on a shortest such path: eq. 5 does not interrupt it
+    (`commit_to_known_goal`)."""
 
 
 @dataclass(frozen=True)
