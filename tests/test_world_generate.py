@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import importlib.util
 import random
-from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ from tdrl_mj.world.generate import (
     place_task,
     room_centres,
 )
-from tdrl_mj.world.layout import Layout, LayoutError, format_layout
+from tdrl_mj.world.layout import Layout, LayoutError, format_layout, reachable_from
 from tdrl_mj.world.paths import (
     GridBits,
     bfs_distances,
@@ -101,15 +100,7 @@ def room_centres_reference(layout: Layout) -> set[tuple[int, int]]:
 
 
 def connected(layout: Layout) -> bool:
-    free = set(layout.free_cells)
-    seen, queue = {layout.gold}, deque([layout.gold])
-    while queue:
-        here = queue.popleft()
-        for nxt in layout.neighbours(here):
-            if nxt not in seen:
-                seen.add(nxt)
-                queue.append(nxt)
-    return seen == free
+    return reachable_from(layout, layout.gold) == set(layout.free_cells)
 
 
 def diagonal_contacts(walls: np.ndarray) -> list[tuple[int, int]]:

@@ -213,15 +213,7 @@ def door_chains(layout: Layout) -> list[tuple[list[Cell], set[int]]]:
     for start in sorted(doors):
         if start in seen:
             continue
-        chain, queue = [], deque([start])
-        seen.add(start)
-        while queue:
-            here = queue.popleft()
-            chain.append(here)
-            for nxt in layout.neighbours(here):
-                if nxt in doors and nxt not in seen:
-                    seen.add(nxt)
-                    queue.append(nxt)
+        chain = _door_chain(layout, start, doors, seen)
         chain_bits = 0
         for cell in chain:
             chain_bits |= bits.bit(cell)
@@ -261,16 +253,23 @@ def door_chains_reference(layout: Layout) -> list[tuple[list[Cell], set[int]]]:
     for start in sorted(doors):
         if start in seen:
             continue
-        chain, touched, queue = [], set(), deque([start])
-        seen.add(start)
-        while queue:
-            here = queue.popleft()
-            chain.append(here)
-            for nxt in layout.neighbours(here):
-                if nxt in doors and nxt not in seen:
-                    seen.add(nxt)
-                    queue.append(nxt)
-                elif nxt in room_of:
-                    touched.add(room_of[nxt])
+        chain = _door_chain(layout, start, doors, seen)
+        touched = {room_of[nxt] for here in chain for nxt in layout.neighbours(here)
+                   if nxt in room_of}
         chains.append((chain, touched))
     return chains
+
+
+def _door_chain(layout: Layout, start: Cell, doors: set[Cell], seen: set[Cell]) -> list[Cell]:
+    """The maximal chain of adjacent door cells holding `start`, breadth first (N, E, S, W
+    neighbours); its cells are added to `seen`."""
+    chain, queue = [], deque([start])
+    seen.add(start)
+    while queue:
+        here = queue.popleft()
+        chain.append(here)
+        for nxt in layout.neighbours(here):
+            if nxt in doors and nxt not in seen:
+                seen.add(nxt)
+                queue.append(nxt)
+    return chain
