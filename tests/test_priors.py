@@ -85,7 +85,8 @@ def test_save_load_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(back.q_minus("gold", state, inst),
                                priors.q_minus("gold", state, inst), rtol=1e-6)
     np.testing.assert_allclose(back.h_action(state), priors.h_action(state), rtol=1e-6)
-    assert back.achievability.p_beyond("door", 0.1) == priors.achievability.p_beyond("door", 0.1)
+    assert back.achievability.to_dict() == priors.achievability.to_dict()
+    assert back.achievability.to_dict()["hist"]          # something was saved and loaded
     np.testing.assert_array_equal(back.h_minus("gold", state, inst), [1.0, 1.0])
 
 

@@ -89,6 +89,9 @@ def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
     world = make_world(parse_layout(TWO_ROOMS))
     agent = TDRLAgent(TDRLConfig(shaping=False), priors=m1_priors)
     agent.begin_task(task_info(world), np.random.default_rng(1))
+    agent.begin_episode(observer(world, agent)(world.reset()))
+    start = world.layout.start[0] * 17 + world.layout.start[1]
+    assert np.all(agent._cur_table.q[start] == 0.0)   # no prior: the row starts at 0
     run_episode(world, agent, max_primitives=300)
     for table in agent._tables.values():
         assert np.all(table.q <= 1.0)
@@ -223,7 +226,7 @@ def test_a_goal_with_a_known_path_is_not_discounted(m1_priors, exempt: bool) -> 
     gold = _gold(agent, obs)
     for _ in range(3):
         agent._invfreq.chosen("gold")     # picked again and again: InvFreq ≤ 1/8
-    score, _ = agent.score(agent.view(obs), gold)
+    score = agent.score(agent.view(obs), gold).total
     if exempt:
         assert score == pytest.approx(1.0)   # H⁺ = 1 on a known path, H⁻ = 1: H* = 1
     else:
@@ -236,11 +239,12 @@ def test_a_pursuit_of_a_known_goal_is_not_switched(m1_priors, commit: bool) -> N
     to G was known; achievability still may."""
     agent, obs = _agent_after_a_success(m1_priors, commit_to_known_goal=commit,
                                         theta=0.0)
-    agent.begin_episode(obs)
     view = agent.view(obs)
     gold = _gold(agent, obs)
-    agent._pursuit.key, agent._pursuit.known_goal = "gold", agent._known_goal_pursuit(view,
-                                                                                      gold)
+    agent.candidates = lambda view: [gold]            # the decision can only pick the goal
+    agent.begin_episode(obs)
+    assert agent._pursuit.key == "gold"
+    assert agent.current_target.h_star == pytest.approx(1.0)   # H⁻ = H⁺ = 1 for the goal
     agent._best_switch = lambda view, pursuit: 1e9   # an irresistible encountered subgoal
     reason = agent._abandon_reason(view, agent._pursuit)
     assert reason == (None if commit else "switch")
@@ -305,7 +309,7 @@ def test_an_instance_on_a_shortest_known_path_is_not_discounted(m1_priors,
         agent._invfreq.chosen(cand.key)
     for hp, free in ((1.0, exempt), (0.8, False)):
         agent._h_plus = lambda s, c, hp=hp: hp
-        score, _ = agent.score(view, cand)
+        score = agent.score(view, cand).total
         h = agent._conf.conf * hp + (1.0 - agent._conf.conf) * cand.h_minus
         if free:
             assert score == pytest.approx(h)

@@ -188,9 +188,6 @@ class QLambdaTable:
         a = self.num_actions
         return self._flat[state * a:(state + 1) * a].tolist()
 
-    def max_value(self, state: int) -> float:
-        return max(self.row(state))
-
     def is_greedy(self, state: int, action: int) -> bool:
         """True when `action` attains the maximum of Q(state, ·); a tie counts as greedy."""
         row = self.row(state)

@@ -125,10 +125,6 @@ def mean(x: np.ndarray | Sequence[float], axis: int = -1) -> np.ndarray:
     return np.mean(np.asarray(x, dtype=np.float64), axis=axis)
 
 
-def median(x: np.ndarray | Sequence[float], axis: int = -1) -> np.ndarray:
-    return np.median(np.asarray(x, dtype=np.float64), axis=axis)
-
-
 @dataclass(frozen=True)
 class Interval:
     """A point estimate with its confidence interval."""

@@ -244,8 +244,7 @@ def prior_maps(priors: Any, layout: Layout) -> PriorMaps:
     from tdrl_mj.world.grid import GridWorld
 
     world = GridWorld(layout, split_corners=priors.split_corners,
-                      feature_layout=FeatureLayout.split() if priors.split_corners
-                      else FeatureLayout())
+                      feature_layout=FeatureLayout.for_corners(priors.split_corners))
     priors.check_layout(world.feature_layout.describe(), priors.split_corners)
     rows = layout.shape[0]
     shape = layout.shape

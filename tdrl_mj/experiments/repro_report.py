@@ -10,12 +10,13 @@ data — each sentence there exists because a number crossed a stated threshold.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tdrl_mj.experiments.repro_figures import FIGURES
+from tdrl_mj.experiments.repro_maps import table2_agreement
 from tdrl_mj.experiments.repro_stats import (
     EARLY_EPISODES,
     LABELS,
@@ -417,8 +418,7 @@ def _grid_text(layout: Layout, labels: Mapping[Cell, int]) -> list[str]:
 def write_table2(path: Path, layout: Layout, ours: Mapping[Cell, int],
                  thesis: Mapping[Cell, int], *, command: str, priors_dir: str) -> tuple[int, int]:
     """Ours beside the thesis's, a cell-by-cell agreement grid, and the rate."""
-    same = sum(ours.get(c) == v for c, v in thesis.items())
-    total = len(thesis)
+    same, total = table2_agreement(ours, thesis)
     marks = {c: ("=" if ours.get(c) == v else "x") for c, v in thesis.items()}
     rows, cols = layout.shape
     agree = ["".join(f"{marks.get((r, c), '#'):>3}" for c in range(cols)) for r in range(rows)]
@@ -438,6 +438,3 @@ def write_table2(path: Path, layout: Layout, ours: Mapping[Cell, int],
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return same, total
 
-
-def runs_per_method(records: Mapping[str, Sequence[Any]]) -> dict[str, int]:
-    return {m: len(v) for m, v in records.items()}

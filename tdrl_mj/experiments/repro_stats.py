@@ -249,8 +249,14 @@ def part_verdict(ratio: Interval, target: float | None, poi: Interval | None = N
 
 
 def evaluate_claim(spec: ClaimSpec, scores: Mapping[str, Sequence[RunScore]], *,
-                   seed: int = 0, reps: int = REPS) -> ClaimResult:
-    comps = [compare(scores, a, b, m, seed=seed, reps=reps) for a, b, m in spec.parts]
+                   seed: int = 0, reps: int = REPS,
+                   computed: Mapping[tuple[str, str, str], Comparison | None] | None = None
+                   ) -> ClaimResult:
+    """The claim's verdict from its parts; `computed` holds comparisons already made (the
+    bootstrap of each (a, b, metric) is seeded by that key, so they are the same ones)."""
+    computed = computed or {}
+    comps = [computed[a, b, m] if (a, b, m) in computed
+             else compare(scores, a, b, m, seed=seed, reps=reps) for a, b, m in spec.parts]
     if any(c is None for c in comps):
         return ClaimResult(spec, (), (), "no data")
     found = tuple(c for c in comps if c is not None)
@@ -330,10 +336,12 @@ def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0
             if records.get(m)}
     scores = {m: [score_run(r) for r in rs] for m, rs in recs.items()}
     stats = {m: method_stats(m, recs[m], scores[m], seed=seed, reps=reps) for m in recs}
-    claims = [evaluate_claim(c, scores, seed=seed, reps=reps) for c in CLAIMS]
     pairs = list(dict.fromkeys((a, b) for c in CLAIMS for a, b, _ in c.parts))
-    supporting = [comp for a, b in pairs for m in METRICS
-                  if (comp := compare(scores, a, b, m, seed=seed, reps=reps)) is not None]
+    computed = {(a, b, m): compare(scores, a, b, m, seed=seed, reps=reps)
+                for a, b in pairs for m in METRICS}
+    claims = [evaluate_claim(c, scores, seed=seed, reps=reps, computed=computed)
+              for c in CLAIMS]
+    supporting = [comp for comp in computed.values() if comp is not None]
     return Analysis(recs, scores, stats, claims, supporting)
 
 

@@ -24,7 +24,6 @@ import platform
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -237,9 +236,6 @@ class SweepStore:
         out = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
         return sorted(out, key=lambda r: (r.get("run_index") is None, r.get("run_index") or 0,
                                           r["task_id"]))
-
-    def iter_record_paths(self) -> Iterator[Path]:
-        yield from sorted((self.root / "runs").glob("*/*.json"))
 
     def _remove_stale_temporaries(self) -> None:
         """Temporary files of writers killed mid-write are never records; drop them."""

@@ -122,22 +122,6 @@ class Achievability:
         out._static = {k: v.copy() for k, v in self._static.items()}
         return out
 
-    def merge(self, other: Achievability) -> None:
-        """Add another's counts (priors accumulate over training tasks)."""
-        for k, v in other._hist.items():
-            self._h(k)[:] += v
-        for k, v in other._static.items():
-            self._s(k)[:] += v
-
-    def scaled(self, weight: float) -> Achievability:
-        """A copy with every count multiplied by `weight` (how much a prior weighs online)."""
-        out = self.copy()
-        for v in out._hist.values():
-            v *= weight
-        for v in out._static.values():
-            v *= weight
-        return out
-
     def normalized(self, mass: float) -> Achievability:
         """A copy where each kind's histogram and each D0 bin's pursuit count sum to at most
         `mass`: a prior that a new task's own pursuits can outweigh within a few dozen."""

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -124,6 +124,18 @@ class Candidate:
     search: bool
 
 
+class Score(NamedTuple):
+    """A candidate's numbers at a decision point."""
+
+    total: float
+    """H*·InvFreq·A: what the Boltzmann choice weighs."""
+    value: float
+    """H*·A: what eq. 5 compares (no InvFreq)."""
+    h_star: float
+    on_path: bool
+    """On a shortest executed path to G (`_on_known_path`): exempt from A and InvFreq."""
+
+
 @dataclass
 class Pursuit:
     key: str
@@ -139,6 +151,8 @@ class Pursuit:
     length: int = 0
     origin: frozenset[str] = frozenset()
     """Instances at the cell the pursuit began on (`search_success='reach_new'`)."""
+    h_star: float = 0.0
+    """H* of the target at the decision that chose it (what a video overlay shows)."""
     known_goal: bool = False
     """Begun where an executed path to G through the target was known — G itself, or with
     `known_path_exempt` an instance on a shortest such path: eq. 5 does not interrupt it
@@ -397,18 +411,17 @@ class TDRLAgent:
         self._success = False
         self._pursuit: Pursuit | None = None
         view = self._view(obs)
-        self._s = view.index
         self._cur_view = view
         self._decide(view)
 
     def act(self, obs: Observation) -> int:
-        view = self._cur_view if self._cur_view.index == self._s else self._view(obs)
+        view = self._cur_view  # the observation's cell: `observe` moved it there
         table = self._cur_table
         s = view.index
         row = table.row(s)
         temp = self._temperature
         if temp > 0.0:
-            w_a = self.config.w_a if self.config.shaping else 0.0
+            w_a = self.config.w_a  # without shaping, h_action is all zeros
             prefs = [q / temp + w_a * h for q, h in zip(row, view.h_action, strict=True)]
             action = boltzmann_choice(prefs, 1.0, self._rng)
         else:
@@ -440,7 +453,7 @@ class TDRLAgent:
                 and view.here_keys <= pursuit.origin):
             reached = False  # back on the instance the search left: not a find
         self._learn(pursuit.key, prev, view, action, reached, terminated)
-        self._s, self._cur_view = s2, view
+        self._cur_view = view
         if terminated:
             self._end_pursuit(reached, "episode_end")
             return
@@ -521,9 +534,8 @@ class TDRLAgent:
             return 0.0  # G is known reachable from s, but never via g: eq. (1) with D = ∞
         return hp
 
-    def score(self, view: CellView, cand: Candidate, *, record: bool = False
-              ) -> tuple[float, float]:
-        """(H*·InvFreq·A, H*·A) of a candidate at `view`."""
+    def score(self, view: CellView, cand: Candidate, *, record: bool = False) -> Score:
+        """A candidate's score at `view` (see `Score`)."""
         hp = self._h_plus(view.index, cand)
         conf = self._conf.conf
         hs = h_star(cand.h_minus, hp, conf, self.config.h_star_form)
@@ -539,16 +551,17 @@ class TDRLAgent:
         inv = self._invfreq.value(cand.key)
         if self.config.invfreq_fade and conf > 0.0:
             inv = inv ** (1.0 - conf)
-        if self.config.known_goal_exempt and self._on_known_path(cand, hp):
+        on_path = self._on_known_path(cand, hp)
+        if self.config.known_goal_exempt and on_path:
             a = inv = 1.0  # an executed path s → (g →) G is known: g is achievable
-        return hs * inv * a, hs * a
+        return Score(hs * inv * a, hs * a, hs, on_path)
 
     def _decide(self, view: CellView) -> None:
         """pick_next_subgoal: score the candidates, sample one, start its pursuit."""
         self._invfreq.decision()
         cands = self.candidates(view)
         scored = [self.score(view, c, record=True) for c in cands]
-        logs = [math.log(max(s, 1e-300)) for s, _ in scored]
+        logs = [math.log(max(s.total, 1e-300)) for s in scored]
         if self.config.greedy_subgoals or self._sub_temperature <= 0.0:
             choice = logs.index(max(logs))
         else:
@@ -557,13 +570,15 @@ class TDRLAgent:
         self._invfreq.chosen(cand.key)
         self._n_decisions += 1
         if len(self._decisions) < MAX_LOG_ENTRIES:
-            self._decisions.append([self._steps, cand.key, round(scored[choice][0], 5)])
+            self._decisions.append([self._steps, cand.key, round(scored[choice].total, 5)])
         std = self._std.std(cand.key, self.config.std_default)
         seen0 = frozenset(c.key for c in cands if not c.search)
+        best = scored[choice]
         self._pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
-                                cand.kind if cand.search else None, scored[choice][1], std,
+                                cand.kind if cand.search else None, best.value, std,
                                 cand.d0, seen0, origin=view.here_keys,
-                                known_goal=self._known_goal_pursuit(view, cand))
+                                known_goal=self.config.commit_to_known_goal and best.on_path,
+                                h_star=best.h_star)
         table = self._table(cand.key)
         self._ensure_row(cand.key, table, view)
         table.reset_traces()
@@ -577,11 +592,6 @@ class TDRLAgent:
         if cand.key == GOLD:
             return True
         return self.config.known_path_exempt and hp >= 1.0 - 1e-9
-
-    def _known_goal_pursuit(self, view: CellView, cand: Candidate) -> bool:
-        if not self.config.commit_to_known_goal:
-            return False
-        return self._on_known_path(cand, self._h_plus(view.index, cand))
 
     def _abandon_reason(self, view: CellView, pursuit: Pursuit) -> str | None:
         cfg = self.config
@@ -607,7 +617,7 @@ class TDRLAgent:
             ranked = []
             for cand in self.candidates(view):
                 if not cand.search:
-                    ranked.append((self.score(view, cand)[1], cand.key))
+                    ranked.append((self.score(view, cand).value, cand.key))
             ranked.sort(reverse=True)
             view.switch = (gen, ranked)
         for value, key in view.switch[1]:
@@ -644,13 +654,12 @@ class TDRLAgent:
     @property
     def current_target(self) -> Target | None:
         """The subgoal being pursued and its H* when it was chosen (for video overlays);
-        None outside a pursuit. A pure read: A of the pursuit's kind and D0 bin only changes
-        when a pursuit ends, so value0 / A is the H* of the decision."""
+        None outside a pursuit."""
         p = getattr(self, "_pursuit", None)
         if p is None:
             return None
         cell = None if p.target is None else (p.target // self._cols, p.target % self._cols)
-        return Target(p.key, cell, p.value0 / self._ach.static(p.ach_kind, p.d0))
+        return Target(p.key, cell, p.h_star)
 
     def view(self, obs: Observation) -> CellView:
         """The agent's derived view of a cell (priors evaluated; for analysis and figures)."""
@@ -659,7 +668,7 @@ class TDRLAgent:
     def ranked_candidates(self, obs: Observation) -> list[tuple[str, float, float]]:
         """[(key, H*·InvFreq·A, H⁻)] best first at `obs`, without side effects (Table 2)."""
         view = self._view(obs)
-        out = [(c.key, self.score(view, c)[0], c.h_minus) for c in self.candidates(view)]
+        out = [(c.key, self.score(view, c).total, c.h_minus) for c in self.candidates(view)]
         return sorted(out, key=lambda t: (-t[1], t[0]))
 
     def table_values(self, key: str = GOLD) -> np.ndarray | None:

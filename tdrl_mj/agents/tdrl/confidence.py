@@ -111,9 +111,6 @@ class RunningStd:
             return default
         return math.sqrt(m2 / (n - 1))
 
-    def snapshot(self, default: float) -> dict[str, float]:
-        return {str(k): self.std(k, default) for k in self._stats}
-
 
 class RelDiscr:
     """Mean |H⁺ − H⁻| / H⁻ over one episode's decisions (Figure 18b)."""

@@ -237,7 +237,7 @@ def task_samples(learned: LearnedTask, split_corners: bool, task_index: int,
     """Add the H⁻, Q⁻ and H⁻_a targets of one solved task (see the module doc)."""
     layout = learned.layout
     world = GridWorld(layout, split_corners=split_corners,
-                      feature_layout=FeatureLayout.split() if split_corners else FeatureLayout())
+                      feature_layout=FeatureLayout.for_corners(split_corners))
     rows, cols = layout.shape
     index = lambda c: c[0] * cols + c[1]  # noqa: E731 - a one-line local helper
     placeholder = max_distance(layout.shape)
@@ -374,8 +374,7 @@ def collect_achievability(priors: Priors, layouts: Sequence[Layout], cfg: TrainC
     items = list(enumerate(layouts))
     for i, layout in progress(items) if progress else items:
         world = GridWorld(layout, split_corners=split_corners,
-                          feature_layout=FeatureLayout.split() if split_corners
-                          else FeatureLayout())
+                          feature_layout=FeatureLayout.for_corners(split_corners))
         agent = TDRLAgent(TDRLConfig(split_corners=split_corners), priors=priors)
         agent.begin_task(task_info(world), np.random.default_rng([seed, i]))
         make_obs = observer(world, agent)
@@ -416,7 +415,7 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
         nets = fit_all(samples, cfg, seed,
                        progress=lambda names, v=variant: bar(names, desc=f"fit {v}",
                                                               unit="net"))
-        layout_desc = (FeatureLayout.split() if split else FeatureLayout()).describe()
+        layout_desc = FeatureLayout.for_corners(split).describe()
         priors = Priors(feature_layout=layout_desc,
                         types=tuple(t.value for t in subgoal_types(split)), split_corners=split,
                         nets=nets, achievability=Achievability(),
