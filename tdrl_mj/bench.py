@@ -1,14 +1,13 @@
 """`tdrl-mj bench TARGET`: speed measured side by side in one run, printed with ratios.
 
 Speed targets live here, never in timed tests. Each target's module provides a
-`print_bench_*` function; this dispatcher only imports the one asked for.
+`print_bench_*(quick=False)` function; this dispatcher only imports the one asked for.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import inspect
 
 TARGETS = {
     "world": ("tdrl_mj.world.bench", "print_bench_world"),
@@ -34,9 +33,5 @@ def _run(args: argparse.Namespace) -> int:
 
         raise CliError(f"benchmark {args.target!r} is not available in this build ({exc})"
                        ) from None
-    bench = getattr(module, function)
-    if "quick" in inspect.signature(bench).parameters:
-        bench(quick=args.quick)
-    else:
-        bench()
+    getattr(module, function)(quick=args.quick)
     return 0

@@ -1,6 +1,5 @@
 """The wall covering is exact and compact, and a layout compiles fast enough to rebuild often."""
 
-import time
 
 import numpy as np
 import pytest
@@ -64,20 +63,3 @@ def test_room_map_needs_few_boxes() -> None:
     assert np.array_equal(paint_boxes(boxes, layout.shape), layout.walls)
     assert len(boxes) <= 12  # 89 wall cells: 4 border boxes + 8 wall segments
     assert len(boxes) * 6 < n_wall_cells
-
-
-def test_build_time_17x17(capsys: pytest.CaptureFixture[str]) -> None:
-    """Printed, not asserted: timing on shared CI machines is noisy."""
-    from tdrl_mj.sim.mjcf import build_model
-
-    layout = parse_layout(FOUR_ROOMS_17)
-    build_model(layout)  # warm the robot spec cache
-    n = 20
-    t0 = time.perf_counter()
-    for _ in range(n):
-        model = build_model(layout)
-    per_build = (time.perf_counter() - t0) / n
-    with capsys.disabled():
-        print(f"\n[sim] 17x17 layout: {len(make_wall_boxes(layout.walls))} wall boxes, "
-              f"build+compile {per_build * 1e3:.2f} ms, ngeom {model.ngeom}")
-    assert model.ngeom > 0

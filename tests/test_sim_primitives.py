@@ -129,8 +129,9 @@ def test_every_move_from_every_cell_matches_grid(physics: Physics, layout: Layou
             assert outcome.cell == expected, (cell, action.name)
             assert outcome.blocked == (expected == cell), (cell, action.name)
             assert _settle_error(physics, outcome) < tol, (cell, action.name)
-            assert outcome.physics_steps <= physics.config.move_budget_steps
-            assert outcome.peak_contact_force >= 0.0
+            assert outcome.physics_steps < physics.config.move_budget_steps  # settled
+            if outcome.blocked:                    # the wall stopped the base by contact
+                assert outcome.peak_contact_force > 0.0, (cell, action.name)
 
 
 def test_grab_succeeds_only_on_gold(physics: Physics, layout: Layout) -> None:

@@ -67,7 +67,7 @@ class ForagingEnv(gym.Env):
         self.render_size = render_size
         self._backend_options = dict(backend_options or {})
         self._fixed_layout = _as_layout(layout) if layout is not None else None
-        self.feature_layout = FeatureLayout.split() if split_corners else FeatureLayout()
+        self.feature_layout = FeatureLayout.for_corners(split_corners)
         shape = self._fixed_layout.shape if self._fixed_layout is not None else (size, size)
         self.shape = shape
         dmax = max_distance(shape)
@@ -153,11 +153,8 @@ class ForagingEnv(gym.Env):
         return {
             "cell": np.array(world.cell, dtype=np.int64),
             "features": np.array(world.features(), dtype=np.float32),
-            "scan": np.array(self._scan(), dtype=np.float32),
+            "scan": np.array(world.scan(), dtype=np.float32),
         }
-
-    def _scan(self) -> np.ndarray:
-        return self.world.scan()
 
     def _info(self, outcome, terms: dict[str, float] | None = None) -> dict[str, Any]:
         layout = self.world.layout

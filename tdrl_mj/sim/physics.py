@@ -50,13 +50,10 @@ class PhysicsIds:
     finger_u: tuple[int, int]
     finger_a: tuple[int, int]
     gold_q: int
-    gold_v: int
     gold_geom: int
-    gold_body: int
     finger_geoms: tuple[int, int]
     wall_geoms: tuple[int, int]
     """Half-open range [lo, hi) of wall geom ids (the builder emits them consecutively)."""
-    base_geoms: tuple[int, ...]
 
     @classmethod
     def lookup(cls, model: mujoco.MjModel) -> PhysicsIds:
@@ -76,21 +73,18 @@ class PhysicsIds:
         lu, la = actuator("lift")
         fl, fr = joint("finger_left"), joint("finger_right")
         ful, fur = actuator("finger_left"), actuator("finger_right")
-        gq, gv = joint("gold")
+        gq, _ = joint("gold")
         walls = np.flatnonzero(model.geom_group == WALL_GROUP)
         if walls.size and walls[-1] - walls[0] + 1 != walls.size:
             raise ValueError("wall geoms must be consecutive")
-        base_body = model.body("base").id
         return cls(
             base_q=bq, base_v=bv, base_u=bu, base_a=ba,
             lift_q=lq, lift_v=lv, lift_u=lu, lift_a=la,
             finger_q=(fl[0], fr[0]), finger_v=(fl[1], fr[1]),
             finger_u=(ful[0], fur[0]), finger_a=(ful[1], fur[1]),
-            gold_q=gq, gold_v=gv, gold_geom=model.geom("gold").id,
-            gold_body=model.body("gold").id,
+            gold_q=gq, gold_geom=model.geom("gold").id,
             finger_geoms=(model.geom("finger_left").id, model.geom("finger_right").id),
             wall_geoms=(int(walls[0]), int(walls[-1]) + 1) if walls.size else (0, 0),
-            base_geoms=tuple(int(g) for g in np.flatnonzero(model.geom_bodyid == base_body)),
         )
 
 
@@ -124,11 +118,9 @@ class Physics:
         self.timestep = float(self.model.opt.timestep)
         self.elliptic_cone = self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         """Friction cone type, read once (`model.opt` builds a wrapper on every access)."""
-        self._warnings = self._warning_counts()
-        self._warning_total = int(self._warnings.sum())
+        self.start: Cell
+        self.gold: Cell
         start = layout.start if layout.start is not None else _first_other(layout, layout.gold)
-        self.start: Cell = start
-        self.gold: Cell = layout.gold
         self.set_task(start, layout.gold)
 
     # ----------------------------------------------------------------- task

@@ -34,9 +34,6 @@ from tdrl_mj.world.subgoals import Subgoal, extract_subgoals
 _ACTIONS = tuple(Action)
 """Primitives by index, so a step does not build an enum member from an int."""
 
-RANGE_SITE_RADIUS = 0.08
-"""Distance of the rangefinder sites from the base centre, metres (robot.xml)."""
-
 
 class PhysicsWorld:
     """Foraging on real physics for one layout; see the module docstring."""
@@ -51,7 +48,7 @@ class PhysicsWorld:
             raise ValueError("sensor or actuator noise needs an explicit numpy Generator (rng=)")
         self.split_corners = split_corners
         self.feature_layout = feature_layout or (
-            FeatureLayout.split() if split_corners else FeatureLayout())
+            FeatureLayout.for_corners(split_corners))
         self.physics = Physics(layout, config)
         self.config = self.physics.config
         self.rng = rng
@@ -188,8 +185,9 @@ class PhysicsWorld:
         return self._scan
 
     def _scan_from_ranges(self, ranges: np.ndarray) -> np.ndarray:
-        """Rangefinder readings (m from the ring sites, scan order) → cells from the centre."""
-        return (ranges + RANGE_SITE_RADIUS) / self.config.cell_size
+        """Rangefinder readings (m from the ring sites, scan order) → cells from the centre
+        (the ring's radius as `range_ring` measured it in the model)."""
+        return (ranges + self._ring.radius) / self.config.cell_size
 
     def reference_observation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(visible mask, features, scan) of the current state by the slow, obvious path:

@@ -64,9 +64,10 @@ def bench_world(seconds_per_item: float = 1.0) -> list[tuple[str, float, str]]:
     return rows
 
 
-def print_bench_world(seconds_per_item: float = 1.0) -> list[tuple[str, float, str]]:
-    """Run `bench_world` and print one aligned line per row; returns the rows."""
-    rows = bench_world(seconds_per_item)
+def print_bench_world(quick: bool = False) -> list[tuple[str, float, str]]:
+    """Run `bench_world` (1 s per item, 0.2 s with `quick`) and print one aligned line per
+    row; returns the rows."""
+    rows = bench_world(0.2 if quick else 1.0)
     width = max(len(name) for name, _, _ in rows)
     for name, value, unit in rows:
         print(f"{name:<{width}}  {value:>12,.0f} {unit}")

@@ -38,6 +38,11 @@ class FeatureLayout:
         return cls(slots=((SubgoalType.GOLD, 1), (SubgoalType.DOOR, 3),
                           (SubgoalType.CONVEX_CORNER, 3), (SubgoalType.CONCAVE_CORNER, 3)))
 
+    @classmethod
+    def for_corners(cls, split_corners: bool) -> FeatureLayout:
+        """The default layout for unsplit corners, or `split` for convex/concave ones."""
+        return cls.split() if split_corners else cls()
+
     @property
     def size(self) -> int:
         return 2 * sum(n for _, n in self.slots)

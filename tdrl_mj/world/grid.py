@@ -43,7 +43,7 @@ class GridWorld:
                  feature_layout: FeatureLayout | None = None) -> None:
         self.split_corners = split_corners
         self.feature_layout = feature_layout or (
-            FeatureLayout.split() if split_corners else FeatureLayout())
+            FeatureLayout.for_corners(split_corners))
         self.cells: tuple[Cell, ...] = layout.free_cells
         self.index: dict[Cell, int] = {c: i for i, c in enumerate(self.cells)}
         self.layout = layout
