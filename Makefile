@@ -24,8 +24,10 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/tdrl-mj demo
 
-test: $(STAMP)
+lint: $(STAMP)
 	$(BIN)/ruff check tdrl_mj tests scripts
+
+test: lint
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 bench: $(STAMP)

@@ -1,14 +1,13 @@
 """Render one frame of the thesis's Table 1 world on the physics backend, with the subgoal
-overlays (visible instances coloured by type, line-of-sight and rangefinder rays), for the
-README: ``python scripts/render_world_frame.py [--out results/figures/world_frame.png]``.
+overlays (visible instances coloured by type, line-of-sight rays, the target's tile), for
+the README: ``python scripts/render_world_frame.py [--out results/figures/world_frame.png]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")
+from functools import partial
 
 import cv2
 
@@ -31,9 +30,8 @@ def main() -> None:
                              physics=world.physics)
     painter = OverlayPainter(renderer.physics.model, layout, world.subgoals,
                              world.config.cell_size)
-    renderer._renderer.update_scene(world.physics.data, camera="top")
-    painter.paint(renderer._renderer.scene, world.physics.data, target_cell=(15, 8))
-    frame = renderer._renderer.render().copy()
+    frame = renderer.render_data(world.physics.data,
+                                 partial(painter.paint, target_cell=(15, 8)))
     cv2.putText(frame, f"thesis Table 1 world, physics; made by: {COMMAND}", (8, 472),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.4, (40, 40, 40), 1, cv2.LINE_AA)
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)

@@ -1,15 +1,16 @@
 """tdrl_mj: a MuJoCo continuous-physics foraging testbed for TDRL (Djurdjevic 2008).
 
 Importing the package registers the Gymnasium ids ``tdrl_mj/Foraging-v0`` (physics) and
-``tdrl_mj/ForagingGrid-v0`` (grid model). Set ``MUJOCO_GL`` before importing mujoco; the
-package defaults it to ``egl`` (headless) when it is unset.
+``tdrl_mj/ForagingGrid-v0`` (grid model). MuJoCo reads ``MUJOCO_GL`` when it is imported;
+importing this package first makes it ``egl`` (headless) when it is unset and there is no
+display (`tdrl_mj.render.gl.ensure_headless_default`, the one place that rule lives).
 """
 
 from __future__ import annotations
 
-import os
+from tdrl_mj.render.gl import ensure_headless_default
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+ensure_headless_default()
 
 __version__ = "0.1.0"
 

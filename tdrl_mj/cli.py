@@ -8,11 +8,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import os
 import sys
 from collections.abc import Sequence
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
 
 COMMAND_MODULES = (
     "tdrl_mj.world.cli_map",

@@ -136,8 +136,10 @@ def test_overlays_and_text_are_drawn(three_seconds):
         bare, full = renderer.bare(45), renderer.frame(45)
     info = three_seconds.info(45)
     assert info.target is not None and info.h_star is not None
-    assert (np.abs(bare.astype(int) - full).sum(axis=2) > 60).mean() > 0.01
-    band = full[:renderer.strip.band]
+    band_rows = renderer.strip.band
+    below = np.abs(bare[band_rows:].astype(int) - full[band_rows:]).sum(axis=2) > 60
+    assert below.mean() > 0.005, "no overlays below the text strip"
+    band = full[:band_rows]
     assert (band.max(axis=2) > 200).any(), "no text in the strip"
 
 
@@ -297,3 +299,12 @@ def test_bottom_up_rgba_refuses_other_arrays():
     assert bottom_up_rgba(rgba[:0:-1, :, :3]) is None  # not every row
     assert bottom_up_rgba(rgba[::-1, :, 1:]) is None  # not RGB
     assert bottom_up_rgba(np.zeros((4, 6, 3), np.uint8)) is None
+
+
+@pytest.mark.parametrize("field, value", [("preset", "bogus"), ("camera", "side"),
+                                          ("codec", "vp9"), ("width", 17), ("fps", 0)])
+def test_bad_video_options_are_refused_when_made(field, value):
+    """Every option is checked where `VideoOptions` is built, not when a video is closed."""
+    with pytest.raises(ValueError, match=repr(value) if field in ("preset", "camera",
+                                                                   "codec") else field):
+        VideoOptions(**{field: value})

@@ -11,15 +11,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
-from tdrl_mj.render.gl import ensure_headless_default, make_renderer
-
-ensure_headless_default()
-
-import mujoco  # noqa: E402  (MUJOCO_GL must be set first)
-
-from tdrl_mj.render.recorder import GridPose  # noqa: E402
+from tdrl_mj.render.gl import make_renderer
+from tdrl_mj.render.recorder import GridPose
 
 OVERLAY_STACKS = 2
 """`vis.quality.numstacks` of a renderer's own model (see `SceneRenderer`)."""

@@ -67,6 +67,10 @@ class VideoOptions:
     """Grid backend only: frames per primitive (a grab takes twice as many)."""
 
     def __post_init__(self) -> None:
+        from tdrl_mj.render.renderer import PRESETS
+
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown render preset {self.preset!r} (use {', '.join(PRESETS)})")
         if self.camera not in CAMERAS:
             raise ValueError(f"unknown camera {self.camera!r} (use {', '.join(CAMERAS)})")
         if self.codec not in CODECS:
