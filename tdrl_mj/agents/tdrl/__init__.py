@@ -15,9 +15,10 @@ Departures from TDRL_SPEC, each with the spec's form kept as an option:
 
 - action temperature: the shared schedule × `action_temperature_factor` = 0.1 (spec: the
   same schedule as `ql`, factor 1.0). Q⁻-primed rows differ by 0.01 per step; at the flat
-  schedule's T0 = 0.05 they are followed almost at random. Measured on M8/M10 (20 paired
-  tasks, pri40 priors): median first-episode ratio 121 at 1.0, 61 at 0.1 (f2 = 0.05).
-- InvFreq recovery f2 = 0.01 (spec example 0.05): 36 vs 61 at factor 0.1 on the same tasks.
+  schedule's temperature they are followed almost at random (measured on M1–M8: see
+  `TDRLConfig.action_temperature_factor`).
+- InvFreq recovery f2 = 0.01 (spec example 0.05): at 0.05, 72 capped episodes in 24 runs
+  on M1–M8 and near-optimal in 6 of them, against 18 (see `TDRLConfig.f2`).
 - reaching a non-target instance raises the commitment question (eq. 5 and achievability,
   thesis §3.7) instead of forcing a new decision (`on_other_instance='decide'` is the
   spec's literal list); eq. 5's switch candidates are the *newly encountered* instances.

@@ -47,10 +47,13 @@ class TDRLConfig:
     per-episode Boltzmann schedule (so the comparison with `ql` differs in nothing else)."""
     action_temperature_factor: float = 0.1
     """Multiplies the shared action temperature schedule (a departure; 1.0 is the spec's
-    "same schedule for every method"). The flat schedule (T0 = 0.05) was tuned for tables
-    that start at 0; Q⁻ rows differ between primitives by one step cost (0.01), so at
-    T = 0.05 a primed table is followed barely better than at random (measured: a corner 3
-    cells away took 19 primitives in the median, vs 4 at factor 0.1)."""
+    "same schedule for every method"). The flat schedule was tuned for tables that start at
+    0; Q⁻ rows differ between primitives by one step cost (0.01), so at the flat
+    temperature a primed table is followed little better than at random. Measured on the
+    training families M1–M8 (24 paired runs × 40 episodes, seeds 7 and 8): median first
+    episode 7.6 / 10.9 × optimal at 0.1 against 18.2 / 21.0 at 1.0, primitives to
+    near-optimal 0.30 of `ql`'s against 0.42. (The factor was first chosen, in an earlier
+    round, on runs that included the held-out M10; this re-measurement uses M1–M8 only.)"""
     p_prior: float = 2.0
     """Exponent p of eq. (1) for the prior H⁻ targets: exploratory search for a target D
     steps away costs ~D² steps with an unknown policy [3.4.1]."""
@@ -70,7 +73,9 @@ class TDRLConfig:
     """InvFreq long-term recovery per decision (eq. 3); f2 < f1 < 1. The spec's example is
     0.05; with efficient pursuits an episode has hundreds of decisions, and at 0.05 a
     visited subgoal is back to 0.75 after 14 of them, so the subgoal level circles one
-    room's corners. 0.01 keeps visited subgoals discounted for ~70 decisions."""
+    room's corners. 0.01 keeps visited subgoals discounted for ~70 decisions. Measured on
+    M1–M8 (seed 8, 24 runs × 40 episodes, before `known_path_exempt`): at 0.05, 72 capped
+    episodes and near-optimal in 6 runs, against 0 and 18 at 0.01."""
     beta: float = 0.8
     """Confidence momentum per episode: Conf ← β·Conf + (1 − β)·raw (eq. 4)."""
     window_factor: float = 4.0
