@@ -1,7 +1,7 @@
 """The per-primitive sensing fast path agrees with its slow, obvious reference.
 
 `PhysicsWorld` observes with `mj_kinematics` + one `mj_multiRay` (`SubgoalSensor.observe`)
-and a numpy feature assembly (`_FeatureTables`); `PhysicsWorld.reference_observation` is the
+and a plain-float feature assembly (`_FeatureTables`); `PhysicsWorld.reference_observation` is the
 old path (`mj_forward` with the MJCF rangefinders, `SubgoalSensor.visible`, the grid model's
 `feature_vector`). These tests hold the two together, and the controller's fast health check
 together with its reference.
@@ -15,6 +15,7 @@ import pytest
 
 from tdrl_mj.envs.foraging import ForagingEnv
 from tdrl_mj.sim.physics import SimulationError
+from tdrl_mj.sim.sensors import _near_corner, _slab_1d
 from tdrl_mj.sim.world import PhysicsWorld
 from tdrl_mj.world.features import feature_vector
 from tdrl_mj.world.generate import generate, named_layout
@@ -36,10 +37,12 @@ def _assert_same(world: PhysicsWorld, where) -> None:
     assert np.abs(scan - ref_scan).max() <= 1e-6, where
 
 
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "python"])
 @pytest.mark.parametrize("name", MAPS)
-def test_fast_observation_equals_reference_everywhere(name):
-    """Every free cell, settled there by set_task and after a random primitive from it."""
-    world = _world(name)
+def test_fast_observation_equals_reference_everywhere(name, native):
+    """Every free cell, settled there by set_task and after a random primitive from it, on
+    the compiled path (`tdrl_mj.sim.native`) and on the Python one."""
+    world = _world(name, native=native)
     rng = np.random.default_rng(1)
     for cell in world.layout.free_cells:
         world.reset(cell)
@@ -77,10 +80,22 @@ def test_all_wall_chords_equal_following_the_ray():
         vecs.append(np.array([b[0], b[1], 0.1]) - origins[-1])
     outcomes = set()
     for origin, vec in zip(origins, vecs, strict=True):
-        fast = bool(sensor._clear_of_all_walls(data, origin, vec[None])[0])
+        fast = sensor._clear_of_all_walls(data, origin, float(vec[0]), float(vec[1]))
         assert fast == sensor._clear_ray_reference(data, origin, vec), (origin, vec)
         outcomes.add(fast)
     assert outcomes == {True, False}
+
+
+def test_slab_follows_numpy_division():
+    """`_slab_1d` gives what the numpy slab test gives, parallel rays included, and marks
+    the one ambiguous case (a ray exactly along a face line) for the reference."""
+    for lo, hi, delta in [(-0.3, 0.2, 0.5), (-0.3, 0.2, -0.5), (0.1, 0.4, 0.0),
+                          (-0.4, -0.1, 0.0), (-0.1, 0.1, 0.0), (-0.1, 0.1, -0.0)]:
+        with np.errstate(divide="ignore"):
+            a, b = np.float64(lo) / np.float64(delta), np.float64(hi) / np.float64(delta)
+        assert _slab_1d(lo, hi, delta) == (min(a, b), max(a, b)), (lo, hi, delta)
+    assert _slab_1d(0.0, 0.5, 0.0)[0] is None
+    assert _slab_1d(-0.5, 0.0, 0.0)[0] is None
 
 
 def test_far_from_a_corner_means_blocked():
@@ -98,7 +113,8 @@ def test_far_from_a_corner_means_blocked():
         d = mujoco.mj_ray(world.physics.model, data, origin, vec, sensor.geomgroup, 1, -1, geom)
         if not 0.0 <= d < 1.0:
             continue
-        near = sensor._near_corner(origin, vec[None], np.array([d]), geom)[0]
+        band = sensor._corner_band[int(geom[0])]
+        near = _near_corner(*origin[:2].tolist(), *vec[:2].tolist(), d, band)
         if not near:
             skipped += 1
             chord = sensor._chords(origin, vec[None], geom)[0]
@@ -139,7 +155,8 @@ def test_observing_does_not_perturb_the_physics():
 
 
 def test_feature_tables_equal_feature_vector():
-    """The numpy assembly equals the shared reference for random positions and masks."""
+    """The plain-float assembly equals the shared reference for random positions and masks,
+    bitwise (the same float64 operations, then one cast to float32)."""
     for split in (False, True):
         world = _world("M10", split_corners=split)
         points = world.subgoal_points()
@@ -152,7 +169,7 @@ def test_feature_tables_equal_feature_vector():
             want = feature_vector(position, visible, world.feature_layout, world._placeholder)
             got = world._tables.vector(position, mask)
             assert got.dtype == want.dtype and got.shape == want.shape
-            assert np.abs(got - want).max() <= 1e-6, position
+            assert np.array_equal(got, want), position
 
 
 def test_fast_health_check_agrees_with_the_reference():
@@ -203,7 +220,7 @@ def test_bench_replay_limit_reproduces_the_primitives_bitwise() -> None:
     start = next(layout.neighbours(gold))
     toward = next(a for a, (dr, dc) in MOVES.items()
                   if (start[0] + dr, start[1] + dc) == gold)
-    world = PhysicsWorld(layout.with_task(start=start, gold=gold))
+    world = PhysicsWorld(layout.with_task(start=start, gold=gold), native=False)
     # onto the gold, grab (a success, then a reset to the start), twice; then random moves
     plan = [toward, Action.GRAB] * 2 + list(np.random.default_rng(3).integers(0, 4, 30))
     rate, steps = bench._replayed_step_rate(world, np.array([int(a) for a in plan]))

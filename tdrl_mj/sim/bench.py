@@ -3,12 +3,14 @@
 Rows printed:
 
 - primitives/s through `PhysicsWorld` with the sensors read after every primitive (visible
-  set, features, rangefinder scan) — the full cost an agent sees;
-- the physics-only limit: bare `mj_step` calls of the same total step count (same batches)
-  on the same model, no Python control logic — and the ratio of the two (target ≥ 0.8);
-  measured twice: with the robot holding its cell (no contacts: the cheapest steps), and
-  replaying the primitives' own batches of controls (the same states bitwise, checked: the
-  physics those primitives cost, without the controller, the sensors or the observations);
+  set, features, rangefinder scan) — the full cost an agent sees — on the compiled fast
+  path (`tdrl_mj.sim.native`, the default) and on the Python reference path;
+- the physics-only limit: the primitives' own batches of controls replayed with bare
+  `mj_step` (the same steps, the same states bitwise, checked: the physics those primitives
+  cost, without the controller, the sensors or the observations), and the ratio of the
+  full rate to it (target ≥ 0.8). Beside it, informational: the same number of steps with
+  the robot holding its cell. Those steps are cheaper physics (no motion, no contacts, no
+  grasp), so no controller could reach that rate with real primitives;
 - new-layout reset (build + compile + data) and same-layout reset (a state write);
 - simulated seconds per wall second through the Gymnasium API, beside Gymnasium-Robotics'
   `PointMaze_Large-v3` when that optional package is installed (``pip install
@@ -71,9 +73,14 @@ def _replayed_step_rate(world: PhysicsWorld, actions: np.ndarray) -> tuple[float
     """Bare `mj_step` over the primitives' own control sequence: the controller's batches
     are recorded once (ctrl, nstep), then replayed from the same start with no Python
     between them but the ctrl write. Raises if the replay does not end in the recorded
-    final state bitwise (then it would not be the same physics)."""
+    final state bitwise (then it would not be the same physics). `world` must run the
+    Python controller (``native=False``), whose `mj_step` calls can be recorded; the
+    compiled one steps bitwise the same (tests/test_native.py)."""
     from tdrl_mj.sim import primitives
 
+    if world.physics.native is not None:
+        raise ValueError("the replay records the Python controller: pass a world built "
+                         "with native=False")
     physics = world.physics
     model, data = physics.model, physics.data
     events: list[tuple[np.ndarray, int]] = []
@@ -167,32 +174,55 @@ def _pointmaze_sim_seconds_per_second(seconds: float) -> float | None:
 
 
 def print_bench_sim(quick: bool = False) -> None:
+    """Every rate is measured in interleaved rounds (each row once per round, in turn) and
+    the median printed, so that a slow stretch of a shared machine falls on all rows alike
+    rather than on whichever row it happened to meet."""
     primitives = 300 if quick else 2000
-    world = PhysicsWorld(generate("M6", 0))
+    rounds = 1 if quick else 3
+    layout = generate("M6", 0)
+    world = PhysicsWorld(layout)
+    reference = PhysicsWorld(layout, native=False)
+    compiled = world.physics.native is not None
     actions = np.random.default_rng(0).integers(0, 5, size=primitives)
     _primitive_rate(world, actions[:50], sensors=True)  # warm up
-    full_rate, steps = _primitive_rate(world, actions, sensors=True)
-    bare_rate, _ = _primitive_rate(world, actions, sensors=False)
-    raw_steps = _raw_step_rate(world, steps)
-    limit = raw_steps / (steps / primitives)
-    replay_steps, replayed = _replayed_step_rate(world, actions)
+    _primitive_rate(reference, actions[:50], sensors=True)
+    samples: dict[str, list[float]] = {}
+    for _ in range(rounds):
+        full_rate, steps = _primitive_rate(world, actions, sensors=True)
+        reference_rate, _ = _primitive_rate(reference, actions, sensors=True)
+        bare_rate, _ = _primitive_rate(world, actions, sensors=False)
+        replay_steps, replayed = _replayed_step_rate(reference, actions)
+        raw_steps = _raw_step_rate(world, steps)
+        for name, value in (("full", full_rate), ("reference", reference_rate),
+                            ("bare", bare_rate), ("replay", replay_steps), ("raw", raw_steps)):
+            samples.setdefault(name, []).append(value)
+    full_rate, reference_rate, bare_rate, replay_steps, raw_steps = (
+        float(np.median(samples[k])) for k in ("full", "reference", "bare", "replay", "raw"))
     replay_limit = replay_steps / (replayed / primitives)
+    idle_limit = raw_steps / (steps / primitives)
     new_layout, same_layout = _reset_times(10 if quick else 50)
-    seconds = 1.0 if quick else 3.0
-    ours = _gym_sim_seconds_per_second(seconds)
-    maze = _pointmaze_sim_seconds_per_second(seconds)
+    seconds = 1.0
+    gym_samples = [(_gym_sim_seconds_per_second(seconds),
+                    _pointmaze_sim_seconds_per_second(seconds)) for _ in range(rounds)]
+    ours = float(np.median([g for g, _ in gym_samples]))
+    maze = None if gym_samples[0][1] is None else float(np.median([m for _, m in gym_samples]))
+    path = "compiled fast path" if compiled else "Python (no compiled fast path)"
     rows = [
-        ("primitives/s, sensors + observations", f"{full_rate:,.0f}", ""),
-        ("primitives/s, no sensors", f"{bare_rate:,.0f}", ""),
-        ("physics-only limit (bare mj_step, same steps)", f"{limit:,.0f}",
-         f"{steps / primitives:.1f} steps/primitive, {raw_steps:,.0f} steps/s, robot idle"),
-        ("ratio with sensors / limit", f"{full_rate / limit:.2f}", "target >= 0.8"),
-        ("physics-only limit, the primitives' controls replayed", f"{replay_limit:,.0f}",
+        ("primitives/s, sensors + observations", f"{full_rate:,.0f}", path),
+        ("primitives/s, same, Python reference path", f"{reference_rate:,.0f}",
+         "controller and ray post-processing in Python"),
+        ("primitives/s, no sensors", f"{bare_rate:,.0f}", path),
+        ("physics-only limit: the primitives' own steps", f"{replay_limit:,.0f}",
+         f"{steps / primitives:.1f} steps/primitive replayed with bare mj_step, "
          f"{replay_steps:,.0f} steps/s, same states bitwise"),
-        ("ratio with sensors / replayed limit", f"{full_rate / replay_limit:.2f}", ""),
+        ("ratio with sensors / physics-only limit", f"{full_rate / replay_limit:.2f}",
+         "target >= 0.8"),
+        ("  same steps with the robot idle (cheaper physics)", f"{idle_limit:,.0f}",
+         f"{raw_steps:,.0f} steps/s: no motion, no contacts"),
+        ("  ratio with sensors / idle-robot steps", f"{full_rate / idle_limit:.2f}", ""),
         ("new-layout reset (build+compile)", f"{new_layout * 1e3:.2f} ms", "target <= 3 ms"),
         ("same-layout reset (state write)", f"{same_layout * 1e6:.1f} us", ""),
-        ("Gymnasium API: simulated s per wall s", f"{ours:,.0f}", ""),
+        ("Gymnasium API: simulated s per wall s", f"{ours:,.0f}", path),
     ]
     if maze is None:
         rows.append(("PointMaze_Large-v3", "n/a", "pip install 'tdrl_mj[bench]' to compare"))
@@ -200,6 +230,7 @@ def print_bench_sim(quick: bool = False) -> None:
         rows.append(("PointMaze_Large-v3: simulated s per wall s", f"{maze:,.0f}", ""))
         rows.append(("ratio ours / PointMaze", f"{ours / maze:.1f}x", "target >= 8x"))
     width = max(len(r[0]) for r in rows)
-    print(f"tdrl-mj bench sim  ({primitives} random primitives on M6/seed0)")
+    print(f"tdrl-mj bench sim  ({primitives} random primitives on M6/seed0; "
+          f"median of {rounds} interleaved round{'s' * (rounds > 1)})")
     for name, value, note in rows:
         print(f"  {name:<{width}}  {value:>12}  {note}")

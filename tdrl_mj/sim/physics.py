@@ -107,7 +107,7 @@ class Physics:
     """
 
     def __init__(self, layout: Layout, config: SimConfig | None = None,
-                 model: mujoco.MjModel | None = None) -> None:
+                 model: mujoco.MjModel | None = None, native: bool | None = None) -> None:
         self.layout = layout
         self.config = config or SimConfig()
         self.model = model if model is not None else build_model(layout, self.config)
@@ -118,6 +118,12 @@ class Physics:
         self.timestep = float(self.model.opt.timestep)
         self.elliptic_cone = self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         """Friction cone type, read once (`model.opt` builds a wrapper on every access)."""
+        self._warning_number = self.data.warning.number
+        """A view of MuJoCo's warning counters (the same memory: it follows every step)."""
+        self.native = _bind_native(self, native)
+        """The compiled controller (`tdrl_mj.sim.native`), or None for the Python one.
+        `native=None` follows ``$TDRL_MJ_NATIVE`` (default: compiled when a C compiler is
+        there); False forces the Python reference; True requires the compiled path."""
         self.start: Cell
         self.gold: Cell
         start = layout.start if layout.start is not None else _first_other(layout, layout.gold)
@@ -223,9 +229,9 @@ class Physics:
     def is_healthy(self) -> bool:
         """The fast half of `check_health`: True means healthy for certain; False means
         `check_health` must look (and will raise, unless a finite sum overflowed)."""
-        d = self.data
-        return (math.isfinite(d.qpos.sum() + d.qvel.sum() + d.act.sum())
-                and int(d.warning.number.sum()) == self._warning_total)
+        d = self.data  # sums of short arrays: builtin sum over tolist beats numpy's reductions
+        return (math.isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist()) + sum(d.act.tolist()))
+                and sum(self._warning_number.tolist()) == self._warning_total)
 
     def _check_health_reference(self, context: str) -> None:
         """The obvious check: every qpos, qvel and act finite; no counter above its value at
@@ -253,6 +259,15 @@ class Physics:
         self.start, self.gold = state.start, state.gold
         self._warnings = np.array(state.warnings, dtype=np.int64)
         self._warning_total = int(self._warnings.sum())
+
+
+def _bind_native(physics: Physics, native: bool | None):
+    from tdrl_mj.sim import native as compiled
+
+    if native is False:
+        return None
+    lib = compiled.library(required=native is True)
+    return None if lib is None else compiled.NativeController(lib, physics)
 
 
 def _first_other(layout: Layout, gold: Cell) -> Cell:

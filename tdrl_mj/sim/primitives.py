@@ -10,6 +10,11 @@ both fingers touch the gold and the gold is clear of the floor.
 
 Every primitive ends settled (or out of budget) and with `Physics.check_health` passed, so the
 next one starts from a valid world.
+
+The controllers here are the reference. Without a recorder and without actuator noise,
+`execute` runs their C port (`tdrl_mj.sim.native`, bound as `Physics.native`): the same
+`mj_step` batches, ctrl writes and comparisons in one call, bitwise-equal states
+(tests/test_native.py).
 """
 
 from __future__ import annotations
@@ -135,34 +140,49 @@ def execute(physics: Physics, action: Action | int,
     if cfg.actuator_noise_std > 0 and rng is None:
         raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
     noise = rng if cfg.actuator_noise_std > 0 else None
+    compiled = physics.native if recorder is None and noise is None else None
     if action is Action.GRAB:
-        run = _Run(physics, cfg.grab_budget_steps, recorder)
-        grabbed = _grab(physics, run)
+        if compiled is not None:
+            grabbed, steps, peak = compiled.grab(cfg.grab_budget_steps)
+        else:
+            run = _Run(physics, cfg.grab_budget_steps, recorder)
+            grabbed, steps, peak = _grab(physics, run), run.steps, run.peak_force
         blocked = False
     else:
-        run = _Run(physics, cfg.move_budget_steps, recorder)
-        blocked = not _move(physics, run, action, noise)
+        here, there, travel = _move_targets(physics, action)
+        if compiled is not None:
+            steps, peak = compiled.move(physics.cell_center(here), physics.cell_center(there),
+                                        travel, cfg.move_budget_steps)
+        else:
+            run = _Run(physics, cfg.move_budget_steps, recorder)
+            _move(physics, run, here, there, travel, noise)
+            steps, peak = run.steps, run.peak_force
         grabbed = False
     cell = physics.base_cell()
+    if action is not Action.GRAB:
+        blocked = cell != there
     if not physics.is_healthy():  # the message is only built for a fault
         physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
-    return PrimitiveOutcome(cell=cell, blocked=blocked, grabbed=grabbed,
-                            physics_steps=run.steps, peak_contact_force=run.peak_force,
-                            sim_time=run.steps * physics.timestep)
+    return PrimitiveOutcome(cell=cell, blocked=blocked, grabbed=grabbed, physics_steps=steps,
+                            peak_contact_force=peak, sim_time=steps * physics.timestep)
 
 
 # --------------------------------------------------------------------------- moves
-def _move(physics: Physics, run: _Run, action: Action,
-          noise: np.random.Generator | None) -> bool:
-    """Drive to the neighbour's centre; if stopped by contact, drive back. True if arrived."""
+def _move_targets(physics: Physics, action: Action
+                  ) -> tuple[Cell, Cell, tuple[float, float]]:
+    """(own cell, neighbour, world travel direction) of a move from where the base is."""
     here = physics.base_cell()
     dr, dc = MOVES[action]
-    there = (here[0] + dr, here[1] + dc)
     travel = (float(dc), float(-dr))  # world direction: +x east, +y north (row 0 is north)
-    if _drive(physics, run, physics.cell_center(there), noise, travel):
-        return physics.base_cell() == there
-    _drive(physics, run, physics.cell_center(here), None, None)
-    return physics.base_cell() == there
+    return here, (here[0] + dr, here[1] + dc), travel
+
+
+def _move(physics: Physics, run: _Run, here: Cell, there: Cell, travel: tuple[float, float],
+          noise: np.random.Generator | None) -> None:
+    """Drive to the neighbour's centre; if stopped by contact, drive back. (The reference of
+    `tdrl_mj.sim.native`'s ``tdrl_move``; the caller reads the cell the base settled in.)"""
+    if not _drive(physics, run, physics.cell_center(there), noise, travel):
+        _drive(physics, run, physics.cell_center(here), None, None)
 
 
 def _drive(physics: Physics, run: _Run, target: tuple[float, float],

@@ -127,11 +127,17 @@ class SubgoalSensor:
         self._all_visible = np.ones(n, dtype=bool)
         self._tol = GRAZE_TOLERANCE * self.cell_size
         near = self._tol * (1.0 + 1e-6) + _NEAR_SLACK
-        # per geom: centre and half size less the near-corner band (NaN off the walls)
-        self._box = np.concatenate([0.5 * (self._wall_lo + self._wall_hi),
-                                    0.5 * (self._wall_hi - self._wall_lo) - near], axis=1)
-        self._box_lo = self._wall_lo[walls][None]  # (1, walls, 2), broadcast over rays
-        self._box_hi = self._wall_hi[walls][None]
+        # Python tuples, not arrays: `observe` handles one ray at a time in plain floats,
+        # which for a few dozen rays beats numpy's per-call overhead several times over.
+        centre = 0.5 * (self._wall_lo + self._wall_hi)
+        band = 0.5 * (self._wall_hi - self._wall_lo) - near
+        self._corner_band: list[tuple[float, float, float, float] | None] = (
+            [None] * self.model.ngeom)
+        for g in walls.tolist():  # per wall geom: centre and half size less the near band
+            self._corner_band[g] = (*centre[g].tolist(), *band[g].tolist())
+        self._wall_boxes = [(*self._wall_lo[g].tolist(), *self._wall_hi[g].tolist())
+                            for g in walls.tolist()]
+        self._points = [tuple(p) for p in self.points_xy.tolist()]
         self._at_cell: dict[tuple[int, int], list[int]] = {}
         for i, subgoal in enumerate(self.subgoals):
             self._at_cell.setdefault(tuple(subgoal.cell), []).append(i)
@@ -179,41 +185,46 @@ class SubgoalSensor:
         at the sensor site and see walls only; nothing else can cross them past the ring
         radius (the gold and the fingers hang inside the ring), which
         `tests/test_sim_sensors.py` checks against the rangefinders themselves.
+
+        The line-of-sight results are read ray by ray in plain floats: each hit is blocked
+        unless `_near_corner`, and only those few go to `_clear_of_all_walls`.
         """
         n = len(self.subgoals)
         origin = data.site_xpos[self.site_id]
         vec = self._all_vec
         np.subtract(self.points_xy, origin[:2], out=vec[:n, :2])
-        short = self._short_rays(origin)
+        ox, oy = origin.item(0), origin.item(1)
+        short = self._short_rays(ox, oy)
         for i in short:  # never cast a zero-length ray: aim it anywhere, it is visible anyway
             vec[i, 0] = 1.0
         dist, geomid = self._all_dist, self._all_geomid
         mujoco.mj_multiRay(self.model, data, origin, self._flat_vec, self.geomgroup, 1, -1,
                            geomid, dist, None, len(dist), mujoco.mjMAXVAL)
         ranges = self._ring_readings(dist[n:])
-        los = dist[:n]
-        hits = ((los >= 0.0) & (los < 1.0)).nonzero()[0]
-        visible = self._all_visible.copy()
-        if len(hits):
-            visible[hits] = False
-            near = hits[self._near_corner(origin, vec[hits], los[hits], geomid[hits])]
-            if len(near):
-                visible[near] = self._clear_of_all_walls(data, origin, vec[near])
-        visible[short] = True
-        return visible, ranges
+        visible = [True] * n
+        points, band = self._points, self._corner_band
+        for i, t in enumerate(dist[:n].tolist()):
+            if 0.0 <= t < 1.0:  # a wall before the target (distances in vector lengths)
+                px, py = points[i]
+                vx, vy = px - ox, py - oy
+                visible[i] = (_near_corner(ox, oy, vx, vy, t, band[geomid.item(i)])
+                              and self._clear_of_all_walls(data, origin, vx, vy))
+        for i in short:
+            visible[i] = True
+        return np.array(visible, dtype=bool), ranges
 
-    def _short_rays(self, origin: np.ndarray) -> list[int]:
-        """Instances whose ray would be (near) zero length. Only an instance of the cell the
-        sensor is in can be within `_MIN_RAY` cells of it, so only those are measured."""
+    def _short_rays(self, x: float, y: float) -> list[int]:
+        """Instances whose ray from (x, y) would be (near) zero length. Only an instance of
+        the cell the sensor is in can be within `_MIN_RAY` cells of it, so only those are
+        measured."""
         size = self.cell_size
-        x, y = origin.item(0), origin.item(1)
         cell = (self._rows - 1 - math.floor(y / size), math.floor(x / size))
         here = self._at_cell.get(cell)
         if not here:
             return []
-        vec = self._all_vec
+        points = self._points
         return [i for i in here
-                if math.hypot(vec.item(i, 0), vec.item(i, 1)) <= _MIN_RAY * size]
+                if math.hypot(points[i][0] - x, points[i][1] - y) <= _MIN_RAY * size]
 
     def _ring_readings(self, dist: np.ndarray) -> np.ndarray:
         """Distances cast from the sensor site → rangefinder readings from the ring sites."""
@@ -224,46 +235,29 @@ class SubgoalSensor:
             ranges[dist < 0.0] = -1.0
         return ranges
 
-    def _near_corner(self, origin: np.ndarray, vecs: np.ndarray, dist: np.ndarray,
-                     geoms: np.ndarray) -> np.ndarray:
-        """Hit rays that may only graze their box: those whose hit point lies within the
-        graze tolerance of the box's corner lines on *both* axes.
-
-        Why the others are blocked without a chord: the hit point is where the segment
-        enters the box. If it leaves through the opposite face, its chord is at least the
-        box's width (a whole cell). If through an adjacent face, the entry point, the shared
-        corner and the exit point make a right triangle whose hypotenuse is the chord, so
-        the chord is at least the entry point's distance to that corner. A chord within the
-        tolerance therefore puts the entry point within the tolerance of a corner, on each
-        axis, i.e. at least half the box's size less the tolerance from its centre.
-        (`_NEAR_SLACK` covers the rounding of `dist`.)
-        """
-        box = self._box[geoms]
-        point = origin[:2] + vecs[:, :2] * dist[:, None]
-        return (np.abs(point - box[:, :2]) >= box[:, 2:]).all(axis=1)
-
-    def _clear_of_all_walls(self, data: mujoco.MjData, origin: np.ndarray,
-                            vecs: np.ndarray) -> np.ndarray:
-        """For segments origin→origin+vec: no wall box holds a chord over the tolerance.
+    def _clear_of_all_walls(self, data: mujoco.MjData, origin: np.ndarray, vx: float,
+                            vy: float) -> bool:
+        """For the segment from `origin` along (vx, vy): no wall box holds a chord over the
+        tolerance.
 
         The whole-path form of `_clear_past`'s rule (which follows the ray wall by wall with
         `mj_ray`): a segment is clear iff every box it enters is only grazed. Boxes it misses
-        have chord 0. A NaN (a segment exactly along a face line, through 0·inf) falls back
-        to `_clear_past`.
+        have chord 0. A segment exactly along a face line (0/0 in the slab test) falls back
+        to `_clear_ray_reference`.
         """
-        delta = vecs[:, None, :2]  # (rays, 1, 2)
-        start = origin[:2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = (self._box_lo - start) / delta
-            b = (self._box_hi - start) / delta
-            t_in = np.maximum(np.minimum(a, b).max(axis=2), 0.0)
-            t_out = np.minimum(np.maximum(a, b).min(axis=2), 1.0)
-        length = np.hypot(vecs[:, 0], vecs[:, 1])
-        chord = (t_out - t_in) * length[:, None]
-        clear = ~(chord > self._tol).any(axis=1)
-        for k in np.isnan(chord).any(axis=1).nonzero()[0]:
-            clear[k] = self._clear_ray_reference(data, origin, vecs[k])
-        return clear
+        sx, sy = origin.item(0), origin.item(1)
+        length, tol = math.hypot(vx, vy), self._tol
+        for lox, loy, hix, hiy in self._wall_boxes:
+            x_in, x_out = _slab_1d(lox - sx, hix - sx, vx)
+            y_in, y_out = _slab_1d(loy - sy, hiy - sy, vy)
+            if x_in is None or y_in is None:  # along a face line: let the reference decide
+                vec = np.array([vx, vy, 0.0])
+                return self._clear_ray_reference(data, origin, vec)
+            t_in = max(x_in, y_in, 0.0)
+            t_out = min(x_out, y_out, 1.0)
+            if (t_out - t_in) * length > tol:
+                return False
+        return True
 
     def _clear_ray_reference(self, data: mujoco.MjData, origin: np.ndarray,
                              vec: np.ndarray) -> bool:
@@ -327,3 +321,38 @@ class SubgoalSensor:
             b = (hi[axis] - start[axis]) / delta[axis]
             t_in, t_out = max(t_in, min(a, b)), min(t_out, max(a, b))
         return t_in, max(t_in, t_out)
+
+
+def _near_corner(ox: float, oy: float, vx: float, vy: float, t: float,
+                 band: tuple[float, float, float, float] | None) -> bool:
+    """A ray from (ox, oy) along (vx, vy) that hits its wall box at parameter `t` may only
+    graze it: its hit point lies within the graze tolerance of the box's corner lines on
+    *both* axes (`band`: the box's centre and its half size less that tolerance).
+
+    Why the others are blocked without a chord: the hit point is where the segment enters
+    the box. If it leaves through the opposite face, its chord is at least the box's width
+    (a whole cell). If through an adjacent face, the entry point, the shared corner and the
+    exit point make a right triangle whose hypotenuse is the chord, so the chord is at least
+    the entry point's distance to that corner. A chord within the tolerance therefore puts
+    the entry point within the tolerance of a corner, on each axis, i.e. at least half the
+    box's size less the tolerance from its centre. (`_NEAR_SLACK` covers the rounding of
+    `t`.)
+    """
+    if band is None:  # not a wall (rays only see the wall group): blocked outright
+        return False
+    cx, cy, hx, hy = band
+    return abs(ox + vx * t - cx) >= hx and abs(oy + vy * t - cy) >= hy
+
+
+def _slab_1d(lo: float, hi: float, delta: float) -> tuple[float | None, float]:
+    """Entry and exit parameters of start + t·delta in the slab [start+lo, start+hi] along
+    one axis, as numpy's division would give them: a ray parallel to the slab is inside it
+    for every t or for none; (None, 0) when it runs exactly along a face (0/0)."""
+    if delta != 0.0:
+        a, b = lo / delta, hi / delta
+    elif lo == 0.0 or hi == 0.0:
+        return None, 0.0
+    else:  # x / ±0 is ±inf by the signs of x and of the zero, as IEEE (and numpy) have it
+        sign = math.copysign(1.0, delta)
+        a, b = math.copysign(math.inf, lo) * sign, math.copysign(math.inf, hi) * sign
+    return (a, b) if a <= b else (b, a)

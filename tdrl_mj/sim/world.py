@@ -4,8 +4,8 @@ It owns one `Physics` per layout (a new start or gold is a state write), runs pr
 through `tdrl_mj.sim.primitives.execute`, and computes the sensors from the physics state:
 the robot's position from the base joints, the visible subgoal set and the rangefinder ring
 from rays (`SubgoalSensor.observe`: one `mj_kinematics` and one `mj_multiRay` per observed
-primitive), and the feature vector assembled with numpy (`_FeatureTables`). Observations are
-computed lazily once per primitive.
+primitive), and the feature vector assembled in plain floats (`_FeatureTables`).
+Observations are computed lazily once per primitive.
 
 `reference_observation` keeps the slow, obvious path beside it — `mj_forward` with the MJCF
 rangefinders, `SubgoalSensor.visible` and the shared `feature_vector` of the grid model — and
@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from tdrl_mj.sim.mjcf import SimConfig
+from tdrl_mj.sim.native import NativeSensor
 from tdrl_mj.sim.physics import Physics, SimulationError
 from tdrl_mj.sim.primitives import PrimitiveOutcome, StepRecorder, execute
 from tdrl_mj.sim.sensors import SubgoalSensor, range_ring
@@ -41,7 +42,8 @@ class PhysicsWorld:
     def __init__(self, layout: Layout, *, split_corners: bool = False,
                  config: SimConfig | None = None, rng: np.random.Generator | None = None,
                  sensor_noise_std: float = 0.0,
-                 feature_layout: FeatureLayout | None = None) -> None:
+                 feature_layout: FeatureLayout | None = None, native: bool | None = None
+                 ) -> None:
         if sensor_noise_std < 0:
             raise ValueError(f"sensor_noise_std must be >= 0, got {sensor_noise_std}")
         if (sensor_noise_std > 0 or (config and config.actuator_noise_std > 0)) and rng is None:
@@ -49,7 +51,7 @@ class PhysicsWorld:
         self.split_corners = split_corners
         self.feature_layout = feature_layout or (
             FeatureLayout.for_corners(split_corners))
-        self.physics = Physics(layout, config)
+        self.physics = Physics(layout, config, native=native)
         self.config = self.physics.config
         self.rng = rng
         self.sensor_noise_std = sensor_noise_std
@@ -77,6 +79,9 @@ class PhysicsWorld:
             layout, split_corners=self.split_corners)
         self._sensor = SubgoalSensor(self.physics.model, self.subgoals, layout.shape[0],
                                      self.config.cell_size, self._ring)
+        self._native_sensor = (None if self.physics.native is None else
+                               NativeSensor(self.physics.native.lib, self._sensor,
+                                            self.physics))
         self._tables = _FeatureTables(self.subgoals, self.feature_layout,
                                       self._sensor.points_xy / self.config.cell_size,
                                       max_distance(layout.shape))
@@ -132,6 +137,9 @@ class PhysicsWorld:
         for the line of sight and the rangefinder ring together. Writes derived quantities
         only, so the physics goes on bitwise as without it."""
         if self._visible_mask is None:
+            if self._native_sensor is not None:  # the same, compiled (tdrl_mj.sim.native)
+                self._visible_mask, self._ranges = self._native_sensor.observe()
+                return
             physics = self.physics
             mujoco.mj_kinematics(physics.model, physics.data)
             self._visible_mask, self._ranges = self._sensor.observe(physics.data)
@@ -212,43 +220,41 @@ class PhysicsWorld:
 
 
 class _FeatureTables:
-    """`feature_vector` (tdrl_mj.world.features, the grid model's reference) vectorised.
+    """`feature_vector` (tdrl_mj.world.features, the grid model's reference) for one task's
+    instances, in plain Python floats.
 
-    Per-layout tables — each instance's slot group, id and point — let one observation be
-    a handful of numpy calls: distances and bearings of the visible instances, one lexsort
-    by (group, distance, id) — the reference's order, ties by instance id — and each group's
-    nearest `count` written into a copy of the placeholder vector.
+    Per-task tables — each slotted instance's index, slot group, id and point — make one
+    observation a loop over the visible instances: (distance, id) sorted per group (the
+    reference's order, ties by instance id) and each group's nearest `count` written into a
+    copy of the placeholder list. With a few dozen instances this beats the numpy version it
+    replaced (lexsort and fancy indexing) about threefold; `tests/test_sim_sensors.py`
+    checks it equals `feature_vector`.
     """
 
     def __init__(self, subgoals: tuple[Subgoal, ...], layout: FeatureLayout,
                  points: np.ndarray, placeholder: float) -> None:
         group = {kind: k for k, kind in enumerate(layout.types)}
         counts = [count for _, count in layout.slots]
-        self.group = np.array([group.get(s.kind, -1) for s in subgoals], dtype=np.int64)
-        self.ids = np.array([s.id for s in subgoals], dtype=np.int64)
-        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        self.count = np.array(counts, dtype=np.int64)
-        self.offset = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
-        self.placeholders = np.tile(np.array([placeholder, PLACEHOLDER_ANGLE],
-                                             dtype=np.float32), sum(counts))
-        self.slotted = self.group >= 0
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2).tolist()
+        self.instances = [(i, group[s.kind], s.id, points[i][0], points[i][1])
+                          for i, s in enumerate(subgoals) if s.kind in group]
+        self.slots = [(2 * first, count) for first, count in
+                      zip(np.cumsum([0, *counts[:-1]]).tolist(), counts, strict=True)]
+        self.placeholders = [placeholder, PLACEHOLDER_ANGLE] * sum(counts)
 
     def vector(self, position: tuple[float, float], visible: np.ndarray) -> np.ndarray:
         """f(s) for the robot at `position` (cells) seeing the instances where `visible`."""
+        x, y = position
+        seen = visible.tolist()
+        by_group: list[list[tuple[float, int, float, float]]] = [[] for _ in self.slots]
+        for i, group, ident, px, py in self.instances:
+            if seen[i]:
+                dx, dy = px - x, py - y
+                by_group[group].append((math.hypot(dx, dy), ident, dx, dy))
         out = self.placeholders.copy()
-        sel = (visible & self.slotted).nonzero()[0]
-        if not len(sel):
-            return out
-        dx = self.points[sel, 0] - position[0]
-        dy = self.points[sel, 1] - position[1]
-        dist = np.hypot(dx, dy)
-        group = self.group[sel]
-        order = np.lexsort((self.ids[sel], dist, group))
-        group = group[order]
-        rank = np.arange(len(order)) - np.searchsorted(group, group)
-        keep = rank < self.count[group]
-        slot = 2 * (self.offset[group[keep]] + rank[keep])
-        pick = order[keep]
-        out[slot] = dist[pick]
-        out[slot + 1] = np.arctan2(dy[pick], dx[pick])  # (0, 0) gives 0, as `bearing` does
-        return out
+        for (first, count), seen_of_type in zip(self.slots, by_group, strict=True):
+            seen_of_type.sort()
+            for slot, (dist, _, dx, dy) in enumerate(seen_of_type[:count]):
+                out[first + 2 * slot] = dist
+                out[first + 2 * slot + 1] = math.atan2(dy, dx)  # (0, 0) gives 0, as `bearing`
+        return np.array(out, dtype=np.float32)
