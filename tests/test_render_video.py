@@ -308,3 +308,29 @@ def test_bad_video_options_are_refused_when_made(field, value):
     with pytest.raises(ValueError, match=repr(value) if field in ("preset", "camera",
                                                                    "codec") else field):
         VideoOptions(**{field: value})
+
+
+def test_opposite_rangefinders_are_drawn_as_one_line_each(three_seconds):
+    """Each overlay line of the ring covers a pair of opposite rangefinders: it runs from
+    one's hit point to the other's, through both sites (so both rays are on it)."""
+    from tdrl_mj.render.overlay import _opposite_pairs
+
+    with RecordingRenderer(three_seconds, VideoOptions(**SMALL)) as renderer:
+        painter = renderer.painter
+        one, other = _opposite_pairs(renderer.scene.physics.model, painter._range_sites)
+        assert len(one) == 8 and (other >= 0).all()
+        assert sorted([*one.tolist(), *other.tolist()]) == list(range(16))
+        renderer.frame(45)
+        scene, data = renderer.scene._renderer.scene, renderer.scene.scratch
+        lines = [scene.geoms[k] for k in range(scene.ngeom - 8, scene.ngeom)]
+        sites = data.site_xpos[painter._range_sites]
+        axes = data.site_xmat[painter._range_sites][:, 2::3]
+        hits = sites + axes * data.sensordata[painter._range_adr][:, None]
+        for line, i, j in zip(lines, one, other, strict=True):
+            start = line.pos
+            end = start + line.mat.reshape(3, 3)[:, 2] * line.size[2]
+            np.testing.assert_allclose(start, hits[j], atol=1e-6)
+            np.testing.assert_allclose(end, hits[i], atol=1e-6)
+            for site in (sites[i], sites[j]):  # both sites lie on the segment
+                offset = site - start
+                assert np.linalg.norm(np.cross(offset, end - start)) < 1e-6

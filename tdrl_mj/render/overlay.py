@@ -13,7 +13,10 @@ part of the model, so they cannot touch the physics), computed from the frame's 
   robot passes a corner;
 * the current target subgoal gets a white tile under its cell (drawn even when out of
   sight: the agent remembers it);
-* the 16 rangefinder rays, from their sites to the wall they hit.
+* the 16 rangefinder rays, from their sites to the wall they hit. Opposite rangefinders of
+  the ring lie on one line through the sensor site, so each such pair is drawn as one line
+  from one hit point to the other: its middle runs between the two sites, under the robot's
+  top plate (hidden from both cameras), and it is one draw call instead of two.
 
 Lines are ``mjGEOM_LINE`` (their width is in pixels, so they stay visible at 320x240 where
 a 1 cm capsule would be under a pixel); no overlay casts a shadow, so the pretty preset's
@@ -137,6 +140,7 @@ class OverlayPainter:
         self._range_rgba = np.array(self.style.range_rgba, dtype=np.float32)
         self._target_rgba = np.array(self.style.target_rgba, dtype=np.float32)
         self._range_sites, self._range_adr = self._rangefinders(model)
+        self._range_lines = _opposite_pairs(model, self._range_sites)
         self._ends = np.zeros((len(subgoals), 3))
         self._ends[:, :2] = self.sensor.points_xy
         self._slots: _Slots | None = None
@@ -186,7 +190,7 @@ class OverlayPainter:
         slots, base = self._slots, scene.ngeom
         visible = self.visible(data)
         seen = np.flatnonzero(visible)
-        n_range = len(self._range_sites) if self._ranges_on() else 0
+        n_range = len(self._range_lines[0]) if self._ranges_on() else 0
         solids = (target_cell is not None) + len(seen)
         total = solids + len(seen) + n_range
         if base + total > scene.maxgeom:
@@ -238,9 +242,40 @@ class OverlayPainter:
         slots.pose_lines(first, self.style.ray_width, [origin] * len(ends), ends)
 
     def _pose_range(self, slots: _Slots, first: int, data: mujoco.MjData) -> None:
-        """Each rangefinder's ray from its site to the wall it hit (none: zero length)."""
+        """Each rangefinder's ray from its site to the wall it hit (none: zero length); a
+        pair of opposite rangefinders as one line between their two hit points."""
         starts = data.site_xpos[self._range_sites]
         axes = data.site_xmat[self._range_sites][:, 2::3]  # the sites' z axes
         dist = np.maximum(data.sensordata[self._range_adr], 0.0)
         ends = starts + axes * dist[:, None]
-        slots.pose_lines(first, self.style.range_width, starts, ends)
+        one, other = self._range_lines
+        slots.pose_lines(first, self.style.range_width,
+                         np.where(other[:, None] >= 0, ends[np.maximum(other, 0)], starts[one]),
+                         ends[one])
+
+
+def _opposite_pairs(model: mujoco.MjModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lines that draw the rangefinder rays: (ray, opposite ray or -1) per line.
+
+    Two rangefinders pair when their sites are on one body, point in opposite directions
+    and lie on one line (robot.xml's ring: every site 8 cm out along its own axis), so the
+    line from one hit point to the other covers both rays. Any other ray is a line of its
+    own, from its site (-1).
+    """
+    axes = np.zeros((len(sites), 3))
+    for k, site in enumerate(sites.tolist()):
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, model.site_quat[site])
+        axes[k] = mat[2::3]
+    pos, body = model.site_pos[sites], model.site_bodyid[sites]
+    partner = np.full(len(sites), -1)
+    for i in range(len(sites)):
+        for j in range(i + 1, len(sites)):
+            gap = pos[j] - pos[i]
+            if (partner[i] < 0 and partner[j] < 0 and body[i] == body[j]
+                    and axes[i] @ axes[j] < -1 + 1e-9
+                    and np.linalg.norm(np.cross(gap, axes[i])) < 1e-6 and gap @ axes[i] < 0):
+                partner[i], partner[j] = j, i
+    one = np.array([i for i in range(len(sites)) if partner[i] < 0 or i < partner[i]],
+                   dtype=np.int64)
+    return one, np.array([partner[i] if partner[i] > i else -1 for i in one], dtype=np.int64)
