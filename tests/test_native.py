@@ -136,3 +136,18 @@ def test_an_undecided_ray_is_walked_by_the_reference():
         mask = world.visible_mask()
         assert (mask == sensor.visible(world.physics.data)).all(), cell
     assert calls
+
+
+def test_a_binding_failure_falls_back_like_a_build_failure(monkeypatch):
+    """A mujoco whose objects lack what the binding reads (say a raw pointer attribute)
+    gives the Python path with a warning, or an error when the compiled path is required."""
+    def no_pointer(*_):
+        raise AttributeError("'MjModel' object has no attribute '_address'")
+
+    monkeypatch.setattr(native, "NativeController", no_pointer)
+    monkeypatch.setattr(native, "_failed", [])
+    monkeypatch.delenv(native.ENV_SWITCH, raising=False)
+    with pytest.warns(RuntimeWarning, match="_address"):
+        assert Physics(generate("M1", 0)).native is None
+    with pytest.raises(native.NativeBuildError, match="TDRL_MJ_NATIVE=0"):
+        Physics(generate("M1", 0), native=True)

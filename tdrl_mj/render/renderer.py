@@ -19,6 +19,8 @@ from tdrl_mj.render.recorder import GridPose
 
 OVERLAY_STACKS = 2
 """`vis.quality.numstacks` of a renderer's own model (see `SceneRenderer`)."""
+OVERLAY_SLICES = 8
+"""`vis.quality.numslices` of a renderer's own model: the overlay discs are octagons."""
 GL_RGBA = 0x1908
 """OpenGL's RGBA pixel format (`mjrContext.readPixelFormat`; MuJoCo's default is RGB)."""
 HELD_FINGERS = 0.026
@@ -61,8 +63,11 @@ class SceneRenderer:
         if owned:  # nothing steps this model: let mj_forward evaluate the rangefinders too
             model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
             # The scene has no round geoms; the overlay discs are cylinders, whose default
-            # 16 stacks make ~2,700 lit triangles each (~100 µs on llvmpipe) for a flat disc.
+            # 16 stacks make ~2,700 lit triangles each (~100 µs on llvmpipe) for a flat disc,
+            # and whose default 28 slices still cost ~15 µs a disc where 8 cost ~9 µs (a
+            # disc is 5-10 pixels across: an octagon looks the same).
             model.vis.quality.numstacks = OVERLAY_STACKS
+            model.vis.quality.numslices = OVERLAY_SLICES
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             raise ValueError(f"render size {width}x{height} exceeds the offscreen buffer "
                              f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} "

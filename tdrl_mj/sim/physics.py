@@ -264,10 +264,7 @@ class Physics:
 def _bind_native(physics: Physics, native: bool | None):
     from tdrl_mj.sim import native as compiled
 
-    if native is False:
-        return None
-    lib = compiled.library(required=native is True)
-    return None if lib is None else compiled.NativeController(lib, physics)
+    return None if native is False else compiled.bind(physics, required=native is True)
 
 
 def _first_other(layout: Layout, gold: Cell) -> Cell:

@@ -160,26 +160,42 @@ def _load(path: str) -> ctypes.CDLL:
 _failed: list[str] = []
 
 
+def _give_up(exc: Exception, how: str) -> None:
+    """Raise in required mode; otherwise warn once and let the caller use Python."""
+    if how == "required":
+        if isinstance(exc, NativeBuildError):
+            raise exc
+        raise NativeBuildError(f"{exc}; set {ENV_SWITCH}=0 to use the Python path") from exc
+    if not _failed:
+        warnings.warn(f"tdrl_mj: compiled fast path unavailable, using the Python "
+                      f"controller ({exc})", RuntimeWarning, stacklevel=3)
+    _failed.append(str(exc))
+
+
 def library(required: bool = False) -> ctypes.CDLL | None:
     """The loaded fast path, or None (``TDRL_MJ_NATIVE=0``, or a failed build in auto mode,
     which warns once). In required mode (``TDRL_MJ_NATIVE=1`` or `required`) a failure raises
     `NativeBuildError`."""
     how = "required" if required else mode()
-    if how == "off":
-        return None
-    if _failed and how == "auto":
+    if how == "off" or (_failed and how == "auto"):
         return None
     try:
         return _load(str(build()))
-    except (NativeBuildError, OSError) as exc:
-        if how == "required":
-            if isinstance(exc, NativeBuildError):
-                raise
-            raise NativeBuildError(f"{exc}; set {ENV_SWITCH}=0 to use the Python path") from exc
-        if not _failed:
-            warnings.warn(f"tdrl_mj: compiled fast path unavailable, using the Python "
-                          f"controller ({exc})", RuntimeWarning, stacklevel=2)
-        _failed.append(str(exc))
+    except (NativeBuildError, OSError, AttributeError) as exc:
+        _give_up(exc, how)
+        return None
+
+
+def bind(physics, required: bool = False) -> NativeController | None:
+    """`NativeController` for `physics`, or None where `library` gives none or the binding
+    fails (e.g. a mujoco without the pointer attributes used here): same rules."""
+    lib = library(required)
+    if lib is None:
+        return None
+    try:
+        return NativeController(lib, physics)
+    except (AttributeError, TypeError) as exc:
+        _give_up(exc, "required" if required else mode())
         return None
 
 
