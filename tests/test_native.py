@@ -151,3 +151,25 @@ def test_a_binding_failure_falls_back_like_a_build_failure(monkeypatch):
         assert Physics(generate("M1", 0)).native is None
     with pytest.raises(native.NativeBuildError, match="TDRL_MJ_NATIVE=0"):
         Physics(generate("M1", 0), native=True)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_a_mujoco_error_is_a_simulation_error_on_either_path(compiled):
+    """An mju_error inside a step (here: an arena too small for the grasp's constraints)
+    raises SimulationError naming it, on one line, on both paths; the compiled one must not
+    let MuJoCo's default handler exit the process, and its handler must not take the
+    Python bindings' own errors (raised in a binding call) from them."""
+    from tdrl_mj.sim.mjcf import build_spec
+    from tdrl_mj.sim.physics import SimulationError
+
+    PhysicsWorld(generate("M1", 0), native=True).step(1)  # the compiled handler is in place
+    layout = generate("M1", 0)
+    spec = build_spec(layout)
+    spec.memory = 5000
+    world = PhysicsWorld(layout, native=compiled)
+    world.physics = Physics(layout, model=spec.compile(), native=compiled)
+    world._native_sensor = None
+    with pytest.raises(SimulationError, match=r"MuJoCo error: mj_stackAlloc: out of memory") as err:
+        for action in [0, 1, 2, 3, 4] * 5:
+            world.step(action)
+    assert "\n" not in str(err.value) and "primitive" in str(err.value)

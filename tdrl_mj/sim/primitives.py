@@ -25,7 +25,7 @@ from typing import NamedTuple, Protocol
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.physics import Physics
+from tdrl_mj.sim.physics import Physics, SimulationError
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
 
@@ -141,23 +141,28 @@ def execute(physics: Physics, action: Action | int,
         raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
     noise = rng if cfg.actuator_noise_std > 0 else None
     compiled = physics.native if recorder is None and noise is None else None
-    if action is Action.GRAB:
-        if compiled is not None:
-            grabbed, steps, peak = compiled.grab(cfg.grab_budget_steps)
+    try:
+        if action is Action.GRAB:
+            if compiled is not None:
+                grabbed, steps, peak = compiled.grab(cfg.grab_budget_steps)
+            else:
+                run = _Run(physics, cfg.grab_budget_steps, recorder)
+                grabbed, steps, peak = _grab(physics, run), run.steps, run.peak_force
+            blocked = False
         else:
-            run = _Run(physics, cfg.grab_budget_steps, recorder)
-            grabbed, steps, peak = _grab(physics, run), run.steps, run.peak_force
-        blocked = False
-    else:
-        here, there, travel = _move_targets(physics, action)
-        if compiled is not None:
-            steps, peak = compiled.move(physics.cell_center(here), physics.cell_center(there),
-                                        travel, cfg.move_budget_steps)
-        else:
-            run = _Run(physics, cfg.move_budget_steps, recorder)
-            _move(physics, run, here, there, travel, noise)
-            steps, peak = run.steps, run.peak_force
-        grabbed = False
+            here, there, travel = _move_targets(physics, action)
+            if compiled is not None:
+                steps, peak = compiled.move(physics.cell_center(here),
+                                            physics.cell_center(there), travel,
+                                            cfg.move_budget_steps)
+            else:
+                run = _Run(physics, cfg.move_budget_steps, recorder)
+                _move(physics, run, here, there, travel, noise)
+                steps, peak = run.steps, run.peak_force
+            grabbed = False
+    except mujoco.FatalError as exc:  # what the compiled path raises as SimulationError
+        raise SimulationError(f"MuJoCo error: {' '.join(str(exc).split())} (the data is no "
+                              "longer valid: reset the task or build a new world)") from exc
     cell = physics.base_cell()
     if action is not Action.GRAB:
         blocked = cell != there

@@ -152,6 +152,8 @@ def _load(path: str) -> ctypes.CDLL:
     lib.tdrl_grab.restype = ctypes.c_int
     lib.tdrl_observe.argtypes = [_P, _P, _P, _P, _P]
     lib.tdrl_observe.restype = ctypes.c_int
+    lib.tdrl_last_error.argtypes = []
+    lib.tdrl_last_error.restype = ctypes.c_char_p
     lib.clear_of_all_walls.argtypes = [_P] + [ctypes.c_double] * 4
     lib.clear_of_all_walls.restype = ctypes.c_int
     return lib
@@ -233,14 +235,26 @@ class NativeController:
     def move(self, here: tuple[float, float], there: tuple[float, float],
              travel: tuple[float, float], budget: int) -> tuple[int, float]:
         """`primitives._move` without noise or recorder: (physics steps, peak force)."""
-        self._move(self._m, self._d, self._p, here[0], here[1], there[0], there[1],
-                   travel[0], travel[1], budget, self._steps_ref, self._peak_ref)
+        if self._move(self._m, self._d, self._p, here[0], here[1], there[0], there[1],
+                      travel[0], travel[1], budget, self._steps_ref, self._peak_ref) < 0:
+            raise_mujoco_error(self.lib)
         return self._steps.value, self._peak.value
 
     def grab(self, budget: int) -> tuple[bool, int, float]:
         """`primitives._grab`: (held, physics steps, peak force)."""
         held = self._grab(self._m, self._d, self._p, budget, self._steps_ref, self._peak_ref)
+        if held < 0:
+            raise_mujoco_error(self.lib)
         return bool(held), self._steps.value, self._peak.value
+
+
+def raise_mujoco_error(lib: ctypes.CDLL) -> None:
+    """A MuJoCo error inside a compiled call, as the Python path reports one."""
+    from tdrl_mj.sim.physics import SimulationError
+
+    message = " ".join(lib.tdrl_last_error().decode(errors="replace").split())
+    raise SimulationError(f"MuJoCo error: {message} (the data is no longer valid: reset the "
+                          "task or build a new world)")
 
 
 class NativeSensor:
@@ -286,6 +300,8 @@ class NativeSensor:
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
         """(visible mask, ring readings) as `SubgoalSensor.observe` gives them."""
         undecided = self._observe(*self._args)
+        if undecided < 0:
+            raise_mujoco_error(self._lib)
         visible = self._visible.astype(bool)
         if undecided:  # a ray exactly along a face line: the reference walks it
             data, origin = self._physics.data, self._physics.data.site_xpos[

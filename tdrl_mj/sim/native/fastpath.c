@@ -15,7 +15,46 @@
  * Python's arithmetic.
  */
 #include <math.h>
+#include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <mujoco/mujoco.h>
+
+/* ------------------------------------------------------------------ MuJoCo errors
+ * The Python bindings turn an mju_error raised inside a binding call into an exception
+ * with a thread-local handler of their own; here no binding call is active, so MuJoCo's
+ * default would print and exit the process. Each entry point below therefore runs under
+ * setjmp, and `on_error` (installed as mju_user_error, which MuJoCo consults only where no
+ * thread-local handler is set) jumps back to it: the call returns -1 and Python raises
+ * SimulationError with `tdrl_last_error()`. An error on a thread that is not inside one of
+ * these calls goes to the handler that was there before, or to MuJoCo's default. */
+typedef void (*error_handler)(const char*);
+static error_handler previous_handler = 0;
+static _Thread_local jmp_buf* error_jump = 0;
+static _Thread_local char error_message[1024];
+
+static void on_error(const char* message) {
+  if (error_jump) {
+    snprintf(error_message, sizeof error_message, "%s", message);
+    longjmp(*error_jump, 1);
+  }
+  if (previous_handler) {
+    previous_handler(message);
+    return;
+  }
+  fprintf(stderr, "ERROR: %s\n\nPress Enter to exit ...", message);
+  exit(EXIT_FAILURE);
+}
+
+static void install_error_handler(void) {
+  if (mju_user_error != on_error) {
+    previous_handler = mju_user_error;
+    mju_user_error = on_error;
+  }
+}
+
+/* The message of the last MuJoCo error caught on this thread. */
+const char* tdrl_last_error(void) { return error_message; }
 
 /* Must match `_Params` in __init__.py field for field. */
 typedef struct {
@@ -134,14 +173,20 @@ static int drive(const mjModel* m, mjData* d, const tdrl_params* p, run_t* r,
   }
 }
 
-/* `_move`: drive to the neighbour; if stopped short, drive back. Python reads the cell. */
+/* `_move`: drive to the neighbour; if stopped short, drive back. Python reads the cell.
+ * Returns 1 if the drive there settled, 0 if not, -1 on a MuJoCo error. */
 int tdrl_move(const mjModel* m, mjData* d, const tdrl_params* p, double here_x, double here_y,
               double there_x, double there_y, double travel_x, double travel_y, int budget,
               int* steps, double* peak) {
+  jmp_buf jump;
+  install_error_handler();
+  if (setjmp(jump)) { error_jump = 0; return -1; }
+  error_jump = &jump;
   run_t r = {budget, 0, 0.0};
   double travel[2] = {travel_x, travel_y};
   int arrived = drive(m, d, p, &r, there_x, there_y, travel);
   if (!arrived) drive(m, d, p, &r, here_x, here_y, 0);
+  error_jump = 0;
   *steps = r.steps;
   *peak = r.peak;
   return arrived;
@@ -185,9 +230,14 @@ static int holding_gold(const mjData* d, const tdrl_params* p) {
   return touch0 && touch1;
 }
 
-/* `_grab`: lower, close, lift; on failure open again. Returns 1 if the gold is held. */
+/* `_grab`: lower, close, lift; on failure open again. Returns 1 if the gold is held, -1 on
+ * a MuJoCo error. */
 int tdrl_grab(const mjModel* m, mjData* d, const tdrl_params* p, int budget, int* steps,
               double* peak) {
+  jmp_buf jump;
+  install_error_handler();
+  if (setjmp(jump)) { error_jump = 0; return -1; }
+  error_jump = &jump;
   run_t r = {budget, 0, 0.0};
   const int lq[1] = {p->lift_q}, lv[1] = {p->lift_v}, lu[1] = {p->lift_u}, la[1] = {p->lift_a};
   servo_phase(m, d, p, &r, 1, lq, lv, lu, la, p->lift_down);
@@ -197,6 +247,7 @@ int tdrl_grab(const mjModel* m, mjData* d, const tdrl_params* p, int budget, int
   int held = holding_gold(d, p);
   if (!held)
     servo_phase(m, d, p, &r, 2, p->finger_q, p->finger_v, p->finger_u, p->finger_a, 0.0);
+  error_jump = 0;
   *steps = r.steps;
   *peak = r.peak;
   return held;
@@ -246,9 +297,13 @@ static int near_corner(const tdrl_sensor* s, int geom, double ox, double oy, dou
 /* `PhysicsWorld._sense` + `SubgoalSensor.observe`: mj_kinematics, one mj_multiRay for the
  * line of sight and the ring, then the graze rule. visible[i]: 1 visible, 0 blocked, 2 for
  * the reference to decide (a ray exactly along a face line), and the return value counts
- * those. ranges: ring readings from the ring sites (m, -1 for no hit). */
+ * those (-1: a MuJoCo error). ranges: ring readings from the ring sites (m, -1 for no hit). */
 int tdrl_observe(const mjModel* m, mjData* d, const tdrl_sensor* s, unsigned char* visible,
                   double* ranges) {
+  jmp_buf jump;
+  install_error_handler();
+  if (setjmp(jump)) { error_jump = 0; return -1; }
+  error_jump = &jump;
   mj_kinematics(m, d);
   const double* origin = d->site_xpos + 3 * s->site;
   double ox = origin[0], oy = origin[1];
@@ -277,5 +332,6 @@ int tdrl_observe(const mjModel* m, mjData* d, const tdrl_sensor* s, unsigned cha
                      : 0;
     undecided += visible[i] == 2;
   }
+  error_jump = 0;
   return undecided;
 }
