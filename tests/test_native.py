@@ -69,6 +69,7 @@ def test_failed_build_warns_and_falls_back_or_raises_when_required(monkeypatch, 
     monkeypatch.setenv("TDRL_MJ_CACHE_DIR", str(tmp_path))  # nothing cached there
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setattr(native, "_failed", [])
+    monkeypatch.setattr(native, "_loaded", [])
     monkeypatch.setenv(native.ENV_SWITCH, "1")
     with pytest.raises(native.NativeBuildError, match="TDRL_MJ_NATIVE=0"):
         native.library()

@@ -160,6 +160,8 @@ def _load(path: str) -> ctypes.CDLL:
 
 
 _failed: list[str] = []
+_loaded: list[ctypes.CDLL] = []
+"""The library once loaded in this process (a list, so tests can reset it)."""
 
 
 def _give_up(exc: Exception, how: str) -> None:
@@ -181,8 +183,11 @@ def library(required: bool = False) -> ctypes.CDLL | None:
     how = "required" if required else mode()
     if how == "off" or (_failed and how == "auto"):
         return None
+    if _loaded:  # every Physics asks: skip the path hashing and the file checks
+        return _loaded[0]
     try:
-        return _load(str(build()))
+        _loaded.append(_load(str(build())))
+        return _loaded[0]
     except (NativeBuildError, OSError, AttributeError) as exc:
         _give_up(exc, how)
         return None
@@ -265,14 +270,14 @@ class NativeSensor:
         n, ring = len(sensor.subgoals), sensor.ring
         walls = np.flatnonzero(~np.isnan(sensor._wall_lo[:, 0]))
         band = np.full((model.ngeom, 4), np.nan)
-        for g in walls.tolist():
-            band[g] = sensor._corner_band[g]
+        band[walls] = [sensor._corner_band[g] for g in walls.tolist()]
+        is_wall = np.zeros(model.ngeom, dtype=np.int32)
+        is_wall[walls] = 1
         self._arrays = {  # owned here, read by C through the pointers below
             "points": np.ascontiguousarray(sensor.points_xy, dtype=np.float64),
             "band": band,
-            "is_wall": np.isin(np.arange(model.ngeom), walls).astype(np.int32),
-            "walls": np.ascontiguousarray(np.array(sensor._wall_boxes, dtype=np.float64)
-                                          .reshape(-1, 4)),
+            "is_wall": is_wall,
+            "walls": np.array(sensor._wall_boxes, dtype=np.float64).reshape(-1, 4),
             "geomgroup": np.ascontiguousarray(sensor.geomgroup, dtype=np.uint8),
             "vec": sensor._all_vec, "dist": sensor._all_dist, "geomid": sensor._all_geomid,
         }
