@@ -178,7 +178,7 @@ def print_bench_sim(quick: bool = False) -> None:
     the median printed, so that a slow stretch of a shared machine falls on all rows alike
     rather than on whichever row it happened to meet."""
     primitives = 300 if quick else 2000
-    rounds = 1 if quick else 3
+    rounds = 1 if quick else 5
     layout = generate("M6", 0)
     world = PhysicsWorld(layout)
     reference = PhysicsWorld(layout, native=False)
@@ -201,7 +201,7 @@ def print_bench_sim(quick: bool = False) -> None:
     replay_limit = replay_steps / (replayed / primitives)
     idle_limit = raw_steps / (steps / primitives)
     new_layout, same_layout = _reset_times(10 if quick else 50)
-    seconds = 1.0
+    seconds = 0.8
     gym_samples = [(_gym_sim_seconds_per_second(seconds),
                     _pointmaze_sim_seconds_per_second(seconds)) for _ in range(rounds)]
     ours = float(np.median([g for g, _ in gym_samples]))

@@ -20,7 +20,7 @@ The controllers here are the reference. Without a recorder and without actuator 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import mujoco
 import numpy as np
@@ -28,6 +28,9 @@ import numpy as np
 from tdrl_mj.sim.physics import Physics, SimulationError
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
+
+if TYPE_CHECKING:
+    from tdrl_mj.sim.native import NativeController
 
 
 @dataclass(frozen=True)
@@ -141,35 +144,48 @@ def execute(physics: Physics, action: Action | int,
         raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
     noise = rng if cfg.actuator_noise_std > 0 else None
     compiled = physics.native if recorder is None and noise is None else None
+    there: Cell | None = None
     try:
         if action is Action.GRAB:
-            if compiled is not None:
-                grabbed, steps, peak = compiled.grab(cfg.grab_budget_steps)
-            else:
-                run = _Run(physics, cfg.grab_budget_steps, recorder)
-                grabbed, steps, peak = _grab(physics, run), run.steps, run.peak_force
-            blocked = False
+            grabbed, steps, peak = _execute_grab(physics, compiled, recorder)
         else:
-            here, there, travel = _move_targets(physics, action)
-            if compiled is not None:
-                steps, peak = compiled.move(physics.cell_center(here),
-                                            physics.cell_center(there), travel,
-                                            cfg.move_budget_steps)
-            else:
-                run = _Run(physics, cfg.move_budget_steps, recorder)
-                _move(physics, run, here, there, travel, noise)
-                steps, peak = run.steps, run.peak_force
             grabbed = False
+            there, steps, peak = _execute_move(physics, action, compiled, recorder, noise)
     except mujoco.FatalError as exc:  # what the compiled path raises as SimulationError
         raise SimulationError(f"MuJoCo error: {' '.join(str(exc).split())} (the data is no "
                               "longer valid: reset the task or build a new world)") from exc
     cell = physics.base_cell()
-    if action is not Action.GRAB:
-        blocked = cell != there
     if not physics.is_healthy():  # the message is only built for a fault
         physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
-    return PrimitiveOutcome(cell=cell, blocked=blocked, grabbed=grabbed, physics_steps=steps,
-                            peak_contact_force=peak, sim_time=steps * physics.timestep)
+    return PrimitiveOutcome(cell=cell, blocked=there is not None and cell != there,
+                            grabbed=grabbed, physics_steps=steps, peak_contact_force=peak,
+                            sim_time=steps * physics.timestep)
+
+
+def _execute_grab(physics: Physics, compiled: NativeController | None,
+                  recorder: StepRecorder | None) -> tuple[bool, int, float]:
+    """(held, physics steps, peak force) of a grab, compiled or by the reference."""
+    budget = physics.config.grab_budget_steps
+    if compiled is not None:
+        return compiled.grab(budget)
+    run = _Run(physics, budget, recorder)
+    return _grab(physics, run), run.steps, run.peak_force
+
+
+def _execute_move(physics: Physics, action: Action, compiled: NativeController | None,
+                  recorder: StepRecorder | None, noise: np.random.Generator | None
+                  ) -> tuple[Cell, int, float]:
+    """(the neighbour aimed at, physics steps, peak force) of a move, compiled or by the
+    reference."""
+    here, there, travel = _move_targets(physics, action)
+    budget = physics.config.move_budget_steps
+    if compiled is not None:
+        steps, peak = compiled.move(physics.cell_center(here), physics.cell_center(there),
+                                    travel, budget)
+        return there, steps, peak
+    run = _Run(physics, budget, recorder)
+    _move(physics, run, here, there, travel, noise)
+    return there, run.steps, run.peak_force
 
 
 # --------------------------------------------------------------------------- moves

@@ -124,8 +124,9 @@ class SubgoalSensor:
         self._all_dist = np.zeros(n + k)
         self._all_geomid = np.zeros(n + k, dtype=np.int32)
         self._rows = rows
-        self._all_visible = np.ones(n, dtype=bool)
         self._tol = GRAZE_TOLERANCE * self.cell_size
+        self.min_ray = _MIN_RAY * self.cell_size
+        """Rays shorter than this (m) are never cast: the instance is visible at distance 0."""
         near = self._tol * (1.0 + 1e-6) + _NEAR_SLACK
         # Python tuples, not arrays: `observe` handles one ray at a time in plain floats,
         # which for a few dozen rays beats numpy's per-call overhead several times over.

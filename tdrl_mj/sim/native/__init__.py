@@ -284,7 +284,7 @@ class NativeSensor:
         a = self._arrays
         self._sensor = _Sensor(
             site=sensor.site_id, n=n, nring=0 if ring is None else len(ring.directions),
-            nwalls=len(sensor._wall_boxes), min_ray=1e-9 * sensor.cell_size, tol=sensor._tol,
+            nwalls=len(sensor._wall_boxes), min_ray=sensor.min_ray, tol=sensor._tol,
             ring_radius=0.0 if ring is None else ring.radius,
             **{name: _pointer(array) for name, array in a.items()})
         self._reference = sensor
