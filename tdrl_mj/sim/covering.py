@@ -6,11 +6,12 @@ rectangle rather than one per cell (the idea of dm_control's
 disjoint and their union is exactly the set of wall cells, so the boxes' faces lie on cell
 boundaries and the physics sees the same walls as the grid model.
 
-Pure numpy; no MuJoCo.
+Pure Python and numpy; no MuJoCo.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,40 +44,50 @@ def make_wall_boxes(walls: np.ndarray) -> list[Box]:
 
     Cells are visited in row-major order; from each wall cell not yet covered, two candidate
     rectangles are grown (widest row run first, then downwards; tallest column run first, then
-    rightwards) over uncovered wall cells only, and the larger is kept. Taking the larger of
-    the two orientations keeps vertical walls to one box each, as horizontal ones are.
+    rightwards) over uncovered wall cells only, and the larger is kept (the row-first one on a
+    tie). Taking the larger of the two orientations keeps vertical walls to one box each, as
+    horizontal ones are. The grid is walked as Python lists: a map is a few hundred cells,
+    where numpy's per-call cost would be most of a new layout's covering time.
     """
     grid = np.asarray(walls, dtype=bool)
     if grid.ndim != 2:
         raise ValueError(f"walls must be a 2-D boolean array, got shape {grid.shape}")
-    free_wall = grid.copy()  # wall cells not yet covered by a box
+    free_wall = grid.tolist()  # wall cells not yet covered by a box
     boxes: list[Box] = []
-    for r, c in zip(*np.nonzero(grid), strict=True):
-        if not free_wall[r, c]:
+    for r, c in np.argwhere(grid).tolist():
+        if not free_wall[r][c]:
             continue
-        box = max(_grow_row_first(free_wall, int(r), int(c)),
-                  _grow_col_first(free_wall, int(r), int(c)), key=lambda b: b.area)
-        free_wall[box.row0:box.row1, box.col0:box.col1] = False
+        box = max(_grow_row_first(free_wall, r, c), _grow_col_first(free_wall, r, c),
+                  key=lambda b: b.area)
+        for row in free_wall[box.row0:box.row1]:
+            row[box.col0:box.col1] = [False] * box.n_cols
         boxes.append(box)
     return boxes
 
 
-def _run_length(line: np.ndarray) -> int:
-    """Number of leading True values of a 1-D boolean array."""
-    stops = np.flatnonzero(~line)
-    return int(stops[0]) if stops.size else int(line.size)
-
-
-def _grow_row_first(avail: np.ndarray, r: int, c: int) -> Box:
-    width = _run_length(avail[r, c:])
-    height = _run_length(avail[r:, c:c + width].all(axis=1))
+def _grow_row_first(avail: list[list[bool]], r: int, c: int) -> Box:
+    """The widest run of row r from column c, then as many full rows below as fit."""
+    width = _run_length(avail[r][c:])
+    height = _run_length(all(row[c:c + width]) for row in avail[r:])
     return Box(r, c, r + height, c + width)
 
 
-def _grow_col_first(avail: np.ndarray, r: int, c: int) -> Box:
-    height = _run_length(avail[r:, c])
-    width = _run_length(avail[r:r + height, c:].all(axis=0))
+def _grow_col_first(avail: list[list[bool]], r: int, c: int) -> Box:
+    """The tallest run of column c from row r, then as many full columns right as fit."""
+    height = _run_length(row[c] for row in avail[r:])
+    block = avail[r:r + height]
+    width = _run_length(all(row[k] for row in block) for k in range(c, len(avail[r])))
     return Box(r, c, r + height, c + width)
+
+
+def _run_length(line: Iterable[bool]) -> int:
+    """Number of leading True values (stops reading at the first False)."""
+    count = 0
+    for value in line:
+        if not value:
+            break
+        count += 1
+    return count
 
 
 def paint_boxes(boxes: list[Box], shape: tuple[int, int]) -> np.ndarray:
