@@ -334,3 +334,18 @@ def test_opposite_rangefinders_are_drawn_as_one_line_each(three_seconds):
             for site in (sites[i], sites[j]):  # both sites lie on the segment
                 offset = site - start
                 assert np.linalg.norm(np.cross(offset, end - start)) < 1e-6
+
+
+def test_render_bench_measures_both_sides_per_pass(three_seconds):
+    """`tdrl-mj bench render`'s measurement: one pass gives both rates over every frame and
+    their ratio within the pass; several passes give medians."""
+    from tdrl_mj.render.bench import _verdict, measure
+
+    options = VideoOptions(**SMALL)
+    bare, e2e, ratio = measure(three_seconds, options, "mp4v", repeats=1)
+    assert bare > 0 and e2e > 0 and ratio == pytest.approx(e2e / bare)
+    bare3, e2e3, ratio3 = measure(three_seconds, options, "mp4v", repeats=3)
+    assert min(bare3, e2e3, ratio3) > 0
+    assert _verdict(320, "fast", 200.0, 0.71) == "met"
+    assert _verdict(320, "fast", 140.0, 0.9) == "MISSED"  # the frame-rate floor
+    assert _verdict(640, "pretty", 50.0, 0.69) == "MISSED"

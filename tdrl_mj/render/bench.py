@@ -56,18 +56,23 @@ machine load (a shared CI runner's load changes within seconds)."""
 
 
 def measure(recording: Recording, options: VideoOptions, codec: str,
-            repeats: int) -> tuple[float, float]:
-    """(bare fps, end-to-end fps) over every frame, in alternating blocks; best pass.
+            repeats: int) -> tuple[float, float, float]:
+    """(bare fps, end-to-end fps, ratio): medians over `repeats` passes over every frame,
+    each pass in alternating blocks, the ratio taken within each pass.
 
     An end-to-end block ends only when the encoder thread has written its frames, so its
-    time is the whole cost of those frames and none of it spills into a bare block.
+    time is the whole cost of those frames and none of it spills into a bare block. The
+    ratio is the median of the passes' own ratios, so a burst of load on a shared machine
+    that falls into one pass does not pair one pass's bare time with another's.
     """
+    import numpy as np
+
     with RecordingRenderer(recording, options) as renderer, \
             tempfile.TemporaryDirectory() as tmp:
         n = len(renderer)
         for i in range(min(n, 5)):  # warm up the GL context and caches
             renderer.frame(i)
-        best_bare = best_e2e = 0.0
+        passes = []
         for _ in range(repeats):
             bare = e2e = 0.0
             with VideoWriter(Path(tmp) / "bench.mp4", options.width, options.height,
@@ -83,31 +88,32 @@ def measure(recording: Recording, options: VideoOptions, codec: str,
                         writer.write(renderer.frame(i))
                     writer.flush()
                     e2e += time.perf_counter() - began
-            best_bare, best_e2e = max(best_bare, n / bare), max(best_e2e, n / e2e)
-    return best_bare, best_e2e
+            passes.append((n / bare, n / e2e, bare / e2e))
+    bare_fps, e2e_fps, ratio = (float(np.median(column)) for column in zip(*passes, strict=True))
+    return bare_fps, e2e_fps, ratio
 
 
 def print_bench_render(quick: bool = False) -> None:
     """Print one row per size x preset x codec: bare fps, end-to-end fps, their ratio."""
-    seconds, repeats = (2.0, 1) if quick else (6.0, 2)
+    seconds, repeats = (2.0, 1) if quick else (6.0, 3)
     recording = bench_recording(seconds)
     codecs = ("mp4v", "h264") if has_h264() else ("mp4v",)
     print(f"render bench: {len(recording.frames)} frames of {TASK} (physics, tdrl), "
-          f"best of {repeats}; targets: fast 320x240 end to end >= {TARGET_FPS:.0f} fps, "
-          f"end to end >= {TARGET_RATIO:.0%} of bare")
+          f"median of {repeats} passes; targets: fast 320x240 end to end >= "
+          f"{TARGET_FPS:.0f} fps, end to end >= {TARGET_RATIO:.0%} of bare")
     print(f"{'size':>8} {'preset':>7} {'codec':>5} {'bare fps':>9} {'e2e fps':>8} "
           f"{'e2e/bare':>8}  targets")
     for width, height in SIZES:
         for preset in PRESETS:
             options = VideoOptions(width=width, height=height, preset=preset)
             for codec in codecs:
-                bare, e2e = measure(recording, options, codec, repeats)
+                bare, e2e, ratio = measure(recording, options, codec, repeats)
                 print(f"{width}x{height:<4} {preset:>7} {codec:>5} {bare:9.0f} {e2e:8.0f} "
-                      f"{e2e / bare:8.2f}  {_verdict(width, preset, e2e, bare)}")
+                      f"{ratio:8.2f}  {_verdict(width, preset, e2e, ratio)}")
 
 
-def _verdict(width: int, preset: str, e2e: float, bare: float) -> str:
-    ok = e2e / bare >= TARGET_RATIO
+def _verdict(width: int, preset: str, e2e: float, ratio: float) -> str:
+    ok = ratio >= TARGET_RATIO
     if width == SIZES[0][0] and preset == "fast":
         ok = ok and e2e >= TARGET_FPS
     return "met" if ok else "MISSED"

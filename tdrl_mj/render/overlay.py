@@ -6,11 +6,12 @@ part of the model, so they cannot touch the physics), computed from the frame's 
 * every subgoal instance in line of sight from the cell the robot is in is a disc on the
   floor coloured by its type, with a line of sight ray from the ``sensor`` site to it
   (instances out of sight are not drawn: every geom is one more draw call, and 30 dim dots
-  would cost a sixth of a frame). The visible set is the agent's observation: the grid's
-  exact cell-centre visibility, which the physics sensor matches at every settled state
-  (tests/test_agreement.py). Tabulated once per layout, it costs a lookup per frame where
-  casting rays from the moving sensor would cost ~80 µs, and it does not flicker while the
-  robot passes a corner;
+  would cost a sixth of a frame). A disc is a flat ellipsoid: on llvmpipe ~5 µs, where a
+  cylinder (side and two caps) costs ~11 µs. The visible set is the agent's observation:
+  the grid's exact cell-centre visibility, which the physics sensor matches at every
+  settled state (tests/test_agreement.py). Tabulated once per layout, it costs a lookup
+  per frame where casting rays from the moving sensor would cost ~80 µs, and it does not
+  flicker while the robot passes a corner;
 * the current target subgoal gets a white tile under its cell (drawn even when out of
   sight: the agent remembers it);
 * the 16 rangefinder rays, from their sites to the wall they hit. Opposite rangefinders of
@@ -21,8 +22,8 @@ part of the model, so they cannot touch the physics), computed from the frame's 
 Lines are ``mjGEOM_LINE`` (their width is in pixels, so they stay visible at 320x240 where
 a 1 cm capsule would be under a pixel); no overlay casts a shadow, so the pretty preset's
 shadow pass does not pay for them. Cost: on llvmpipe each extra geom is one more draw call
-(~12 µs), so the overlays draw only what carries information — about 17 + 2 x (instances
-in sight) geoms a frame.
+(a line ~6 µs, a disc ~5 µs, the tile ~13 µs), so the overlays draw only what carries
+information — 9 + 2 x (instances in sight) geoms a frame.
 """
 
 from __future__ import annotations
@@ -222,11 +223,11 @@ class OverlayPainter:
             slots.init(k, mujoco.mjtGeom.mjGEOM_BOX, np.array([h, h, 0.001]),
                        np.array([x, y, 0.001]), self._target_rgba, emission=0.6)
             k += 1
-        radius = self.style.disc_radius * self.cell_size  # mjv_initGeom takes model sizes:
-        for i in seen:  # a cylinder is (radius, half-height)
+        radius = self.style.disc_radius * self.cell_size
+        for i in seen:  # a disc: a flat ellipsoid, one mesh (a cylinder is side and two caps)
             x, y = self.sensor.points_xy[i]
-            slots.init(k, mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([radius, 0.002, 0.0]),
-                       np.array([x, y, 0.003]), self._colours[i], emission=0.4)
+            slots.init(k, mujoco.mjtGeom.mjGEOM_ELLIPSOID, np.array([radius, radius, 0.002]),
+                       np.array([x, y, 0.003]), self._colours[i], emission=0.7)
             k += 1
         for _ in seen:
             slots.init_line(k, self._ray_rgba)

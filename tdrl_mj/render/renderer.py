@@ -21,6 +21,8 @@ OVERLAY_STACKS = 2
 """`vis.quality.numstacks` of a renderer's own model (see `SceneRenderer`)."""
 OVERLAY_SLICES = 8
 """`vis.quality.numslices` of a renderer's own model: the overlay discs are octagons."""
+# (numstacks/numslices only shape the built-in round meshes; every model geom here is a box
+# or the floor plane, so only the overlay discs change.)
 GL_RGBA = 0x1908
 """OpenGL's RGBA pixel format (`mjrContext.readPixelFormat`; MuJoCo's default is RGB)."""
 HELD_FINGERS = 0.026
@@ -62,10 +64,10 @@ class SceneRenderer:
         model = self.physics.model
         if owned:  # nothing steps this model: let mj_forward evaluate the rangefinders too
             model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-            # The scene has no round geoms; the overlay discs are cylinders, whose default
-            # 16 stacks make ~2,700 lit triangles each (~100 µs on llvmpipe) for a flat disc,
-            # and whose default 28 slices still cost ~15 µs a disc where 8 cost ~9 µs (a
-            # disc is 5-10 pixels across: an octagon looks the same).
+            # The scene has no round geoms; the overlay discs are flat ellipsoids, whose
+            # default 16 stacks x 28 slices make hundreds of lit triangles for a disc 5-10
+            # pixels across (~100 µs a disc on llvmpipe at 16 stacks). 2 x 8 is an octagon,
+            # which looks the same at that size, for ~5 µs.
             model.vis.quality.numstacks = OVERLAY_STACKS
             model.vis.quality.numslices = OVERLAY_SLICES
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
