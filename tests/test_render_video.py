@@ -349,3 +349,23 @@ def test_render_bench_measures_both_sides_per_pass(three_seconds):
     assert _verdict(320, "fast", 200.0, 0.71) == "met"
     assert _verdict(320, "fast", 140.0, 0.9) == "MISSED"  # the frame-rate floor
     assert _verdict(640, "pretty", 50.0, 0.69) == "MISSED"
+
+
+@pytest.mark.skipif(not has_h264(), reason="imageio-ffmpeg not installed")
+def test_a_failing_ffmpeg_is_a_render_error(tmp_path, monkeypatch):
+    """An encoder that dies (here: a binary that exits at once) is reported as RenderError
+    naming ffmpeg, when a frame is written or at the latest when the file is closed, and
+    no file is left under the final name."""
+    import imageio_ffmpeg
+
+    from tdrl_mj.render.gl import RenderError
+
+    monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", lambda: "false")
+    frame = np.zeros((SMALL["height"], SMALL["width"], 3), np.uint8)
+    target = tmp_path / "dead.mp4"
+    with (pytest.raises(RenderError, match="ffmpeg"),
+          VideoWriter(target, SMALL["width"], SMALL["height"], 30, "h264") as writer):
+        for _ in range(200):
+            writer.write(frame)
+        writer.flush()
+    assert not target.exists()

@@ -11,7 +11,8 @@ same process and on the same frames:
   here). The two read the same framebuffer differently: the bare render goes through
   `mujoco.Renderer.render` (RGB read-back, then a flipping copy), a video frame through
   `SceneRenderer.video_frame` (RGBA read-back, flipped by a view, converted once on the
-  encoder thread) — pixel for pixel the same frame (tests/test_render_video.py).
+  encoder thread) — pixel for pixel the same frame (tests/test_render_video.py). Its time
+  runs until the video file is closed, so every frame's encoding is in it.
 
 Targets (CPU llvmpipe): end to end >= 150 frames/s at 320x240 with the fast preset, and
 >= 70 % of the bare render with either preset.
@@ -50,20 +51,18 @@ def bench_recording(seconds: float) -> Recording:
     return recorder.recording
 
 
-BLOCK = 10
-"""Frames per timed block. Bare and end-to-end blocks alternate, so both see the same
-machine load (a shared CI runner's load changes within seconds)."""
-
-
 def measure(recording: Recording, options: VideoOptions, codec: str,
             repeats: int) -> tuple[float, float, float]:
-    """(bare fps, end-to-end fps, ratio): medians over `repeats` passes over every frame,
-    each pass in alternating blocks, the ratio taken within each pass.
+    """(bare fps, end-to-end fps, ratio): medians over `repeats` passes; each pass renders
+    every frame bare and makes the whole video end to end, in alternating order, and the
+    ratio is taken within each pass.
 
-    An end-to-end block ends only when the encoder thread has written its frames, so its
-    time is the whole cost of those frames and none of it spills into a bare block. The
-    ratio is the median of the passes' own ratios, so a burst of load on a shared machine
-    that falls into one pass does not pair one pass's bare time with another's.
+    The end-to-end time runs from the first frame to `VideoWriter.close` returning, so it
+    holds every frame's encoding (ffmpeg reads a few frames ahead of its encoder, so a
+    video cut into timed blocks would leave some of its encoding to whatever is timed
+    next); only opening the writer is left out. Alternating the order and taking the
+    median of the passes' own ratios keeps a burst of load on a shared machine from
+    falling on one side only.
     """
     import numpy as np
 
@@ -72,30 +71,38 @@ def measure(recording: Recording, options: VideoOptions, codec: str,
         n = len(renderer)
         for i in range(min(n, 5)):  # warm up the GL context and caches
             renderer.frame(i)
+
+        def bare() -> float:
+            began = time.perf_counter()
+            for i in range(n):
+                renderer.bare(i)
+            return time.perf_counter() - began
+
+        def end_to_end() -> float:
+            writer = VideoWriter(Path(tmp) / "bench.mp4", options.width, options.height,
+                                 recording.fps, codec)
+            began = time.perf_counter()
+            with writer:
+                for i in range(n):
+                    writer.write(renderer.frame(i))
+            return time.perf_counter() - began
+
         passes = []
-        for _ in range(repeats):
-            bare = e2e = 0.0
-            with VideoWriter(Path(tmp) / "bench.mp4", options.width, options.height,
-                             recording.fps, codec) as writer:
-                for lo in range(0, n, BLOCK):
-                    frames = range(lo, min(n, lo + BLOCK))
-                    began = time.perf_counter()
-                    for i in frames:
-                        renderer.bare(i)
-                    bare += time.perf_counter() - began
-                    began = time.perf_counter()
-                    for i in frames:
-                        writer.write(renderer.frame(i))
-                    writer.flush()
-                    e2e += time.perf_counter() - began
-            passes.append((n / bare, n / e2e, bare / e2e))
+        for k in range(repeats):
+            if k % 2:
+                e2e_s = end_to_end()
+                bare_s = bare()
+            else:
+                bare_s = bare()
+                e2e_s = end_to_end()
+            passes.append((n / bare_s, n / e2e_s, bare_s / e2e_s))
     bare_fps, e2e_fps, ratio = (float(np.median(column)) for column in zip(*passes, strict=True))
     return bare_fps, e2e_fps, ratio
 
 
 def print_bench_render(quick: bool = False) -> None:
     """Print one row per size x preset x codec: bare fps, end-to-end fps, their ratio."""
-    seconds, repeats = (2.0, 1) if quick else (6.0, 3)
+    seconds, repeats = (2.0, 1) if quick else (6.0, 5)
     recording = bench_recording(seconds)
     codecs = ("mp4v", "h264") if has_h264() else ("mp4v",)
     print(f"render bench: {len(recording.frames)} frames of {TASK} (physics, tdrl), "

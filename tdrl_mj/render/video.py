@@ -13,8 +13,9 @@ Training hook (`tdrl-mj run --video-every N`): the sweep sends each worker a sma
 per episode, which renders the filmed episodes once the run's record is made.
 `record_task_video` is the `tdrl-mj video` command's job (train N episodes, film the next).
 
-Cost: the writer encodes on a thread; the overlays add ~17 + 2 x (instances in sight)
-draw calls. `tdrl-mj bench render` prints frames/s end to end beside the bare render.
+Cost: the writer encodes on a thread (H.264: in an ffmpeg process at a lower priority);
+the overlays add 9 + 2 x (instances in sight) draw calls. `tdrl-mj bench render` prints
+frames/s end to end beside the bare render.
 """
 
 from __future__ import annotations
@@ -85,6 +86,18 @@ class VideoOptions:
 
 
 # --------------------------------------------------------------------------- encoding
+ENCODER_NICENESS = 10
+"""How much lower the ffmpeg encoder runs than the renderer (Unix nice increment)."""
+
+
+def _lower_priority(pid: int) -> None:
+    """Raise a child process's nice value by `ENCODER_NICENESS` (where the OS has nice)."""
+    if hasattr(os, "setpriority"):
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, pid,
+                           os.getpriority(os.PRIO_PROCESS, pid) + ENCODER_NICENESS)
+
+
 def has_h264() -> bool:
     """Whether imageio-ffmpeg (and so an H.264 encoder) is installed."""
     return importlib.util.find_spec("imageio_ffmpeg") is not None
@@ -143,22 +156,55 @@ class VideoWriter:
                               "backend present?); pip install imageio-ffmpeg for H.264")
 
     def _open_ffmpeg(self, fps: float) -> None:
-        """x264 'ultrafast' (a 320x240 frame in about half a millisecond). Frames are sent
-        as yuv420p, converted here by OpenCV (BT.601 limited range, what ffmpeg assumes for
-        yuv420p): half the bytes through the pipe and no conversion inside ffmpeg. One x264
-        thread: the renderer keeps the cores busy, and x264's frame threads cost ~10 % more
-        CPU per frame for the same stream (one thread still encodes 640x480 several times
-        faster than it renders)."""
+        """x264 'ultrafast', 'zerolatency' (a 320x240 frame in ~0.3 ms; zerolatency drops
+        x264's frame-level machinery, not its choices: the same file) in imageio-ffmpeg's
+        ffmpeg binary, fed raw yuv420p frames on a pipe. Frames are converted here by OpenCV
+        (BT.601 limited range, what ffmpeg assumes for yuv420p): half the bytes through the
+        pipe and no conversion inside ffmpeg. One x264 thread: the renderer keeps the cores
+        busy, and x264's frame threads cost ~10 % more CPU per frame for the same stream (one
+        thread still encodes 640x480 several times faster than it renders). The encoder is
+        background work: its process runs at a lower priority (`ENCODER_NICENESS`), so that
+        on a small machine it takes the cycles the renderer leaves idle rather than slowing
+        the frame being rendered (measured at 320x240: about 3 % more frames per second)."""
+        import subprocess
+
         import imageio_ffmpeg
 
         if self.size[0] % 2 or self.size[1] % 2:
             raise ValueError(f"H.264 needs an even video size, got {self.size[0]}x{self.size[1]}")
-        self._ffmpeg = imageio_ffmpeg.write_frames(
-            str(self._tmp), self.size, fps=fps, codec="libx264", quality=None,
-            pix_fmt_in="yuv420p", macro_block_size=2, ffmpeg_log_level="error",
-            output_params=["-preset", "ultrafast", "-crf", "23", "-threads", "1",
-                           "-movflags", "+faststart"])
-        self._ffmpeg.send(None)
+        command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error",
+                   "-nostdin", "-y", "-f", "rawvideo", "-pix_fmt", "yuv420p",
+                   "-s", f"{self.size[0]}x{self.size[1]}", "-r", f"{fps:.6g}", "-i", "-",
+                   "-an", "-c:v", "libx264", "-preset", "ultrafast", "-tune", "zerolatency",
+                   "-crf", "23", "-threads", "1", "-pix_fmt", "yuv420p", "-movflags", "+faststart",
+                   "-f", "mp4", str(self._tmp)]
+        self._ffmpeg = subprocess.Popen(command, stdin=subprocess.PIPE,
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _lower_priority(self._ffmpeg.pid)
+
+    def _send(self, yuv: np.ndarray) -> None:
+        """One I420 frame to ffmpeg (the buffer itself, no copy)."""
+        try:
+            self._ffmpeg.stdin.write(memoryview(yuv).cast("B"))
+        except BrokenPipeError:
+            raise RenderError(f"ffmpeg stopped: {self._ffmpeg_error()}") from None
+
+    def _ffmpeg_error(self) -> str:
+        self._ffmpeg.wait()
+        return (self._ffmpeg.stderr.read().decode(errors="replace").strip()
+                or f"exit code {self._ffmpeg.returncode}")
+
+    def _close_ffmpeg(self) -> None:
+        """End the stream and wait for ffmpeg to finish the file; raise if it failed."""
+        process, self._ffmpeg = self._ffmpeg, None
+        with contextlib.suppress(BrokenPipeError):
+            process.stdin.close()
+        process.wait()
+        error = process.stderr.read().decode(errors="replace").strip()
+        process.stderr.close()
+        if process.returncode != 0:
+            raise RenderError(f"ffmpeg failed writing {self.path}: "
+                              f"{error or f'exit code {process.returncode}'}")
 
     def _encode(self, rgb: np.ndarray) -> None:
         import cv2
@@ -168,7 +214,7 @@ class VideoWriter:
             if self._ffmpeg is None:
                 self._cv.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
             else:
-                self._ffmpeg.send(cv2.cvtColor(rgb, cv2.COLOR_RGB2YUV_I420))
+                self._send(cv2.cvtColor(rgb, cv2.COLOR_RGB2YUV_I420))
         elif self._ffmpeg is None:
             # convert, then flip (the same pixels either way: BGR is per pixel)
             bgr = cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR, dst=self._scratch("bgr", rgba, 3))
@@ -177,7 +223,7 @@ class VideoWriter:
             # flip, then convert: OpenCV's I420 takes each 2x2 block's chroma from one of
             # its rows, so converting first would give another video
             flipped = cv2.flip(rgba, 0, dst=self._scratch("rgba", rgba, 4))
-            self._ffmpeg.send(cv2.cvtColor(flipped, cv2.COLOR_RGBA2YUV_I420,
+            self._send(cv2.cvtColor(flipped, cv2.COLOR_RGBA2YUV_I420,
                                            dst=self._scratch("yuv", rgba, 0)))
 
     def _scratch(self, name: str, like: np.ndarray, channels: int) -> np.ndarray:
@@ -227,8 +273,7 @@ class VideoWriter:
             self._thread.join()
         if self._ffmpeg is not None:
             with contextlib.suppress(Exception) if not keep else contextlib.nullcontext():
-                self._ffmpeg.close()
-            self._ffmpeg = None
+                self._close_ffmpeg()
         if self._cv is not None:
             self._cv.release()
             self._cv = None
