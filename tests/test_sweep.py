@@ -316,3 +316,18 @@ def test_a_prior_path_resumes_under_another_spelling(tmp_path: Path, monkeypatch
     other = replace(SMALL, agent_kwargs={"ql": {"priors": "elsewhere"}})
     with pytest.raises(SweepConfigError, match="differ"):
         SweepStore.open(tmp_path / "s", other)
+
+
+def test_resuming_with_fewer_methods_keeps_the_others_settings(tmp_path: Path) -> None:
+    """Reopening a two-method sweep for one of its methods leaves the other method's agent
+    options in the manifest, so a later resume with the other method's default options is
+    still refused (it would mix two experiments)."""
+    (tmp_path / "priors").mkdir()
+    both = replace(SMALL, methods=("ql", "tdrl"),
+                   agent_kwargs={"tdrl": {"priors": str(tmp_path / "priors")}})
+    SweepStore.open(tmp_path / "s", both)
+    SweepStore.open(tmp_path / "s", replace(SMALL, methods=("ql",)))
+    manifest = json.loads((tmp_path / "s" / "manifest.json").read_text())
+    assert manifest["config"]["agent_kwargs"] == {"tdrl": {"priors": str(tmp_path / "priors")}}
+    with pytest.raises(SweepConfigError, match=r"agent_kwargs\[tdrl\]"):
+        SweepStore.open(tmp_path / "s", replace(SMALL, methods=("ql", "tdrl")))

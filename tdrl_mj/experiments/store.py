@@ -92,6 +92,18 @@ def config_conflicts(old: SweepConfig, new: SweepConfig) -> list[str]:
     return keys
 
 
+def _respelled(old: SweepConfig, new: SweepConfig) -> SweepConfig:
+    """`old` in `new`'s spelling (no conflicts left, see `config_conflicts`): `new`'s common
+    settings, and `new`'s agent options for the methods both sweeps have; the options of
+    methods `new` does not name stay as `old` has them."""
+    kwargs = dict(old.agent_kwargs)
+    for method in set(old.methods) & set(new.methods):
+        kwargs.pop(method, None)
+        if new.kwargs_for(method):
+            kwargs[method] = new.kwargs_for(method)
+    return replace(new, methods=old.methods, agent_kwargs=kwargs)
+
+
 PATH_KWARGS = ("priors",)
 """Agent options that name a directory: equal when they name the same one, so a sweep
 written with an absolute path resumes from a relative spelling and vice versa."""
@@ -185,12 +197,12 @@ class SweepStore:
                 raise SweepConfigError(
                     f"{root} holds a sweep with other settings ({', '.join(differ)} differ); "
                     "use another --out, or repeat that sweep's settings to resume it")
-            if old.to_dict() != replace(config, methods=old.methods).to_dict() and \
-                    set(config.methods) <= set(old.methods):
+            respelled = _respelled(old, config)
+            if respelled.to_dict() != old.to_dict():
                 # Only a path's spelling differs: keep the caller's (e.g. relative) form.
-                manifest["config"] = replace(config, methods=old.methods).to_dict()
+                manifest["config"] = respelled.to_dict()
                 atomic_write_json(path, manifest)
-                old = SweepConfig.from_dict(manifest["config"])
+                old = respelled
             added = [m for m in config.methods if m not in old.methods]
             if added:  # a new method joins the same paired sweep
                 merged = dict(old.agent_kwargs)
