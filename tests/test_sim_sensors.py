@@ -53,17 +53,22 @@ def test_fast_observation_equals_reference_everywhere(name, native):
 
 @pytest.mark.parametrize("offset", [1e-4, 3e-3, 0.08])
 def test_fast_visible_equals_reference_off_centre(offset):
-    """Off-centre robots exercise the grazes: rays through lattice corners clip them."""
+    """Off-centre robots exercise the grazes: rays through lattice corners clip them. Both
+    fast paths, Python (`observe`) and compiled (`NativeSensor.observe`, which runs its own
+    `mj_kinematics`), against the reference."""
     world = _world("M10")
-    physics, sensor = world.physics, world._sensor
+    physics, sensor, compiled = world.physics, world._sensor, world._native_sensor
     rng = np.random.default_rng(7)
     q = physics.ids.base_q
     for cell in world.layout.free_cells:
         world.reset(cell)
         physics.data.qpos[q:q + 2] += rng.uniform(-offset, offset, size=2)
         mujoco.mj_kinematics(physics.model, physics.data)
+        want = sensor.visible(physics.data)
         fast, _ = sensor.observe(physics.data)
-        assert (fast == sensor.visible(physics.data)).all(), (cell, offset)
+        assert (fast == want).all(), (cell, offset)
+        if compiled is not None:
+            assert (compiled.observe()[0] == want).all(), (cell, offset, "compiled")
 
 
 def test_all_wall_chords_equal_following_the_ray():
@@ -226,3 +231,18 @@ def test_bench_replay_limit_reproduces_the_primitives_bitwise() -> None:
     rate, steps = bench._replayed_step_rate(world, np.array([int(a) for a in plan]))
     assert rate > 0 and steps > len(plan)
     assert primitives._mj_step is mujoco.mj_step
+
+
+def test_a_mujoco_error_while_sensing_is_a_simulation_error(monkeypatch):
+    """The Python sensing path reports a MuJoCo error as the compiled one does."""
+    from tdrl_mj.sim import world as world_module
+
+    world = _world("M1", native=False)
+
+    def failing(*_):
+        raise mujoco.FatalError("mj_kinematics: something broke\n  details")
+
+    monkeypatch.setattr(world_module.mujoco, "mj_kinematics", failing)
+    with pytest.raises(SimulationError, match=r"^MuJoCo error: mj_kinematics: something broke "
+                                               r"details \(the data"):
+        world.features()

@@ -28,12 +28,12 @@ information — 9 + 2 x (instances in sight) geoms a frame.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim.mjcf import cell_of_xy
 from tdrl_mj.sim.sensors import SubgoalSensor
 from tdrl_mj.world.geometry import cell_centers, visibility_matrix
 from tdrl_mj.world.layout import Cell, Layout
@@ -163,9 +163,8 @@ class OverlayPainter:
 
     def visible(self, data: mujoco.MjData) -> np.ndarray:
         """Mask over `subgoals`: in sight from the cell holding the sensor site."""
-        x, y = data.site_xpos[self.sensor.site_id, :2].tolist()  # Python floats: per
-        row = self.rows - 1 - math.floor(y / self.cell_size)  # frame, numpy scalars cost
-        col = math.floor(x / self.cell_size)  # more than the lookup itself
+        x, y = data.site_xpos[self.sensor.site_id, :2].tolist()  # Python floats: per frame,
+        row, col = cell_of_xy(x, y, self.rows, self.cell_size)  # numpy scalars cost more
         return self._visible[min(max(row, 0), self.rows - 1), min(max(col, 0), self.cols - 1)]
 
     @staticmethod

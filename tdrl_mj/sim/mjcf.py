@@ -151,6 +151,12 @@ def cell_center_xy(cell: Cell, rows: int, cell_size: float) -> tuple[float, floa
     return (cell[1] + 0.5) * cell_size, (rows - cell[0] - 0.5) * cell_size
 
 
+def cell_of_xy(x: float, y: float, rows: int, cell_size: float) -> Cell:
+    """The cell containing world point (x, y), i.e. the one whose centre is nearest (the
+    inverse of `cell_center_xy`; `math.floor` on Python floats, as it runs per primitive)."""
+    return rows - 1 - math.floor(y / cell_size), math.floor(x / cell_size)
+
+
 def box_geometry(box: Box, rows: int, cell_size: float) -> tuple[tuple[float, float],
                                                                  tuple[float, float]]:
     """Centre (x, y) and half extents (hx, hy) of a wall box: faces exactly on cell lines."""

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.mjcf import WALL_GROUP, SimConfig, build_model, cell_center_xy
+from tdrl_mj.sim.mjcf import WALL_GROUP, SimConfig, build_model, cell_center_xy, cell_of_xy
 from tdrl_mj.world.layout import Cell, Layout
 
 ROBOT_ACTUATORS = ("base_x", "base_y", "lift", "finger_left", "finger_right")
@@ -29,7 +29,15 @@ ROBOT_ACTUATORS = ("base_x", "base_y", "lift", "finger_left", "finger_right")
 
 class SimulationError(RuntimeError):
     """The simulation became invalid (non-finite state or a MuJoCo warning such as
-    mjWARN_BADQACC, after which MuJoCo silently resets the data)."""
+    mjWARN_BADQACC, after which MuJoCo silently resets the data), or MuJoCo raised an
+    error inside a step or a sensor (`mujoco_failure`)."""
+
+
+def mujoco_failure(message: str) -> SimulationError:
+    """The `SimulationError` for an error MuJoCo raised (its message on one line): the same
+    on the Python path (`mujoco.FatalError`) and the compiled one."""
+    return SimulationError(f"MuJoCo error: {' '.join(str(message).split())} (the data is no "
+                           "longer valid: reset the task or build a new world)")
 
 
 @dataclass(frozen=True)
@@ -150,8 +158,7 @@ class Physics:
         d.qpos[ids.gold_q:ids.gold_q + 7] = (gx, gy, self.config.gold_half_size, 1, 0, 0, 0)
         mujoco.mj_forward(m, d)
         self.start, self.gold = start, gold
-        self._warnings = self._warning_counts()
-        self._warning_total = int(self._warnings.sum())
+        self._set_warning_baseline(self._warning_counts())
 
     # ----------------------------------------------------------------- queries
     def cell_center(self, cell: Cell) -> tuple[float, float]:
@@ -159,9 +166,8 @@ class Physics:
         return cell_center_xy(cell, self.rows, self.cell_size)
 
     def nearest_cell(self, x: float, y: float) -> Cell:
-        """The cell containing world point (x, y), i.e. the one whose centre is nearest.
-        (`math.floor` on a float is `np.floor` without the numpy call: it runs per primitive.)"""
-        return self.rows - 1 - math.floor(y / self.cell_size), math.floor(x / self.cell_size)
+        """The cell containing world point (x, y), i.e. the one whose centre is nearest."""
+        return cell_of_xy(x, y, self.rows, self.cell_size)
 
     def base_xy(self) -> np.ndarray:
         """World (x, y) of the base centre (a copy)."""
@@ -210,7 +216,12 @@ class Physics:
 
     # ----------------------------------------------------------------- health
     def _warning_counts(self) -> np.ndarray:
-        return np.array(self.data.warning.number, dtype=np.int64)
+        return np.array(self._warning_number, dtype=np.int64)
+
+    def _set_warning_baseline(self, counts: np.ndarray) -> None:
+        """The counters a healthy state may show (`check_health` raises above them)."""
+        self._warnings = counts
+        self._warning_total = int(counts.sum())
 
     def check_health(self, context: str) -> None:
         """Raise `SimulationError` naming `context` if the state is non-finite or MuJoCo has
@@ -257,8 +268,7 @@ class Physics:
         """Return to a captured state; the run then continues bitwise as it did after it."""
         mujoco.mj_copyData(self.data, self.model, state.data)
         self.start, self.gold = state.start, state.gold
-        self._warnings = np.array(state.warnings, dtype=np.int64)
-        self._warning_total = int(self._warnings.sum())
+        self._set_warning_baseline(np.array(state.warnings, dtype=np.int64))
 
 
 def _bind_native(physics: Physics, native: bool | None):

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.physics import Physics, SimulationError
+from tdrl_mj.sim.physics import Physics, mujoco_failure
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
 
@@ -52,7 +52,8 @@ class PrimitiveOutcome:
 
 
 _mj_step = mujoco.mj_step
-"""Bound once: the controller calls it positionally between every batch."""
+"""The step function `_Run` calls between batches, looked up as a module global on every
+batch: `tdrl-mj bench sim` swaps it for a recording one (`bench._replayed_step_rate`)."""
 
 
 class StepRecorder(Protocol):
@@ -73,9 +74,9 @@ class _Run:
     their sim times. The controller acts only between batches, so the states are bitwise
     those of the batched run (``mj_step(nstep=n)`` is n single steps in C).
 
-    `step` runs once per batch, ~5 times a primitive, so it is kept lean: the bound
-    `mj_step` and the batch size are looked up once, and the contact scan only runs when
-    MuJoCo reports contacts.
+    `step` runs once per batch, ~5 times a primitive, so it is kept lean: the model, data
+    and batch size are looked up once, and the contact scan only runs when MuJoCo reports
+    contacts.
     """
 
     def __init__(self, physics: Physics, budget: int,
@@ -151,9 +152,8 @@ def execute(physics: Physics, action: Action | int,
         else:
             grabbed = False
             there, steps, peak = _execute_move(physics, action, compiled, recorder, noise)
-    except mujoco.FatalError as exc:  # what the compiled path raises as SimulationError
-        raise SimulationError(f"MuJoCo error: {' '.join(str(exc).split())} (the data is no "
-                              "longer valid: reset the task or build a new world)") from exc
+    except mujoco.FatalError as exc:  # the compiled path raises the same
+        raise mujoco_failure(str(exc)) from exc
     cell = physics.base_cell()
     if not physics.is_healthy():  # the message is only built for a fault
         physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
@@ -213,7 +213,7 @@ def _drive(physics: Physics, run: _Run, target: tuple[float, float],
 
     The loop body runs once per batch; it reads the base state as Python floats
     (``ndarray.item``) from views taken once, which is what keeps the controller's share of a
-    primitive small. The settle test is `_settled`, unchanged."""
+    primitive small. The settle test is `_settled`."""
     cfg, d, ids = physics.config, physics.data, physics.ids
     q, v, u, a = ids.base_q, ids.base_v, ids.base_u, ids.base_a
     tx, ty = target

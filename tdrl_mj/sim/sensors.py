@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.mjcf import WALL_GROUP
+from tdrl_mj.sim.mjcf import WALL_GROUP, cell_of_xy
 from tdrl_mj.world.geometry import GRAZE_TOLERANCE
 from tdrl_mj.world.subgoals import Subgoal
 
@@ -156,7 +156,7 @@ class SubgoalSensor:
             return out
         self._vec[:, :2] = self.points_xy - origin[:2]
         self._vec[:, 2] = 0.0
-        cast = np.hypot(self._vec[:, 0], self._vec[:, 1]) > _MIN_RAY * self.cell_size
+        cast = np.hypot(self._vec[:, 0], self._vec[:, 1]) > self.min_ray
         idx = np.flatnonzero(cast)
         if len(idx) == 0:
             return out
@@ -172,8 +172,7 @@ class SubgoalSensor:
         chords = self._chords(origin, self._vec[rays], geoms)
         out[rays] = False
         # Only grazed corners (chord within tolerance, rare) need the ray followed further.
-        for i, geom in zip(rays[chords <= GRAZE_TOLERANCE * self.cell_size],
-                           geoms[chords <= GRAZE_TOLERANCE * self.cell_size], strict=True):
+        for i, geom in zip(rays[chords <= self._tol], geoms[chords <= self._tol], strict=True):
             out[i] = self._clear_past(data, origin, self._vec[i], int(geom))
         return out
 
@@ -197,7 +196,7 @@ class SubgoalSensor:
         ox, oy = origin.item(0), origin.item(1)
         short = self._short_rays(ox, oy)
         for i in short:  # never cast a zero-length ray: aim it anywhere, it is visible anyway
-            vec[i, 0] = 1.0
+            vec[i, 0] = 1.0  # (and its result is not read)
         dist, geomid = self._all_dist, self._all_geomid
         mujoco.mj_multiRay(self.model, data, origin, self._flat_vec, self.geomgroup, 1, -1,
                            geomid, dist, None, len(dist), mujoco.mjMAXVAL)
@@ -205,36 +204,30 @@ class SubgoalSensor:
         visible = [True] * n
         points, band = self._points, self._corner_band
         for i, t in enumerate(dist[:n].tolist()):
-            if 0.0 <= t < 1.0:  # a wall before the target (distances in vector lengths)
+            # a wall before the target (distances in vector lengths)
+            if 0.0 <= t < 1.0 and i not in short:
                 px, py = points[i]
                 vx, vy = px - ox, py - oy
                 visible[i] = (_near_corner(ox, oy, vx, vy, t, band[geomid.item(i)])
                               and self._clear_of_all_walls(data, origin, vx, vy))
-        for i in short:
-            visible[i] = True
         return np.array(visible, dtype=bool), ranges
 
     def _short_rays(self, x: float, y: float) -> list[int]:
         """Instances whose ray from (x, y) would be (near) zero length. Only an instance of
         the cell the sensor is in can be within `_MIN_RAY` cells of it, so only those are
         measured."""
-        size = self.cell_size
-        cell = (self._rows - 1 - math.floor(y / size), math.floor(x / size))
-        here = self._at_cell.get(cell)
+        here = self._at_cell.get(cell_of_xy(x, y, self._rows, self.cell_size))
         if not here:
             return []
         points = self._points
         return [i for i in here
-                if math.hypot(points[i][0] - x, points[i][1] - y) <= _MIN_RAY * size]
+                if math.hypot(points[i][0] - x, points[i][1] - y) <= self.min_ray]
 
     def _ring_readings(self, dist: np.ndarray) -> np.ndarray:
         """Distances cast from the sensor site → rangefinder readings from the ring sites."""
         if self.ring is None:
             return dist[:0].copy()
-        ranges = dist - self.ring.radius
-        if ranges.min() < -self.ring.radius:  # a miss (-1 from mj_multiRay): as the sensor
-            ranges[dist < 0.0] = -1.0
-        return ranges
+        return np.where(dist < 0.0, -1.0, dist - self.ring.radius)  # a miss: -1, as the sensor
 
     def _clear_of_all_walls(self, data: mujoco.MjData, origin: np.ndarray, vx: float,
                             vy: float) -> bool:

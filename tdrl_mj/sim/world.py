@@ -8,10 +8,10 @@ primitive), and the feature vector assembled in plain floats (`_FeatureTables`).
 Observations are computed lazily once per primitive.
 
 `reference_observation` keeps the slow, obvious path beside it — `mj_forward` with the MJCF
-rangefinders, `SubgoalSensor.visible` and the shared `feature_vector` of the grid model — and
+rangefinders, `SubgoalSensor.visible` and the shared `feature_vector` — and
 `tests/test_sim_sensors.py` checks that both agree.
 
-Nothing here consults the grid model; `tests/test_agreement.py` checks that both agree.
+Nothing here consults the grid model; `tests/test_agreement.py` checks that the two agree.
 """
 
 from __future__ import annotations
@@ -23,12 +23,13 @@ import numpy as np
 
 from tdrl_mj.sim.mjcf import SimConfig
 from tdrl_mj.sim.native import NativeSensor
-from tdrl_mj.sim.physics import Physics, SimulationError
+from tdrl_mj.sim.physics import Physics, SimulationError, mujoco_failure
 from tdrl_mj.sim.primitives import PrimitiveOutcome, StepRecorder, execute
 from tdrl_mj.sim.sensors import SubgoalSensor, range_ring
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, feature_vector, max_distance
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS as NUM_RAYS
+from tdrl_mj.world.geometry import bearing
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.subgoals import Subgoal, extract_subgoals
 
@@ -82,10 +83,9 @@ class PhysicsWorld:
         self._native_sensor = (None if self.physics.native is None else
                                NativeSensor(self.physics.native.lib, self._sensor,
                                             self.physics))
-        self._tables = _FeatureTables(self.subgoals, self.feature_layout,
-                                      self._sensor.points_xy / self.config.cell_size,
-                                      max_distance(layout.shape))
         self._placeholder = max_distance(layout.shape)
+        self._tables = _FeatureTables(self.subgoals, self.feature_layout,
+                                      self.subgoal_points(), self._placeholder)
         start = layout.start if layout.start is not None else self.physics.start
         self.physics.set_task(start, layout.gold)
         self._invalidate()
@@ -141,8 +141,11 @@ class PhysicsWorld:
                 self._visible_mask, self._ranges = self._native_sensor.observe()
                 return
             physics = self.physics
-            mujoco.mj_kinematics(physics.model, physics.data)
-            self._visible_mask, self._ranges = self._sensor.observe(physics.data)
+            try:
+                mujoco.mj_kinematics(physics.model, physics.data)
+                self._visible_mask, self._ranges = self._sensor.observe(physics.data)
+            except mujoco.FatalError as exc:  # the compiled path raises the same
+                raise mujoco_failure(str(exc)) from exc
 
     def visible_mask(self) -> np.ndarray:
         if self._visible_mask is None:
@@ -200,8 +203,9 @@ class PhysicsWorld:
     def reference_observation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(visible mask, features, scan) of the current state by the slow, obvious path:
         one `mj_forward` with the MJCF rangefinders on, `SubgoalSensor.visible` and the
-        grid model's own `feature_vector`. Noise-free; the tests compare the fast path
-        (`visible_mask`, `features`, `scan`) with it. Leaves the physics state unchanged."""
+        shared `feature_vector` (tdrl_mj.world.features). Noise-free; the tests compare the
+        fast path (`visible_mask`, `features`, `scan`) with it. Leaves the physics state
+        unchanged."""
         sensordata = self.physics.sensordata()
         mask = self._sensor.visible(self.physics.data)
         points = self.subgoal_points()
@@ -220,15 +224,15 @@ class PhysicsWorld:
 
 
 class _FeatureTables:
-    """`feature_vector` (tdrl_mj.world.features, the grid model's reference) for one task's
+    """`feature_vector` (tdrl_mj.world.features, the shared reference) for one task's
     instances, in plain Python floats.
 
     Per-task tables — each slotted instance's index, slot group, id and point — make one
     observation a loop over the visible instances: (distance, id) sorted per group (the
     reference's order, ties by instance id) and each group's nearest `count` written into a
-    copy of the placeholder list. With a few dozen instances this beats the numpy version it
-    replaced (lexsort and fancy indexing) about threefold; `tests/test_sim_sensors.py`
-    checks it equals `feature_vector`.
+    copy of the placeholder list. With a few dozen instances, plain floats beat a numpy
+    assembly (lexsort and fancy indexing) about threefold; `tests/test_sim_sensors.py`
+    checks it equals `feature_vector` bitwise.
     """
 
     def __init__(self, subgoals: tuple[Subgoal, ...], layout: FeatureLayout,
@@ -256,5 +260,5 @@ class _FeatureTables:
             seen_of_type.sort()
             for slot, (dist, _, dx, dy) in enumerate(seen_of_type[:count]):
                 out[first + 2 * slot] = dist
-                out[first + 2 * slot + 1] = math.atan2(dy, dx)  # (0, 0) gives 0, as `bearing`
+                out[first + 2 * slot + 1] = bearing(dx, dy)
         return np.array(out, dtype=np.float32)

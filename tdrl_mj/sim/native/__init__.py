@@ -255,11 +255,9 @@ class NativeController:
 
 def raise_mujoco_error(lib: ctypes.CDLL) -> None:
     """A MuJoCo error inside a compiled call, as the Python path reports one."""
-    from tdrl_mj.sim.physics import SimulationError
+    from tdrl_mj.sim.physics import mujoco_failure
 
-    message = " ".join(lib.tdrl_last_error().decode(errors="replace").split())
-    raise SimulationError(f"MuJoCo error: {message} (the data is no longer valid: reset the "
-                          "task or build a new world)")
+    raise mujoco_failure(lib.tdrl_last_error().decode(errors="replace"))
 
 
 class NativeSensor:
