@@ -28,6 +28,22 @@ def test_check_env_with_render(env_id):
     env.close()
 
 
+def test_physics_render_draws_the_physics_state():
+    """`env.render()` on the physics backend draws the physics state itself, not the grid
+    pose of the robot's cell: here the base is put a third of a cell east of its centre
+    (as an interrupted move would leave it)."""
+    env = ForagingEnv("physics", layout=generate("M1", 0), render_mode="rgb_array")
+    env.reset(seed=0)
+    physics = env.world.physics
+    physics.data.qpos[physics.ids.base_q] += physics.cell_size / 3
+    frame = env.render()
+    scene = env._renderer
+    np.testing.assert_array_equal(frame, scene.render_qpos(physics.data.qpos))
+    grid_pose = scene.render_qpos(scene.grid_qpos(env.world.cell, env.world.layout.gold))
+    assert np.abs(frame.astype(int) - grid_pose).sum() > 0, "the off-centre base is not drawn"
+    env.close()
+
+
 @pytest.mark.parametrize("env_id", IDS)
 def test_reward_terms_sum_and_termination(env_id):
     layout = generate("M1", 0)

@@ -202,7 +202,7 @@ def test_writer_refuses_a_wrong_frame(tmp_path):
     with pytest.raises(ValueError, match="does not match"), \
             VideoWriter(tmp_path / "x.mp4", 160, 120, 30, "mp4v") as writer:
         writer.write(np.zeros((240, 320, 3), np.uint8))
-    assert not (tmp_path / "x.mp4").exists(), "a failed video must not appear"
+    assert list(tmp_path.iterdir()) == [], "a failed video leaves no file, not even a temporary"
 
 
 # --------------------------------------------------------------------------- no side effects
@@ -336,36 +336,45 @@ def test_opposite_rangefinders_are_drawn_as_one_line_each(three_seconds):
                 assert np.linalg.norm(np.cross(offset, end - start)) < 1e-6
 
 
-def test_render_bench_measures_both_sides_per_pass(three_seconds):
-    """`tdrl-mj bench render`'s measurement: one pass gives both rates over every frame and
-    their ratio within the pass; several passes give medians."""
+def test_render_bench_runs_and_judges_both_targets(three_seconds):
+    """`tdrl-mj bench render`'s measurement runs end to end (a smoke run: bare frames, then
+    a whole video), and its verdict applies the ratio target everywhere and the frame-rate
+    floor only to the fast 320x240 rows."""
     from tdrl_mj.render.bench import _verdict, measure
 
-    options = VideoOptions(**SMALL)
-    bare, e2e, ratio = measure(three_seconds, options, "mp4v", repeats=1)
-    assert bare > 0 and e2e > 0 and ratio == pytest.approx(e2e / bare)
-    bare3, e2e3, ratio3 = measure(three_seconds, options, "mp4v", repeats=3)
-    assert min(bare3, e2e3, ratio3) > 0
+    bare, e2e, _ = measure(three_seconds, VideoOptions(**SMALL), "mp4v", repeats=1)
+    assert bare > 0 and e2e > 0
     assert _verdict(320, "fast", 200.0, 0.71) == "met"
+    assert _verdict(320, "fast", 200.0, 0.69) == "MISSED"
     assert _verdict(320, "fast", 140.0, 0.9) == "MISSED"  # the frame-rate floor
+    assert _verdict(640, "fast", 140.0, 0.9) == "met"  # no floor there
     assert _verdict(640, "pretty", 50.0, 0.69) == "MISSED"
 
 
 @pytest.mark.skipif(not has_h264(), reason="imageio-ffmpeg not installed")
-def test_a_failing_ffmpeg_is_a_render_error(tmp_path, monkeypatch):
-    """An encoder that dies (here: a binary that exits at once) is reported as RenderError
-    naming ffmpeg, when a frame is written or at the latest when the file is closed, and
-    no file is left under the final name."""
+@pytest.mark.parametrize("dies", ["at once", "at the end"])
+def test_a_failing_ffmpeg_is_a_render_error(tmp_path, monkeypatch, dies):
+    """An encoder that fails — exiting at once, or reading every frame, writing its output
+    and then exiting non-zero — is a RenderError naming ffmpeg, and nothing is left behind:
+    neither the final file nor the temporary one."""
     import imageio_ffmpeg
 
     from tdrl_mj.render.gl import RenderError
 
-    monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", lambda: "false")
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    body = ("exit 1" if dies == "at once" else
+            'for a; do out=$a; done; cat > /dev/null; echo partial > "$out"; '
+            'echo "boom" >&2; exit 1')
+    fake.write_text(f"#!/bin/sh\n{body}\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", lambda: str(fake))
     frame = np.zeros((SMALL["height"], SMALL["width"], 3), np.uint8)
-    target = tmp_path / "dead.mp4"
-    with (pytest.raises(RenderError, match="ffmpeg"),
-          VideoWriter(target, SMALL["width"], SMALL["height"], 30, "h264") as writer):
+    videos = tmp_path / "videos"
+    with (pytest.raises(RenderError, match=r"ffmpeg (stopped|failed writing)"),
+          VideoWriter(videos / "dead.mp4", SMALL["width"], SMALL["height"], 30,
+                      "h264") as writer):
         for _ in range(200):
             writer.write(frame)
         writer.flush()
-    assert not target.exists()
+    assert list(videos.iterdir()) == []

@@ -10,8 +10,8 @@ same process and on the same frames:
   with the overlays and the text strip), then encoded into an mp4 (each codec available
   here). The two read the same framebuffer differently: the bare render goes through
   `mujoco.Renderer.render` (RGB read-back, then a flipping copy), a video frame through
-  `SceneRenderer.video_frame` (RGBA read-back, flipped by a view, converted once on the
-  encoder thread) — pixel for pixel the same frame (tests/test_render_video.py). Its time
+  `SceneRenderer.video_frame` (RGBA read-back, flipped by a view, flipped and converted on
+  the encoder thread) — pixel for pixel the same frame (tests/test_render_video.py). Its time
   runs until the video file is closed, so every frame's encoding is in it.
 
 Targets (CPU llvmpipe): end to end >= 150 frames/s at 320x240 with the fast preset, and

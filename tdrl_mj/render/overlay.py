@@ -23,7 +23,8 @@ Lines are ``mjGEOM_LINE`` (their width is in pixels, so they stay visible at 320
 a 1 cm capsule would be under a pixel); no overlay casts a shadow, so the pretty preset's
 shadow pass does not pay for them. Cost: on llvmpipe each extra geom is one more draw call
 (a line ~6 µs, a disc ~5 µs, the tile ~13 µs), so the overlays draw only what carries
-information — 9 + 2 x (instances in sight) geoms a frame.
+information — 8 + 2 x (instances in sight) geoms a frame, and the tile when there is a
+target.
 """
 
 from __future__ import annotations

@@ -160,6 +160,8 @@ class Recorder:
 
     def before_primitive(self, agent: Any, primitives: int, return_: float) -> None:
         rec = self.recording
+        if primitives and self.full:  # no more frames: nothing left to label
+            return
         key, cell, h = _target_of(agent)
         if primitives == 0:  # the first decision: label the start frame with it
             rec.infos[0] = FrameInfo(self.episode, 0, return_, key, cell, h)

@@ -112,8 +112,8 @@ class SceneRenderer:
         RGBA, so reading them as RGB (`mujoco.Renderer.render`) converts every pixel and
         then flips the rows with a second copy; here the RGBA rows are copied as they are
         and the frame is a view of them: RGB channels, rows flipped by a negative stride.
-        `VideoWriter` converts such a frame to its codec's layout in one pass on its own
-        thread. Pixel for pixel equal to `render_qpos` (tested).
+        `VideoWriter` flips and converts such a frame into its codec's layout on its own
+        thread, from the RGBA rows. Pixel for pixel equal to `render_qpos` (tested).
         """
         self._scratch.qpos[:] = qpos
         mujoco.mj_forward(self.physics.model, self._scratch)
@@ -122,7 +122,6 @@ class SceneRenderer:
 
     def _update(self, data, overlay: Overlay | None) -> None:
         self._renderer.update_scene(data, camera=self.camera, scene_option=self._option)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.preset.shadows)
         if overlay is not None:
             overlay(self._renderer.scene, data)
 
@@ -156,9 +155,11 @@ class SceneRenderer:
     def render_world(self, world) -> np.ndarray:
         """A frame of a `World`'s current state, whichever backend it is."""
         physics = getattr(world, "physics", None)
-        if physics is not None and physics.model is self.physics.model:
+        if physics is None:
+            return self.render_qpos(self.grid_qpos(world.cell, world.layout.gold))
+        if physics.model is self.physics.model:
             return self.render_data(physics.data)
-        return self.render_qpos(self.grid_qpos(world.cell, world.layout.gold))
+        return self.render_qpos(physics.data.qpos)  # its state, in this renderer's own model
 
     def grid_qpos(self, cell, gold) -> np.ndarray:
         """qpos that puts the base on `cell` and the gold on `gold` (the grid's state)."""

@@ -14,8 +14,8 @@ per episode, which renders the filmed episodes once the run's record is made.
 `record_task_video` is the `tdrl-mj video` command's job (train N episodes, film the next).
 
 Cost: the writer encodes on a thread (H.264: in an ffmpeg process at a lower priority);
-the overlays add 9 + 2 x (instances in sight) draw calls. `tdrl-mj bench render` prints
-frames/s end to end beside the bare render.
+the overlays add 8 + 2 x (instances in sight) draw calls, and one for a target.
+`tdrl-mj bench render` prints frames/s end to end beside the bare render.
 """
 
 from __future__ import annotations
@@ -187,35 +187,30 @@ class VideoWriter:
         try:
             self._ffmpeg.stdin.write(memoryview(yuv).cast("B"))
         except BrokenPipeError:
-            raise RenderError(f"ffmpeg stopped: {self._ffmpeg_error()}") from None
+            raise RenderError(f"ffmpeg stopped: {self._end_ffmpeg()}") from None
 
-    def _ffmpeg_error(self) -> str:
-        self._ffmpeg.wait()
-        return (self._ffmpeg.stderr.read().decode(errors="replace").strip()
-                or f"exit code {self._ffmpeg.returncode}")
-
-    def _close_ffmpeg(self) -> None:
-        """End the stream and wait for ffmpeg to finish the file; raise if it failed."""
+    def _end_ffmpeg(self) -> str | None:
+        """End the stream, wait for ffmpeg to finish the file: None, or what went wrong."""
         process, self._ffmpeg = self._ffmpeg, None
+        if process is None:
+            return None
         with contextlib.suppress(BrokenPipeError):
             process.stdin.close()
         process.wait()
         error = process.stderr.read().decode(errors="replace").strip()
         process.stderr.close()
-        if process.returncode != 0:
-            raise RenderError(f"ffmpeg failed writing {self.path}: "
-                              f"{error or f'exit code {process.returncode}'}")
+        return None if process.returncode == 0 else error or f"exit code {process.returncode}"
 
     def _encode(self, rgb: np.ndarray) -> None:
         import cv2
 
-        rgba = bottom_up_rgba(rgb)
+        rgba, h264 = bottom_up_rgba(rgb), self.codec == "h264"
         if rgba is None:
-            if self._ffmpeg is None:
-                self._cv.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-            else:
+            if h264:
                 self._send(cv2.cvtColor(rgb, cv2.COLOR_RGB2YUV_I420))
-        elif self._ffmpeg is None:
+            else:
+                self._cv.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        elif not h264:
             # convert, then flip (the same pixels either way: BGR is per pixel)
             bgr = cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR, dst=self._scratch("bgr", rgba, 3))
             self._cv.write(cv2.flip(bgr, 0, dst=self._scratch("out", rgba, 3)))
@@ -262,7 +257,8 @@ class VideoWriter:
         self.frames += 1
 
     def flush(self) -> None:
-        """Wait until every frame written so far is encoded (benchmarks time whole frames)."""
+        """Wait until every frame written so far has gone to the encoder (and raise the
+        encoder's error, if any)."""
         self._queue.join()
         self._check()
 
@@ -271,9 +267,9 @@ class VideoWriter:
         if self._thread.is_alive():
             self._queue.put(None)
             self._thread.join()
-        if self._ffmpeg is not None:
-            with contextlib.suppress(Exception) if not keep else contextlib.nullcontext():
-                self._close_ffmpeg()
+        failed = self._end_ffmpeg()
+        if failed is not None and keep and self._error is None:
+            self._error = RenderError(f"ffmpeg failed writing {self.path}: {failed}")
         if self._cv is not None:
             self._cv.release()
             self._cv = None
