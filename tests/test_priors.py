@@ -30,7 +30,7 @@ QUICK = TrainConfig(hidden=4, epochs=2, extra_starts=2, max_episodes=40,
 
 
 def _tiny_priors(split: bool = False, seed: int = 0) -> Priors:
-    layout = FeatureLayout.split() if split else FeatureLayout()
+    layout = FeatureLayout.for_corners(split)
     rng = np.random.default_rng(seed)
     state = layout.size * 2
     nets = {}
@@ -124,7 +124,7 @@ def test_resolve_picks_the_variant(tmp_path: Path) -> None:
 def test_the_shipped_default_set_loads_both_variants() -> None:
     for split in (False, True):
         priors = resolve_priors(None, split)
-        layout = FeatureLayout.split() if split else FeatureLayout()
+        layout = FeatureLayout.for_corners(split)
         priors.check_layout(layout.describe(), split)
         assert {f"h.{t.value}" for t in layout.types if t.value != "gold"} <= set(priors.nets)
         assert all(1 <= net.hidden <= 18 for net in priors.nets.values())

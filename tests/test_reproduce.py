@@ -1,5 +1,6 @@
 """`tdrl-mj reproduce --quick` end to end: every output file appears, the report's numbers
-are the ones the records give when recomputed here independently, and a second invocation
+are the ones the records give (point estimates and IQMs recomputed here independently; the
+confidence bounds by `paired_ratio_ci` itself), and a second invocation
 resumes (no run is done twice, the priors are not retrained)."""
 
 from __future__ import annotations

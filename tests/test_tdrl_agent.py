@@ -90,7 +90,7 @@ def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
     agent = TDRLAgent(TDRLConfig(shaping=False), priors=m1_priors)
     agent.begin_task(task_info(world), np.random.default_rng(1))
     agent.begin_episode(observer(world, agent)(world.reset()))
-    start = world.layout.start[0] * 17 + world.layout.start[1]
+    start = world.layout.start[0] * agent._cols + world.layout.start[1]
     assert np.all(agent._cur_table.q[start] == 0.0)   # no prior: the row starts at 0
     run_episode(world, agent, max_primitives=300)
     for table in agent._tables.values():
@@ -99,7 +99,7 @@ def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
     shaped.begin_task(task_info(world), np.random.default_rng(1))
     shaped.begin_episode(observer(world, shaped)(world.reset()))
     table = shaped._cur_table
-    start = world.layout.start[0] * 17 + world.layout.start[1]
+    start = world.layout.start[0] * shaped._cols + world.layout.start[1]
     assert np.any(table.q[start] != 0.0)          # primed from Q⁻ (exploration shaping)
 
 
@@ -315,3 +315,29 @@ def test_an_instance_on_a_shortest_known_path_is_not_discounted(m1_priors,
             assert score == pytest.approx(h)
         else:
             assert score <= h * 0.125 + 1e-12
+
+
+def test_a_detour_is_not_on_the_known_path_whatever_p_online(m1_priors) -> None:
+    """`known_path_exempt` covers instances on a shortest executed path only. A detour
+    with D1 = 3, D2 = 5, D3 = 7 has H⁺ = 7/8 at p = 1 but 49/34 > 1 at p = 2, so the path
+    test must not read the score's H⁺ there; an instance on the shortest path is covered
+    with either exponent."""
+    from tdrl_mj.agents.tdrl.agent import Candidate
+    from tdrl_mj.agents.tdrl.utility import ExperiencedGraph, h_plus
+
+    graph = ExperiencedGraph(13)
+    for u, v in [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7),  # s=0 → g=3 → G=7
+                 (0, 8), (8, 9), (9, 10), (10, 11), (11, 12), (12, 7)]:  # s → G: 6 steps
+        graph.add(u, v)
+
+    def candidate(cell: int) -> Candidate:
+        return Candidate("door:1", "door", "door", cell, 1.0, 1.0, False)
+
+    for p, detour_hp in ((1.0, 7 / 8), (2.0, 49 / 34)):
+        agent = TDRLAgent(TDRLConfig(p_online=p), priors=m1_priors)
+        agent._graph, agent._gold_cell = graph, 7
+        hp = h_plus(graph, 0, 3, 7, p)
+        assert hp == pytest.approx(detour_hp)
+        assert not agent._on_known_path(0, candidate(3), hp), p
+        on_path = h_plus(graph, 0, 9, 7, p)  # g = 9 lies on s → G's shortest path
+        assert agent._on_known_path(0, candidate(9), on_path), p

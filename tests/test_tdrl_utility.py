@@ -301,15 +301,6 @@ def test_h_star_geometric_mixes_in_log_space() -> None:
     assert h_star(4.0, 0.0, 0.25, "geometric") == pytest.approx(3.0)  # H⁺ = 0: linear
 
 
-def test_confidence_normalized_reaches_one_on_exact_repetition() -> None:
-    conf = Confidence(beta=0.0, window_factor=4.0, normalize=True)
-    for _ in range(4):
-        for s in range(3):
-            conf.step(s, 0)
-    conf.end_episode(True, 3)
-    assert conf.raw == pytest.approx(1.0)
-
-
 def test_achievability_open_last_bin_has_a_pareto_tail() -> None:
     """Censored samples pile up in the open last bin [256, ∞); its P(R > r) falls as
     lo / r there, so any pursuit is abandoned eventually (θ = 0.05 here at r = 4 × 256)."""

@@ -212,11 +212,14 @@ def default_out(config: Any) -> Path:
     return Path("runs") / f"{'-'.join(config.methods)}_{fams}_{config.backend}_s{config.seed}"
 
 
-def _check_tasks(config: Any) -> None:
+def check_tasks(config: Any) -> None:
     """Generate every map once up front, so a bad family/seed fails here in one line
-    instead of inside a worker halfway through the sweep."""
-    for slot in config.slots():
-        slot.task.layout(size=config.size)
+    (`CliError`) instead of inside a worker halfway through the sweep."""
+    try:
+        for slot in config.slots():
+            slot.task.layout(size=config.size)
+    except ValueError as exc:  # LayoutError and generation errors are ValueErrors
+        raise CliError(str(exc).splitlines()[0]) from None
 
 
 # --------------------------------------------------------------------------- command
@@ -234,10 +237,7 @@ def run_command(args: argparse.Namespace) -> int:
     executor = _executor(args, workers)
     if videos is not None:
         executor = FilmingExecutor(executor, videos)
-    try:
-        _check_tasks(config)
-    except ValueError as exc:  # LayoutError and generation errors are ValueErrors
-        raise CliError(str(exc).splitlines()[0]) from None
+    check_tasks(config)
     bar: list[Any] = []
 
     def on_plan(todo: int, done: int) -> None:

@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
 
+from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO
 from tdrl_mj.experiments.repro_stats import LABELS, curve_bands
 from tdrl_mj.world.layout import Layout
 
@@ -87,7 +88,7 @@ def _median_band(ax: plt.Axes, records: Sequence[Any], method: str, start: int =
 
 def _curve_axes(ax: plt.Axes, *, log: bool = True) -> None:
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
-    ax.axhline(1.1, color="0.5", lw=0.6, ls="--")
+    ax.axhline(NEAR_OPTIMAL_RATIO, color="0.5", lw=0.6, ls="--")
     if log:
         ax.set_yscale("log")
     ax.set_xlabel("episode")

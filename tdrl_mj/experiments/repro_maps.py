@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +77,7 @@ class MapRunSpec:
 
 
 def map_specs(config: dict[str, Any]) -> list[MapRunSpec]:
-    """Every run of the map experiment described by `config` (see `MapConfig`)."""
+    """Every run of the map experiment described by `config` (`reproduce.maps_config`)."""
     base = int(config["seed"]) + MAP_SEED_OFFSET
     return [MapRunSpec(method=m, run_index=i, task_seed=i, agent_seed=agent_seed(base, i),
                        episodes=int(config["episodes"]), backend=str(config["backend"]),
@@ -227,13 +227,6 @@ class PriorMaps:
     ha_grab_adv: np.ndarray
     choice: dict[Cell, int]
     """Table 2: the label of the argmax-H⁻ visible instance (27 on the gold's cell)."""
-    choice_h: dict[Cell, float]
-
-    def to_dict(self) -> dict[str, Any]:
-        out = {k: grid_to_json(v) for k, v in asdict(self).items()
-               if isinstance(v, np.ndarray)}
-        out["choice"] = {f"{r},{c}": v for (r, c), v in sorted(self.choice.items())}
-        return out
 
 
 def prior_maps(priors: Any, layout: Layout) -> PriorMaps:
@@ -250,7 +243,6 @@ def prior_maps(priors: Any, layout: Layout) -> PriorMaps:
     shape = layout.shape
     grids = {k: np.full(shape, np.nan) for k in ("door", "rel", "q", "ha")}
     choice: dict[Cell, int] = {}
-    choice_h: dict[Cell, float] = {}
     placeholder, scale = max_distance(shape), priors.distance_scale
     for cell in layout.free_cells:
         state = encode_state(world.features(cell), placeholder, scale)
@@ -276,11 +268,11 @@ def prior_maps(priors: Any, layout: Layout) -> PriorMaps:
         grids["q"][r, c] = float(grab_advantage(q)[0])
         grids["ha"][r, c] = float(grab_advantage(priors.h_action(state)[None, :])[0])
         if cell == layout.gold:
-            choice[cell], choice_h[cell] = GRAB_LABEL, 1.0
+            choice[cell] = GRAB_LABEL
         elif scored:
-            h, label, _ = max(scored, key=lambda t: (t[0], -t[1]))
-            choice[cell], choice_h[cell] = label, h
-    return PriorMaps(grids["door"], grids["rel"], grids["q"], grids["ha"], choice, choice_h)
+            _, label, _ = max(scored, key=lambda t: (t[0], -t[1]))
+            choice[cell] = label
+    return PriorMaps(grids["door"], grids["rel"], grids["q"], grids["ha"], choice)
 
 
 # --------------------------------------------------------------------------- Table 2

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO, NEAR_OPTIMAL_WINDOW
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_maps import table2_agreement
 from tdrl_mj.experiments.repro_stats import (
@@ -61,16 +62,12 @@ def fmt(x: float, digits: int = 3) -> str:
     return f"{x:.{digits}f}"
 
 
-def fmt_ci(point: float, low: float, high: float, digits: int = 3) -> str:
-    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
 # --------------------------------------------------------------------------- claims
 def comparison_row(claim_id: str, comp: Comparison, verdict: str) -> str:
     return (f"| {claim_id} | {LABELS[comp.a]} vs {LABELS[comp.b]} | {comp.metric} | "
             f"{comp.runs} | {fmt(comp.iqm_a, 2)} | {fmt(comp.iqm_b, 2)} | "
-            f"{fmt_ci(comp.ratio.point, comp.ratio.low, comp.ratio.high)} | "
-            f"{fmt_ci(comp.poi.point, comp.poi.low, comp.poi.high)} | {CLAIM_MARK[verdict]} |")
+            f"{comp.ratio.format(3)} | "
+            f"{comp.poi.format(3)} | {CLAIM_MARK[verdict]} |")
 
 
 COMPARISON_HEAD = ("| claim | A vs B | score | paired runs | IQM A | IQM B | IQM A ÷ IQM B "
@@ -122,9 +119,9 @@ def supporting_section(analysis: Analysis) -> list[str]:
 def method_section(analysis: Analysis) -> list[str]:
     out = ["## Per method", "",
            f"Late = median over runs of each run's median relative path length in its last "
-           f"{LAST_EPISODES} episodes. Near-optimal = 5 successive successful episodes at ≤ "
-           "1.1 × optimal. Capped = episodes that hit the per-episode primitive cap without "
-           "reaching the gold.", "",
+           f"{LAST_EPISODES} episodes. Near-optimal = {NEAR_OPTIMAL_WINDOW} successive "
+           f"successful episodes at ≤ {NEAR_OPTIMAL_RATIO:g} × optimal. Capped = episodes "
+           "that hit the per-episode primitive cap without reaching the gold.", "",
            "| method | runs | first: IQM [95 % CI] | first: median | first: max | "
            "near-optimal runs | median episode reached | late | total: IQM [95 % CI] | "
            "capped episodes (runs) | across-run STD (mean over episodes) |",
@@ -133,10 +130,10 @@ def method_section(analysis: Analysis) -> list[str]:
         reached = "–" if s.median_episodes_to_near is None else fmt(s.median_episodes_to_near,
                                                                      1)
         out.append(f"| {LABELS[s.method]} | {s.runs} | "
-                   f"{fmt_ci(s.first_iqm.point, s.first_iqm.low, s.first_iqm.high, 2)} | "
+                   f"{s.first_iqm.format(2)} | "
                    f"{fmt(s.first_median, 2)} | {fmt(s.first_max, 2)} | "
                    f"{round(100 * s.near_fraction)} % | {reached} | {fmt(s.late_median, 2)} | "
-                   f"{fmt_ci(s.total_iqm.point, s.total_iqm.low, s.total_iqm.high, 1)} | "
+                   f"{s.total_iqm.format(1)} | "
                    f"{s.capped_episodes} ({s.capped_runs}) | {fmt(s.mean_std, 2)} |")
     return out
 
@@ -151,8 +148,8 @@ def observations(result: ClaimResult, analysis: Analysis) -> list[str]:
         a, b = analysis.stats[comp.a], analysis.stats[comp.b]
         lines.append(f"- **{LABELS[comp.a]} vs {LABELS[comp.b]}, score *{comp.metric}***: "
                      f"IQM {fmt(comp.iqm_a, 2)} vs {fmt(comp.iqm_b, 2)}, ratio "
-                     f"{fmt_ci(comp.ratio.point, comp.ratio.low, comp.ratio.high)}, P(A < B) "
-                     f"{fmt_ci(comp.poi.point, comp.poi.low, comp.poi.high)} — "
+                     f"{comp.ratio.format(3)}, P(A < B) "
+                     f"{comp.poi.format(3)} — "
                      f"{_reading(comp, verdict, result.spec.target)}.")
         lines += [f"  - {_curve_facts(s)}" for s in (a, b)]
         lines += [f"  - {text}" for text in _conditions(comp, verdict, a, b, analysis)]
@@ -207,7 +204,7 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
     first = _find(analysis, comp.a, comp.b, "first")
     if comp.metric != "first" and first is not None and first.ratio.high < 1.0:
         out.append(f"On the first episode alone {LABELS[comp.a]} is cheaper (ratio "
-                   f"{fmt_ci(first.ratio.point, first.ratio.low, first.ratio.high)}); the "
+                   f"{first.ratio.format(3)}); the "
                    "difference arises in the later episodes.")
     if a.capped_episodes:
         out.append(f"{LABELS[a.method]} hit the per-episode cap in "

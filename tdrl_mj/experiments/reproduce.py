@@ -24,21 +24,14 @@ Flat Q(λ) becomes near-optimal (5 episodes ≤ 1.1 × optimal) at episode 17–
 on M9/M10 (30 paired grid runs, E = 50), so E must reach ~37 for the baseline's near-optimal
 claim to be measurable; E = 40 does (28 of 30 ql runs get there) and costs 20 % less than
 50. The cap: no `ql` first episode measured exceeded 4,540 primitives (39 runs; thesis
-Fig. 16: up to ~160 × an optimum of ~25), so 6,000 cuts no real first episode, while the
-TDRL variants of this build get stuck in a few tasks (2–5 of 30 per variant, mostly
-M9-s0008-N, M9-s0018-T, M10-s0011-T — thousands of subgoal decisions per episode)
-and there every capped episode costs the full cap: with a 10,000 cap and E = 50, 309
-capped episodes were 3.1M of the sweep's 5.1M primitives. With E = 40 and the 6,000 cap
-the same runs came to 0.30M primitives for `ql` and 2.73M for the four TDRL methods
-(measured: `--backend grid`, 3.1 min on 2 cores, of which 2.7 min the sweep).
-Measured costs per primitive (one core): physics ~0.35 ms for `ql`, ~0.75 ms for TDRL
-(physics plus TDRL's own 0.12–0.2 ms of bookkeeping, which alone is the cost on the grid).
-Estimate for the full physics profile on 2 cores: ≈ (0.30M × 0.35 + 2.73M × 0.75 ms) / 2 ≈
-18 min for the sweep, + ~15 s of prior training, ~30 s of map runs and ~10 s of outputs ≈
-19 min (≈ 23 min if physics runs at the low end, 1,500 primitives/s). The grid profile
-misses 2 min because 233 capped (stuck) TDRL episodes are 1.4M of its 3.0M primitives; a
-TDRL that stops getting stuck and converges (late episodes ~1–2 × optimal instead of ~8 ×)
-would cut both profiles by ~2–3×.
+Fig. 16: up to ~160 × an optimum of ~25), so 6,000 cuts no real first episode. It matters
+where a method gets stuck: every capped episode costs the full cap. An earlier TDRL of this
+build got stuck in 2–5 of 30 tasks per variant (233 capped episodes, 1.4M of the grid
+profile's 3.0M primitives); the converging one (TDRLConfig's departures) had 2 capped
+episodes, in one run, in the committed physics reproduction (REPORT.md). Wall time of every
+invocation is in ``<out>/timing.json``: for the committed ``results/`` the full physics
+profile takes ~3.5 min on 2 cores (the sweep ~3 min, with the compiled fast path of
+`tdrl_mj.sim.native`), the grid profile under a minute.
 """
 
 from __future__ import annotations
@@ -494,6 +487,7 @@ class ReproResult:
 
 def reproduce(settings: Settings) -> ReproResult:
     """Run steps a–d (see the module doc) and print each step's wall time and the total."""
+    from tdrl_mj.experiments.cli_run import check_tasks
     from tdrl_mj.experiments.executor import make_executor
     from tdrl_mj.experiments.store import atomic_write_json
 
@@ -505,7 +499,7 @@ def reproduce(settings: Settings) -> ReproResult:
         note["text"] = f"{priors.status}: {priors.dir}"
     config = sweep_config(settings, priors.dir)
     map_config = maps_config(settings, priors.dir)
-    _check_tasks(config)
+    check_tasks(config)
     executor = make_executor(settings.executor, workers=settings.workers,
                              address=settings.ray_address)
     try:
@@ -526,12 +520,3 @@ def reproduce(settings: Settings) -> ReproResult:
                       {"invocations": [*timing_history(settings.out), entry]})
     print(f"total: {total:.1f} s", flush=True)
     return ReproResult(settings.out, done, kept, mdone, mkept, dict(steps.seconds), total)
-
-
-def _check_tasks(config: Any) -> None:
-    """Generate every map once up front: a bad family/seed fails here in one line."""
-    try:
-        for slot in config.slots():
-            slot.task.layout(size=config.size)
-    except ValueError as exc:
-        raise CliError(str(exc).splitlines()[0]) from None

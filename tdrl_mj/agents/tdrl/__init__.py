@@ -29,6 +29,13 @@ Departures from TDRL_SPEC, each with the spec's form kept as an option:
   (distance, bearing) with the in-sight flag 0; the spec's empty f_g serves search entries.
 - achievability r uses D0 = the Euclidean distance of f_g(s0) (what the agent perceives);
   a search entry has D0 = 0. Non-successful ends of every kind are censored updates.
+- where an executed path to the gold is known, the gold and the instances on a shortest
+  such path are scored by H* alone (`known_goal_exempt`, `known_path_exempt`), a pursuit of
+  the gold is not interrupted by eq. 5 (`commit_to_known_goal`), and Conf is normalised so
+  it can pass 1 − 1/window_factor (`conf_normalize`): all on, each measured on M1–M8 in
+  `tdrl_mj.agents.tdrl.config`.
+- achievability's open last bin has a Pareto tail, P(R > r) = lo / r beyond its lower edge
+  (no option: with the spec's flat bin a pursuit past the last edge was never abandoned).
 """
 
 from __future__ import annotations

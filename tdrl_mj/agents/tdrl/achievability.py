@@ -8,8 +8,9 @@ so far and D0 the initial distance. `learn_achievability` (thesis §3.4.2):
 - any other end at r (abandoned, switched, interrupted) → +1 spread evenly over the bins
   above r's bin (a censored sample: "it would have taken longer than r").
 
-P(R > r) is the histogram mass beyond r (linear inside r's bin) over the total; a pursuit is
-abandoned when it falls below θ. With no data P = 1: nothing is abandoned on no evidence.
+P(R > r) is the histogram mass beyond r (linear inside r's bin; in the open last bin a
+Pareto tail, lo / r) over the total; a pursuit is abandoned when it falls below θ. With no
+data P = 1: nothing is abandoned on no evidence.
 
 Static form A_g(s): the fraction of earlier pursuits of that kind, from a similar initial
 distance (bins over D0), that succeeded, Laplace-smoothed towards 1 with one pseudo-success

@@ -551,7 +551,7 @@ class TDRLAgent:
         inv = self._invfreq.value(cand.key)
         if self.config.invfreq_fade and conf > 0.0:
             inv = inv ** (1.0 - conf)
-        on_path = self._on_known_path(cand, hp)
+        on_path = self._on_known_path(view.index, cand, hp)
         if self.config.known_goal_exempt and on_path:
             a = inv = 1.0  # an executed path s → (g →) G is known: g is achievable
         return Score(hs * inv * a, hs * a, hs, on_path)
@@ -584,14 +584,20 @@ class TDRLAgent:
         table.reset_traces()
         self._cur_table = table
 
-    def _on_known_path(self, cand: Candidate, hp: float | None) -> bool:
+    def _on_known_path(self, s: int, cand: Candidate, hp: float | None) -> bool:
         """The final goal with an executed path s → G, or (`known_path_exempt`) an instance
-        on a shortest executed path s → g → G (H⁺ = 1)."""
+        on a shortest executed path s → g → G: H⁺ = 1 at p = 1. (With another `p_online`
+        the score's H⁺ = D3^p / (D1^p + D2^p) can reach 1 on a detour too, so the path test
+        takes H⁺ at p = 1 then.)"""
         if hp is None:
             return False
         if cand.key == GOLD:
             return True
-        return self.config.known_path_exempt and hp >= 1.0 - 1e-9
+        if not self.config.known_path_exempt:
+            return False
+        if self.config.p_online != 1.0:
+            hp = h_plus(self._graph, s, cand.cell, self._gold_cell, 1.0)
+        return hp is not None and hp >= 1.0 - 1e-9
 
     def _abandon_reason(self, view: CellView, pursuit: Pursuit) -> str | None:
         cfg = self.config
@@ -666,7 +672,8 @@ class TDRLAgent:
         return self._view(obs)
 
     def ranked_candidates(self, obs: Observation) -> list[tuple[str, float, float]]:
-        """[(key, H*·InvFreq·A, H⁻)] best first at `obs`, without side effects (Table 2)."""
+        """[(key, score, H⁻)] best first at `obs` (the score `choose` ranks by: H*·InvFreq·A,
+        or H* alone for exempt instances), without side effects (Table 2)."""
         view = self._view(obs)
         out = [(c.key, self.score(view, c).total, c.h_minus) for c in self.candidates(view)]
         return sorted(out, key=lambda t: (-t[1], t[0]))

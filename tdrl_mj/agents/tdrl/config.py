@@ -59,14 +59,17 @@ class TDRLConfig:
     steps away costs ~D² steps with an unknown policy [3.4.1]."""
     p_online: float = 1.0
     """Exponent of the online H⁺: the current policy's cost is linear in distance [3.4.1,
-    last paragraph]. The agent's H⁺ uses the (D1 + D2) / D3 form, i.e. p = 1; other values
-    apply the same exponent to all three distances. Measured with p = 2 (M1–M8, seeds 7
+    last paragraph]. The agent's H⁺ is D3 / (D1 + D2), i.e. p = 1; other values apply the
+    same exponent to all three distances. Measured with p = 2 (M1–M8, seeds 7
     and 8, 24 runs × 40 episodes): 8–10 % fewer primitives in all, but near-optimal in
     9–10 of 24 runs instead of 17–19 — decompositions stay attractive once the way is
     known, and hopping from subgoal to subgoal leaves the late paths ~1.13 × optimal. An
     exponent moving from p_prior to 1 as Conf rises (the thesis's "O(D2) for initial policy
     and O(D) as the optimal policy is reached") did the same in milder form: 3–7 % fewer
-    primitives, near-optimal in 12–18 of 24 runs against 17–20 (seeds 7–10)."""
+    primitives, near-optimal in 12–18 of 24 runs against 17–20 (seeds 7–10). (Both were
+    measured while `known_path_exempt` still read "on a shortest path" off the score's H⁺
+    ≥ 1, which with p > 1 also holds on some detours; the path test now uses H⁺ at p = 1,
+    so at p ≠ 1 these numbers are of that older rule and would need measuring again.)"""
     f1: float = 0.5
     """InvFreq short-term decay on choice (eq. 3): don't pick the same subgoal again at once."""
     f2: float = 0.01
