@@ -474,7 +474,7 @@ def write_outputs(settings: Settings, config: Any, priors: PriorsInfo,
 
 @dataclass
 class ReproResult:
-    """What an invocation did (the tests read it)."""
+    """What an invocation did, for callers from Python (the command prints it instead)."""
 
     out: Path
     sweep_done: int

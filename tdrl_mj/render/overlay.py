@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.mjcf import cell_of_xy
+from tdrl_mj.sim.mjcf import cell_center_xy, cell_of_xy
 from tdrl_mj.sim.sensors import SubgoalSensor
 from tdrl_mj.world.geometry import cell_centers, visibility_matrix
 from tdrl_mj.world.layout import Cell, Layout
@@ -176,10 +176,6 @@ class OverlayPainter:
         return (np.array([model.sensor_objid[i] for i in ids], dtype=np.int64),
                 np.array([model.sensor_adr[i] for i in ids], dtype=np.int64))
 
-    def cell_xy(self, cell: Cell) -> tuple[float, float]:
-        s = self.cell_size
-        return (cell[1] + 0.5) * s, (self.rows - cell[0] - 0.5) * s
-
     def _ranges_on(self) -> bool:
         return bool(len(self._range_sites)) and not self.model.opt.disableflags & _DSBL_SENSOR
 
@@ -218,7 +214,7 @@ class OverlayPainter:
         """
         k = base
         if target_cell is not None:
-            x, y = self.cell_xy(target_cell)
+            x, y = cell_center_xy(target_cell, self.rows, self.cell_size)
             h = self.style.target_half * self.cell_size
             slots.init(k, mujoco.mjtGeom.mjGEOM_BOX, np.array([h, h, 0.001]),
                        np.array([x, y, 0.001]), self._target_rgba, emission=0.6)
