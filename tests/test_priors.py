@@ -44,7 +44,7 @@ def _tiny_priors(split: bool = False, seed: int = 0) -> Priors:
     nets["ha"] = fit_net(rng.normal(size=(64, state)), rng.normal(size=(64, 5)), hidden=3,
                          seed=seed, epochs=2)
     ach = Achievability()
-    ach.success("door", 1.0, 2.0)
+    ach.success("door", 1.0)
     return Priors(feature_layout=layout.describe(), types=tuple(kinds), split_corners=split,
                   nets=nets, achievability=ach)
 

@@ -20,6 +20,7 @@ from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
 from tdrl_mj.experiments.tasks import Task, make_tasks
 from tdrl_mj.world.layout import parse_layout
+from tdrl_mj.world.paths import optimal_primitives
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -219,102 +220,105 @@ def _gold(agent: TDRLAgent, obs: Observation):
 
 
 @pytest.mark.parametrize("exempt", [True, False])
-def test_a_goal_with_a_known_path_is_not_discounted(m1_priors, exempt: bool) -> None:
-    """known_goal_exempt: where an executed path s → G is known, the goal scores its H*
-    alone; the spec's product keeps multiplying by InvFreq and the static A."""
-    agent, obs = _agent_after_a_success(m1_priors, known_goal_exempt=exempt)
+def test_invfreq_fades_with_confidence_and_the_known_path_is_exempt(m1_priors,
+                                                                     exempt: bool) -> None:
+    """The thesis: InvFreq weighs InvFreq^(1 − Conf) (dominant while Conf is low, §3.6).
+    `known_path_exempt` (a departure): the goal with an executed path s → G scores H* alone."""
+    agent, obs = _agent_after_a_success(m1_priors, known_path_exempt=exempt)
     gold = _gold(agent, obs)
     for _ in range(3):
         agent._invfreq.chosen("gold")     # picked again and again: InvFreq ≤ 1/8
-    score = agent.score(agent.view(obs), gold).total
-    if exempt:
-        assert score == pytest.approx(1.0)   # H⁺ = 1 on a known path, H⁻ = 1: H* = 1
-    else:
-        assert score <= 0.125 + 1e-12
+    inv = agent._invfreq.value("gold")
+    for conf in (0.0, 0.5, 0.9):
+        agent._conf.conf = conf
+        score = agent.score(agent.view(obs), gold).total
+        # H⁺ = 1 on a known path and H⁻ = 1 for the goal: H* = 1
+        assert score == pytest.approx(1.0 if exempt else inv ** (1.0 - conf))
 
 
-@pytest.mark.parametrize("commit", [True, False])
-def test_a_pursuit_of_a_known_goal_is_not_switched(m1_priors, commit: bool) -> None:
-    """commit_to_known_goal: eq. 5 no longer interrupts a pursuit of G begun where a path
-    to G was known; achievability still may."""
-    agent, obs = _agent_after_a_success(m1_priors, commit_to_known_goal=commit,
-                                        theta=0.0)
+@pytest.mark.parametrize("exempt", [True, False])
+def test_eq5_compares_h_plus_so_a_known_goal_is_not_switched(m1_priors, exempt: bool) -> None:
+    """Eq. (5) "compares the H+ value of the intended and encountered subgoals" (§3.7): the
+    goal's H⁺ is 1, no instance's exceeds 1, so only an impossible H⁺ would switch it;
+    `known_path_exempt` skips eq. (5) altogether. Achievability still may abandon."""
+    agent, obs = _agent_after_a_success(m1_priors, known_path_exempt=exempt, theta=0.0)
     view = agent.view(obs)
     gold = _gold(agent, obs)
     agent.candidates = lambda view: [gold]            # the decision can only pick the goal
     agent.begin_episode(obs)
     assert agent._pursuit.key == "gold"
+    assert agent._pursuit.value0 == pytest.approx(1.0)
     assert agent.current_target.h_star == pytest.approx(1.0)   # H⁻ = H⁺ = 1 for the goal
+    others = [c for c in TDRLAgent.candidates(agent, view)
+              if c.key != "gold" and not c.search]
+    assert all(agent.score(view, c).value <= 1.0 + 1e-12 for c in others)
     agent._best_switch = lambda view, pursuit: 1e9   # an irresistible encountered subgoal
     reason = agent._abandon_reason(view, agent._pursuit)
-    assert reason == (None if commit else "switch")
+    assert reason == (None if exempt else "switch")
 
 
-def test_normalised_confidence_can_pass_three_quarters() -> None:
-    """conf_normalize: repeating the best path exactly gives raw confidence 1 (the spec's
-    form caps it at 1 − 1/window_factor = 0.75)."""
-    from tdrl_mj.agents.tdrl.confidence import Confidence
-
-    for normalize, cap in ((True, 1.0), (False, 0.75)):
-        conf = Confidence(beta=0.0, window_factor=4.0, normalize=normalize)
-        for _ in range(4):
-            for state in range(10):
-                conf.step(state, 0)
-            conf.end_episode(True, 10)
-        assert conf.raw == pytest.approx(cap)
-
-
-@pytest.mark.parametrize("memory", ["none", "remember", "reprime"])
-def test_gold_memory_primes_the_goal_table_from_the_remembered_gold(m1_priors,
-                                                                    memory: str) -> None:
-    world = make_world(parse_layout(TWO_ROOMS))
-    agent = TDRLAgent(TDRLConfig(gold_memory=memory), priors=m1_priors)
-    agent.begin_task(task_info(world), np.random.default_rng(0))
-    observe = observer(world, agent)
-
-    def see(cell):
-        return observe(world.reset(cell))
-
-    corner = agent.view(see((1, 1)))                  # the gold is out of sight up here
-    assert corner.gold is None
-    table = agent._table("gold")
-    agent._ensure_row("gold", table, corner)
-    before = table.q[corner.index].copy()
-    empty = corner.q_type["gold"]
-    np.testing.assert_array_equal(before, empty)
-    agent.view(see(world.layout.gold))                # the gold is found
-    gold_cell = agent._known["gold"]
-    remembered = agent._remembered_row("gold", corner, gold_cell)
-    assert not np.allclose(remembered, empty)
-    expected = before + remembered - empty if memory == "reprime" else before
-    np.testing.assert_allclose(table.q[corner.index], expected)
-    fresh = agent.view(see((1, 15)))                  # primed after the find
-    assert fresh.gold is None
-    want = empty_at = fresh.q_type["gold"]
-    if memory != "none":
-        want = agent._remembered_row("gold", fresh, gold_cell)
-    np.testing.assert_allclose(agent._prior_row("gold", fresh), want)
-    assert memory == "none" or not np.allclose(want, empty_at)
-
-
-@pytest.mark.parametrize("exempt", [True, False])
-def test_an_instance_on_a_shortest_known_path_is_not_discounted(m1_priors,
-                                                                exempt: bool) -> None:
-    """known_path_exempt: an instance with H⁺ = 1 (on a shortest executed path s → g → G)
-    is scored like the known goal, by H* alone; a detour (H⁺ < 1) still carries A·InvFreq."""
-    agent, obs = _agent_after_a_success(m1_priors, known_path_exempt=exempt)
+def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> None:
+    """update_and_learn_H+ once G has been reached: D1 or D2 never executed is infinite, so
+    eq. (1) gives H⁺ = 0 and H* = (1 − Conf)·H⁻; the goal keeps H⁺ = 1."""
+    agent, obs = _agent_after_a_success(m1_priors)
     view = agent.view(obs)
-    cand = next(c for c in agent.candidates(view) if c.key != "gold" and not c.search)
-    for _ in range(3):
-        agent._invfreq.chosen(cand.key)
-    for hp, free in ((1.0, exempt), (0.8, False)):
-        agent._h_plus = lambda s, c, hp=hp: hp
-        score = agent.score(view, cand).total
-        h = agent._conf.conf * hp + (1.0 - agent._conf.conf) * cand.h_minus
-        if free:
-            assert score == pytest.approx(h)
+    assert agent._h_plus(view.index, _gold(agent, obs)) == 1.0
+    cands = [c for c in agent.candidates(view) if c.key != "gold"]
+    values = [agent._h_plus(view.index, c) for c in cands]
+    assert all(v is not None and 0.0 <= v <= 1.0 for v in values)
+    assert all(v == 0.0 for c, v in zip(cands, values, strict=True) if c.search)
+    agent._conf.conf = 0.75
+    for cand, hp in zip(cands, values, strict=True):
+        assert agent.score(view, cand).h_star == pytest.approx(
+            0.75 * hp + 0.25 * cand.h_minus)
+
+
+def test_only_the_pursued_table_learns_unless_offpolicy(m1_priors) -> None:
+    """update_and_learn_Q works on "the Q value function for the selected subgoal" (§3.4.2);
+    `offpolicy_updates` (a departure) also updates every other existing table."""
+    for offpolicy in (False, True):
+        agent, _ = _agent_after_a_success(m1_priors, offpolicy_updates=offpolicy)
+        before = {k: t.q.copy() for k, t in agent._tables.items()}
+        assert len(before) > 1
+        world = make_world(parse_layout(TWO_ROOMS))
+        run_episode(world, agent, max_primitives=5)
+        pursued = {row[1] for row in agent._decisions}
+        changed = {k for k, t in agent._tables.items()
+                   if k in before and not np.array_equal(t.q, before[k])}
+        if offpolicy:
+            assert changed - pursued
         else:
-            assert score <= h * 0.125 + 1e-12
+            assert changed <= pursued
+
+
+def test_dp_path_is_logged_and_never_exceeds_the_episode(m1_priors) -> None:
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(3))
+    best = None
+    for _ in range(4):
+        record = run_episode(world, agent, max_primitives=20_000)
+        dp = record.log["dp_path"]
+        assert record.success and dp is not None and dp <= record.primitives
+        assert best is None or dp <= best       # the best sub-paths only get better
+        best = dp
+    assert best >= optimal_primitives(world.layout)   # an executed path, so never shorter
+
+
+def test_tdrl_plus_is_tdrl_with_every_departure() -> None:
+    from tdrl_mj.agents.tdrl import DEPARTURES, plus_ablation
+    from tdrl_mj.agents.tdrl.config import TDRLConfig as Config
+
+    faithful = make_agent("tdrl").config
+    assert faithful == Config()
+    assert faithful.action_temperature_factor == 1.0 and not faithful.offpolicy_updates
+    assert not faithful.known_path_exempt
+    plus = make_agent("tdrl_plus").config
+    for name, values in DEPARTURES.items():
+        for key, value in values.items():
+            assert getattr(plus, key) == value != getattr(faithful, key)
+            less = make_agent(plus_ablation(name)).config
+            assert getattr(less, key) == getattr(faithful, key)
 
 
 def test_a_detour_is_not_on_the_known_path_whatever_p_online(m1_priors) -> None:

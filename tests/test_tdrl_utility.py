@@ -10,11 +10,19 @@ import numpy as np
 import pytest
 
 from tdrl_mj.agents.tdrl.achievability import R_EDGES, Achievability, r_value
-from tdrl_mj.agents.tdrl.confidence import Confidence, RelDiscr, RunningStd, h_star
+from tdrl_mj.agents.tdrl.confidence import (
+    Confidence,
+    RelDiscr,
+    RunningStd,
+    confidence_reference,
+    h_star,
+)
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.agents.tdrl.invfreq import InvFreq
 from tdrl_mj.agents.tdrl.utility import (
+    GOAL_NODE,
     ExperiencedGraph,
+    SubPaths,
     all_pairs_reference,
     chain_h,
     dstar_powers,
@@ -22,6 +30,7 @@ from tdrl_mj.agents.tdrl.utility import (
     h_plus,
     h_plus_reference,
     h_utility,
+    subpaths_shortest_reference,
 )
 
 
@@ -188,24 +197,48 @@ def test_confidence_is_zero_until_the_goal_is_reached() -> None:
     assert conf.conf == 0.0
 
 
-def test_confidence_window_counts_unique_pairs() -> None:
+def test_confidence_counts_steps_that_explore_a_new_pair() -> None:
+    """raw = 1 − (steps executing a pair for the first time) / steps over the window: an
+    agent repeating its best path exactly exploits fully and reaches 1 (§3.6)."""
     conf = Confidence(beta=0.8, window_factor=2.0)
-    for i in range(10):          # first success: 10 unique pairs, best path 10 → W = 20
+    for i in range(10):          # first success: 10 new pairs, best path 10 → W = 20
         conf.step(i, 1)
     c1 = conf.end_episode(success=True, length=10)
     assert conf.window_size() == 20
     assert conf.raw == pytest.approx(0.0)
     assert c1 == pytest.approx(0.0)
-    for i in range(10):          # the same path again: 10 unique over 20 steps
+    for i in range(10):          # the same path again: 10 new over 20 steps
         conf.step(i, 1)
     c2 = conf.end_episode(success=True, length=10)
     assert conf.raw == pytest.approx(0.5)
     assert c2 == pytest.approx(0.2 * 0.5)
-    for _ in range(3):           # repeated: the window holds the last 20 steps only
-        for i in range(10):
-            conf.step(i, 1)
-        conf.end_episode(success=True, length=10)
-    assert conf.raw == pytest.approx(0.5)
+    for i in range(10):          # once more: the window holds only repeats now
+        conf.step(i, 1)
+    conf.end_episode(success=True, length=10)
+    assert conf.raw == pytest.approx(1.0)
+    for i in range(5):           # half the path through new pairs
+        conf.step(i, 2)
+    for i in range(5, 10):
+        conf.step(i, 1)
+    conf.end_episode(success=True, length=10)
+    assert conf.raw == pytest.approx(1.0 - 5 / 20)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_confidence_equals_the_recount_from_every_step(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    conf = Confidence(beta=0.5, window_factor=1.5)
+    steps: list[tuple[int, int]] = []
+    for episode in range(12):
+        length = int(rng.integers(5, 30))
+        for _ in range(length):
+            key = (int(rng.integers(0, 12)), int(rng.integers(0, 3)))
+            steps.append(key)
+            conf.step(*key)
+        conf.end_episode(success=episode % 3 != 2, length=length)
+        window = conf.window_size()
+        if window is not None:
+            assert conf.raw == pytest.approx(confidence_reference(steps, window))
 
 
 def test_confidence_window_shrinks_with_a_better_path() -> None:
@@ -253,38 +286,34 @@ def test_running_std_and_rel_discr() -> None:
 def test_achievability_success_and_censored_updates() -> None:
     ach = Achievability()
     assert ach.p_beyond("door", 5.0) == 1.0       # no data: never abandon
-    assert ach.static("door", 3.0) == 1.0
-    ach.success("door", 1.2, 3.0)
+    assert ach.p_beyond("door", 0.0) == 1.0       # the static A = P(R > 0) is 1
+    ach.success("door", 1.2)
     hist = ach._hist["door"]
     assert hist.sum() == pytest.approx(1.0)
     assert hist[ach.r_bin(1.2)] == pytest.approx(1.0)
-    ach.failure("door", 1.2, 3.0)
+    ach.failure("door", 1.2)
     above = hist[ach.r_bin(1.2) + 1:]
     assert above.sum() == pytest.approx(1.0)
     assert np.allclose(above, above[0])           # spread evenly over the bins above
     assert hist[:ach.r_bin(1.2) + 1].sum() == pytest.approx(1.0)
-    assert ach.static("door", 3.0) == pytest.approx((1 + 1) / (2 + 1))
+    assert ach.p_beyond("door", 0.0) == pytest.approx(1.0)  # censored, not failed
 
 
 def test_achievability_tail_probability() -> None:
     ach = Achievability()
     for _ in range(99):
-        ach.success("corner", 0.8, 2.0)
-    ach.success("corner", 20.0, 2.0)
+        ach.success("corner", 0.8)
+    ach.success("corner", 20.0)
     assert ach.p_beyond("corner", 0.1) > 0.95
     assert ach.p_beyond("corner", 2.0) == pytest.approx(0.01)
     assert ach.p_beyond("corner", 30.0) == 0.0
     values = [ach.p_beyond("corner", r) for r in np.linspace(0, 40, 81)]
     assert all(a >= b - 1e-12 for a, b in itertools.pairwise(values))
-    # the static A is split by initial distance
-    ach.failure("corner", 1.0, 12.0)
-    assert ach.static("corner", 12.0) == pytest.approx(0.5)
-    assert ach.static("corner", 2.0) == pytest.approx(101 / 101)
 
 
 def test_achievability_last_bin_and_round_trip() -> None:
     ach = Achievability()
-    ach.failure("gold", 1e6, 0.0)
+    ach.failure("gold", 1e6)
     assert ach._hist["gold"][-1] == 1.0
     assert r_value(10, 4.0) == pytest.approx(2.0)
     back = Achievability.from_dict(ach.to_dict())
@@ -294,24 +323,49 @@ def test_achievability_last_bin_and_round_trip() -> None:
     assert small._hist["gold"].sum() == pytest.approx(0.5)
 
 
-def test_h_star_geometric_mixes_in_log_space() -> None:
-    assert h_star(2.0, None, 0.9, "geometric") == 2.0
-    assert h_star(4.0, 1.0, 0.5, "geometric") == pytest.approx(2.0)
-    assert h_star(4.0, 0.5, 1.0, "geometric") == pytest.approx(0.5)
-    assert h_star(4.0, 0.0, 0.25, "geometric") == pytest.approx(3.0)  # H⁺ = 0: linear
-
-
 def test_achievability_open_last_bin_has_a_pareto_tail() -> None:
     """Censored samples pile up in the open last bin [256, ∞); its P(R > r) falls as
     lo / r there, so any pursuit is abandoned eventually (θ = 0.05 here at r = 4 × 256)."""
     ach = Achievability()
     lo = R_EDGES[-2]
     for _ in range(8):
-        ach.success("door", 1.0, 2.0)
+        ach.success("door", 1.0)
     for _ in range(2):
-        ach.failure("door", lo + 1.0, 2.0)       # in the last bin: it keeps the mass
+        ach.failure("door", lo + 1.0)       # in the last bin: it keeps the mass
     share = 2 / 10
     assert ach.p_beyond("door", lo) == pytest.approx(share)
     assert ach.p_beyond("door", 2 * lo) == pytest.approx(share / 2)
     assert ach.p_beyond("door", 4 * lo) == pytest.approx(0.05)
     assert ach.p_beyond("door", 1e9) < 1e-6
+
+
+# --------------------------------------------------------------------------- thesis score
+def test_subpaths_concatenate_the_best_executed_segments() -> None:
+    """§4.3.1: TDRL's score is "the DP derived concatenation of the best executed paths
+    between subgoals": segments of different episodes combine, the best length counts."""
+    paths = SubPaths()
+    assert paths.shortest(0) is None
+    paths.add(0, 5, 9)          # episode 1: start → door in 9, door → gold in 12
+    paths.add(5, GOAL_NODE, 12)
+    assert paths.shortest(0) == 21
+    paths.add(0, 5, 6)          # episode 2: a better way to the door
+    paths.add(5, 7, 30)         # and a detour that does not help
+    paths.add(7, GOAL_NODE, 2)
+    assert paths.shortest(0) == 18
+    paths.add(0, 5, 40)         # a worse repeat keeps the best
+    paths.add(3, 3, 4)          # a pursuit ending where it began carries nothing
+    assert paths.best[0, 5] == 6 and (3, 3) not in paths.best
+    assert paths.shortest(5) == 12
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_subpaths_dijkstra_equals_bellman_ford(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    paths = SubPaths()
+    nodes = [*range(8), GOAL_NODE]
+    for _ in range(25):
+        u, v = (int(x) for x in rng.choice(nodes, size=2))
+        if u != GOAL_NODE:
+            paths.add(u, v, int(rng.integers(1, 20)))
+    for start in range(8):
+        assert paths.shortest(start) == subpaths_shortest_reference(paths.best, start)

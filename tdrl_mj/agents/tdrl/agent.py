@@ -1,49 +1,54 @@
-"""The TDRL agent (TDRL_SPEC §§4–9): a subgoal level choosing what to pursue next and an
-action level of one Watkins Q(λ) table per pursued subgoal.
+"""The TDRL agent: a subgoal level choosing what to pursue next and an action level of one
+Watkins Q(λ) table per pursued subgoal (thesis §3.4.2; `docs/ALGORITHM.md` has every rule
+with the passage it rests on).
 
-Subgoal level (pick_next_subgoal, §7). Candidates at a decision point s are the visible
+Subgoal level (pick_next_subgoal). Candidates at a decision point s are the visible
 instances (the one the agent stands on excluded), one "search for type i" entry per type
 with no instance in sight, and the final goal G. Each is scored
 
-    score = H*(s) · InvFreq · A(s)
+    score = H*(s) · InvFreq^(1 − Conf)
 
-and sampled by Boltzmann over log score (temperature falling with Conf; or greedy). Where
-an executed path s → G is known, the goal and every instance on a shortest such path are
-scored by H* alone, and a pursuit of one of them is not switched away from by eq. 5
-(`known_goal_exempt`, `known_path_exempt`, `commit_to_known_goal`: departures, on by
-default; without them the agent never converged, see `TDRLConfig`). The final
-goal has H = 1 by eq. (1) whether it is visible or not — "search for the gold" and "go to
-the gold" are the same pursuit of the same table Q_G, whose rows see the gold's features
-where the gold is in sight and an empty slot elsewhere (the final-goal logic). A search entry
-for a door or corner type has its own type-level table, rewarded on standing on any
-instance of that type.
+and sampled by Boltzmann over log score (temperature falling with Conf; or greedy). H* mixes
+the prior H⁻ and the online H⁺ by Conf (eq. 4); H⁺ exists once G has been reached, and is 0
+for an instance never executed on a way to G (eq. (1) with an infinite distance). InvFreq
+dominates while Conf is low and fades as it rises (§3.6). Achievability acts while
+pursuing: its static form, P(R > 0) of the learned PDF, is 1 (see `achievability`). The
+final goal has H = 1 whether it is visible or not — "search for the gold" and "go to the
+gold" are the same pursuit of the same table Q_G, whose rows see the gold's features where
+the gold is in sight and an empty slot elsewhere. A search entry for a door or corner type
+has its own type-level table, rewarded on standing on any instance of that type.
 
 Decision points: the episode start; reaching the target; abandoning it. While pursuing g
-chosen at s0, after every primitive (§8):
+chosen at s0, after every primitive (§3.7):
 
-- switch (eq. 5): some visible m has H*_m(s)·A_m(s) > H*_g(s0)·A_g(s0) + k·STD_g;
+- switch (eq. 5): some encountered visible m has H⁺_m(s) > H⁺_g(s0) + k·STD(H⁺_g) — H* where
+  no H⁺ exists yet (before G is first reached);
 - achievability: P(R > r) < θ with r = l / (1 + D0).
 
-Reaching another instance m first raises the commitment question (thesis §3.7), answered
-by those two rules (`on_other_instance='commit'`, the default) or always answered by a fresh
-decision (`'decide'`, the spec's literal list). Switch candidates are the *encountered*
-instances (§3.7: "compares the H value of the intended and encountered subgoals"): those not
-in sight when g was chosen — the ones in sight were weighed by that decision — and not stood
-on earlier in the episode. Without that, a subgoal passed over by the Boltzmann draw (or
-just left) wins eq. 5 at once, since eq. 5 carries no InvFreq, and the agent ping-pongs.
+Reaching another instance m first raises the commitment question (§3.7), answered by those
+two rules. Switch candidates are the *encountered* instances (§3.7: "compares the H value of
+the intended and encountered subgoals"): those not in sight when g was chosen — the ones in
+sight were weighed by that decision — and not stood on earlier in the episode.
 
-Action level (§9): logits Q_g(s,·)/T + w_a·H⁻_a(f(s),·), T the flat baseline's schedule
-times `action_temperature_factor` (1.0 = the spec's shared schedule; see the config). Q_g
-learns from the local reward (+1 on reaching g — for G the grab —, −0.01 per primitive) by
-the shared `QLambdaTable` (Watkins, replacing traces, ties greedy); the pursuit is its
-episode, so traces reset at each new pursuit. Every other existing table learns the same
-transition by one-step Q-learning. A row is initialised from Q⁻ the first time the table
-needs that cell (exploration shaping), or to 0 without shaping.
+Action level: logits Q_g(s,·)/T + w_a·H⁻_a(f(s),·), T flat Q(λ)'s schedule ("in the same way
+as traditional RL", §3.4.2). Only the pursued table learns, from the local reward (+1 on
+reaching g — for G the grab —, −0.01 per primitive) by the shared `QLambdaTable` (Watkins,
+replacing traces, ties greedy); the pursuit is its episode, so traces reset at each new
+pursuit. A row is initialised from Q⁻ the first time the table needs that cell
+(exploration shaping), or to 0 without shaping.
+
+`tdrl_plus`'s departures (`config.DEPARTURES`) change three places, each marked: a colder
+action temperature, one-step updates of every other table, and the known path exempt from
+InvFreq and eq. (5).
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The
 map, BFS distances and the optimum never reach it, except through `set_oracle` for the
 analysis-only `oracle_distances` option.
+
+Besides learning, the agent keeps the thesis's own score of a TDRL run (§4.3.1), the DP
+over the best executed sub-paths between decision points (`SubPaths`), logged per episode
+as ``dp_path``.
 """
 
 from __future__ import annotations
@@ -67,7 +72,7 @@ from tdrl_mj.agents.tdrl.priors import (
     encode_instance,
     encode_state,
 )
-from tdrl_mj.agents.tdrl.utility import ExperiencedGraph, h_plus
+from tdrl_mj.agents.tdrl.utility import GOAL_NODE, ExperiencedGraph, SubPaths, h_plus
 from tdrl_mj.world.features import instance_feature, max_distance
 from tdrl_mj.world.geometry import cell_center
 from tdrl_mj.world.layout import Layout
@@ -128,12 +133,13 @@ class Score(NamedTuple):
     """A candidate's numbers at a decision point."""
 
     total: float
-    """H*·InvFreq·A: what the Boltzmann choice weighs."""
+    """H*·InvFreq^(1 − Conf): what the Boltzmann choice weighs."""
     value: float
-    """H*·A: what eq. 5 compares (no InvFreq)."""
+    """What eq. 5 compares: H⁺, or H* where no H⁺ exists yet."""
     h_star: float
     on_path: bool
-    """On a shortest executed path to G (`_on_known_path`): exempt from A and InvFreq."""
+    """(`known_path_exempt`) on a shortest executed path to G: exempt from InvFreq and
+    eq. 5."""
 
 
 @dataclass
@@ -149,14 +155,14 @@ class Pursuit:
     """Instances visible when the pursuit was chosen: they were weighed then, so only
     newly encountered ones may trigger a switch."""
     length: int = 0
-    origin: frozenset[str] = frozenset()
-    """Instances at the cell the pursuit began on (`search_success='reach_new'`)."""
     h_star: float = 0.0
     """H* of the target at the decision that chose it (what a video overlay shows)."""
+    start_cell: int = -1
+    """The cell the pursuit began on (a node of the sub-path graph `SubPaths`)."""
     known_goal: bool = False
-    """Begun where an executed path to G through the target was known — G itself, or with
-    `known_path_exempt` an instance on a shortest such path: eq. 5 does not interrupt it
-    (`commit_to_known_goal`)."""
+    """(`known_path_exempt`, a departure) begun where an executed path to G through the
+    target was known — G itself, or an instance on a shortest such path: eq. 5 does not
+    interrupt it."""
 
 
 @dataclass(frozen=True)
@@ -227,13 +233,14 @@ class TDRLAgent:
             self._num_cells)
         self._gold_cell: int | None = self._oracle_gold()
         self._invfreq = InvFreq(cfg.f1, cfg.f2)
-        self._conf = Confidence(cfg.beta, cfg.window_factor, cfg.conf_normalize)
+        self._conf = Confidence(cfg.beta, cfg.window_factor)
         self._ach = priors.achievability.copy()
         self._std = RunningStd()
         self._rel = RelDiscr()
         self._gen = 0
         self._cached_cells = 0
         self._known: dict[str, int] = {}
+        self._subpaths = SubPaths()
         self._map_rows = rows
         self.episode = 0
         self._ready = True
@@ -280,9 +287,7 @@ class TDRLAgent:
             cell = sg.cell[0] * cols + sg.cell[1]
             if kind == GOLD:
                 gold = (cell, float(pair[0]))
-                if GOLD not in self._known:
-                    self._known[GOLD] = cell
-                    self._gold_found()
+                self._known.setdefault(GOLD, cell)
                 continue
             if kind not in by_type:
                 continue
@@ -351,7 +356,7 @@ class TDRLAgent:
             return view.q_type.get(key[7:])
         kind = key.split(":", 1)[0]
         cell = self._known.get(key)
-        if cell is None or (key == GOLD and self.config.gold_memory == "none"):
+        if cell is None or key == GOLD:  # the gold out of sight: its empty-slot prior
             return view.q_type.get(kind)
         return self._remembered_row(kind, view, cell)
 
@@ -362,20 +367,6 @@ class TDRLAgent:
         pair = instance_feature(here, cell_center((cell // cols, cell % cols), rows))
         enc = encode_instance(pair, self._scale, in_sight=False)[None, :]
         return self.priors.q_minus(kind, view.state_enc, enc)[0]
-
-    def _gold_found(self) -> None:
-        """The gold's cell just became known (`gold_memory='reprime'`): every Q_G row primed
-        with the empty-slot prior swaps that prior for the remembered-gold one, keeping what
-        the row has learned since (row += Q⁻_remembered − Q⁻_empty)."""
-        table = self._tables.get(GOLD)
-        if self.config.gold_memory != "reprime" or table is None or not self.config.shaping:
-            return
-        cell = self._known[GOLD]
-        mask = self._rows[GOLD]
-        for index, view in self._views.items():
-            empty = view.q_type.get(GOLD)
-            if mask[index] and empty is not None and index != cell:
-                table.q[index] += self._remembered_row(GOLD, view, cell) - empty
 
     def _ensure_row(self, key: str, table: QLambdaTable, view: CellView) -> None:
         mask = self._rows[key]
@@ -412,6 +403,7 @@ class TDRLAgent:
         self._pursuit: Pursuit | None = None
         view = self._view(obs)
         self._cur_view = view
+        self._start_cell = view.index
         self._decide(view)
 
     def act(self, obs: Observation) -> int:
@@ -448,10 +440,6 @@ class TDRLAgent:
             self._success = True
         self._reached |= view.here_keys
         reached = self._reaches(pursuit.key, view, terminated)
-        if (reached and pursuit.search_kind is not None and pursuit.origin
-                and self.config.search_success == "reach_new"
-                and view.here_keys <= pursuit.origin):
-            reached = False  # back on the instance the search left: not a find
         self._learn(pursuit.key, prev, view, action, reached, terminated)
         self._cur_view = view
         if terminated:
@@ -473,6 +461,8 @@ class TDRLAgent:
         current = self._cur_table
         self._ensure_row(key, current, view)
         current.update(s, action, REACH_REWARD if reached else STEP_REWARD, s2, reached)
+        if not self.config.offpolicy_updates:
+            return  # the thesis: only "the Q value function for the selected subgoal" learns
         for other, table in self._tables.items():
             if other == key:
                 continue
@@ -496,7 +486,8 @@ class TDRLAgent:
                "goal_primitives": self._goal_steps,
                "temperature": self._temperature,
                "subgoal_temperature": round(self._sub_temperature, 6),
-               "tables": len(self._tables)}
+               "tables": len(self._tables),
+               "dp_path": self._subpaths.shortest(self._start_cell)}
         self.episode += 1
         return log
 
@@ -518,43 +509,41 @@ class TDRLAgent:
         return out
 
     def _h_plus(self, s: int, cand: Candidate) -> float | None:
+        """H⁺ once G has been reached (§3.4.2 update_and_learn_H+: "if Gk reached once"),
+        from eq. (1) at p_online over the executed transitions. An instance never executed
+        on a way s → g → G has an infinite D1 or D2, so eq. (1) gives 0 (so does a search
+        entry, which has no instance to go through); None while G is not yet known
+        reachable from s (then H* is H⁻)."""
         if self._gold_cell is None or not (
                 self._conf.goal_reached or self.config.oracle_distances):
             return None
+        if cand.key == GOLD:
+            return h_plus(self._graph, s, cand.cell, self._gold_cell, g_is_goal=True)
+        if not math.isfinite(self._graph.distances_to(self._gold_cell)[s]):
+            return None
         if cand.search:
-            if cand.key != GOLD and self.config.h_plus_unexperienced == "zero" \
-                    and math.isfinite(self._graph.distances_to(self._gold_cell)[s]):
-                return 0.0  # no instance in sight, so no experienced path through one
-            if cand.key != GOLD:
-                return None
-        hp = h_plus(self._graph, s, cand.cell, self._gold_cell, self.config.p_online,
-                    g_is_goal=cand.key == GOLD)
-        if hp is None and self.config.h_plus_unexperienced == "zero" and math.isfinite(
-                self._graph.distances_to(self._gold_cell)[s]):
-            return 0.0  # G is known reachable from s, but never via g: eq. (1) with D = ∞
-        return hp
+            return 0.0
+        hp = h_plus(self._graph, s, cand.cell, self._gold_cell, self.config.p_online)
+        return 0.0 if hp is None else hp
 
     def score(self, view: CellView, cand: Candidate, *, record: bool = False) -> Score:
         """A candidate's score at `view` (see `Score`)."""
         hp = self._h_plus(view.index, cand)
         conf = self._conf.conf
-        hs = h_star(cand.h_minus, hp, conf, self.config.h_star_form)
-        a = self._ach.static(cand.ach_kind, cand.d0)
-        if self.config.achievability_fade and conf > 0.0:
-            a = a ** (1.0 - conf)
+        hs = h_star(cand.h_minus, hp, conf)
         if record and not cand.search:
             self._rel.add(cand.h_minus, hp)
-            if self.config.std_source == "h_star":
-                self._std.add(cand.key, hs)
-            elif hp is not None:
+            if hp is not None:
                 self._std.add(cand.key, hp)
-        inv = self._invfreq.value(cand.key)
-        if self.config.invfreq_fade and conf > 0.0:
-            inv = inv ** (1.0 - conf)
-        on_path = self._on_known_path(view.index, cand, hp)
-        if self.config.known_goal_exempt and on_path:
-            a = inv = 1.0  # an executed path s → (g →) G is known: g is achievable
-        return Score(hs * inv * a, hs * a, hs, on_path)
+        # InvFreq is "the dominant factor" while "the confidence ... is still low" and
+        # H⁺ "becomes most powerful during the later stages" (§3.6): its weight is 1 − Conf.
+        inv = self._invfreq.value(cand.key) ** (1.0 - conf)
+        on_path = self.config.known_path_exempt and self._on_known_path(view.index, cand, hp)
+        if on_path:
+            inv = 1.0  # departure: the known way is followed
+        # Eq. (5) "compares the H+ value of the intended and encountered subgoals" (§3.7);
+        # before G is reached there is no H⁺ and H* (= H⁻) stands in.
+        return Score(hs * inv, hs if hp is None else hp, hs, on_path)
 
     def _decide(self, view: CellView) -> None:
         """pick_next_subgoal: score the candidates, sample one, start its pursuit."""
@@ -576,8 +565,9 @@ class TDRLAgent:
         best = scored[choice]
         self._pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
                                 cand.kind if cand.search else None, best.value, std,
-                                cand.d0, seen0, origin=view.here_keys,
-                                known_goal=self.config.commit_to_known_goal and best.on_path,
+                                cand.d0, seen0,
+                                start_cell=view.index,
+                                known_goal=best.on_path,
                                 h_star=best.h_star)
         table = self._table(cand.key)
         self._ensure_row(cand.key, table, view)
@@ -585,16 +575,14 @@ class TDRLAgent:
         self._cur_table = table
 
     def _on_known_path(self, s: int, cand: Candidate, hp: float | None) -> bool:
-        """The final goal with an executed path s → G, or (`known_path_exempt`) an instance
-        on a shortest executed path s → g → G: H⁺ = 1 at p = 1. (With another `p_online`
-        the score's H⁺ = D3^p / (D1^p + D2^p) can reach 1 on a detour too, so the path test
-        takes H⁺ at p = 1 then.)"""
-        if hp is None:
+        """The final goal with an executed path s → G, or an instance on a shortest executed
+        path s → g → G: H⁺ = 1 at p = 1. (With another `p_online` the score's H⁺ =
+        D3^p / (D1^p + D2^p) can reach 1 on a detour too, so the path test takes H⁺ at p = 1
+        then.)"""
+        if hp is None or hp <= 0.0:
             return False
         if cand.key == GOLD:
             return True
-        if not self.config.known_path_exempt:
-            return False
         if self.config.p_online != 1.0:
             hp = h_plus(self._graph, s, cand.cell, self._gold_cell, 1.0)
         return hp is not None and hp >= 1.0 - 1e-9
@@ -603,8 +591,6 @@ class TDRLAgent:
         cfg = self.config
         if not cfg.decomposition:
             return None  # the final goal is the only subgoal: nothing to switch to
-        if cfg.on_other_instance == "decide" and view.here_keys:
-            return "other_instance"
         r = r_value(pursuit.length, pursuit.d0)
         if self._ach.p_beyond(pursuit.ach_kind, r) < cfg.theta:
             return "achievability"
@@ -616,8 +602,8 @@ class TDRLAgent:
         return None
 
     def _best_switch(self, view: CellView, pursuit: Pursuit) -> float | None:
-        """The best H*·A among newly encountered visible instances (gold included) not yet
-        stood on in this episode."""
+        """The best eq. (5) value (`Score.value`) among newly encountered visible instances
+        (gold included) not yet stood on in this episode."""
         gen = self._gen if not self._conf.goal_reached else (self._gen, self._graph.version)
         if view.switch is None or view.switch[0] != gen:
             ranked = []
@@ -635,11 +621,13 @@ class TDRLAgent:
         p = self._pursuit
         if p is None:
             return
+        end = GOAL_NODE if reason == "episode_end" and self._success else self._cur_view.index
+        self._subpaths.add(p.start_cell, end, p.length)
         r = r_value(p.length, p.d0)
         if success:
-            self._ach.success(p.ach_kind, r, p.d0)
+            self._ach.success(p.ach_kind, r)
         else:
-            self._ach.failure(p.ach_kind, r, p.d0)
+            self._ach.failure(p.ach_kind, r)
         self._gen += 1
         self._pursuit = None
 
@@ -672,8 +660,8 @@ class TDRLAgent:
         return self._view(obs)
 
     def ranked_candidates(self, obs: Observation) -> list[tuple[str, float, float]]:
-        """[(key, score, H⁻)] best first at `obs` (the score `choose` ranks by: H*·InvFreq·A,
-        or H* alone for exempt instances), without side effects (Table 2)."""
+        """[(key, score, H⁻)] best first at `obs` (the score a decision samples by, see
+        `Score.total`), without side effects (Table 2)."""
         view = self._view(obs)
         out = [(c.key, self.score(view, c).total, c.h_minus) for c in self.candidates(view)]
         return sorted(out, key=lambda t: (-t[1], t[0]))

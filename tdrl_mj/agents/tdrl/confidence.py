@@ -1,7 +1,13 @@
-"""Confidence in the task-specific utilities, and the H* mix — equation (4), TDRL_SPEC §6.
+"""Confidence in the task-specific utilities, and the H* mix — equation (4).
 
-- raw confidence = 1 − unique (s, a) / steps over the last W primitives, W = window_factor ×
-  the best path length so far: repeating known paths means exploiting;
+- raw confidence: "the ratio over a moving window of uniquely executed states-action pairs
+  vs. all actions steps (which represents an exploitation factor)" (§3.6). A step is
+  *uniquely executed* when its (s, a) pair is executed for the first time in the task: it
+  explores. raw = 1 − (such steps) / (all steps) over the last W primitives, W =
+  window_factor × the best path length so far: an agent that only walks pairs it has
+  walked before exploits fully and reaches 1. (The earlier reading, 1 − distinct pairs /
+  steps in the window, is capped at 1 − 1/window_factor even when the best path is repeated
+  exactly, so the prior H⁻ kept a weight of at least ¼ in H* for good; `docs/ALGORITHM.md`.)
 - Conf ← β·Conf + (1 − β)·raw at every episode end; Conf = 0 until G was reached once;
 - H*_g(s) = Conf·H⁺_g(s) + (1 − Conf)·H⁻_g(s) where H⁺ exists, else H⁻;
 - RelDiscr = mean |H⁺ − H⁻| / H⁻ over an episode's decisions; STD of H per instance;
@@ -11,22 +17,22 @@
 from __future__ import annotations
 
 import math
-from collections import Counter, deque
+from collections import deque
 from collections.abc import Hashable
 
 
 class Confidence:
-    """The moving window of (s, a) pairs and the per-episode momentum."""
+    """The moving window of exploring / exploiting steps and the per-episode momentum."""
 
-    def __init__(self, beta: float = 0.8, window_factor: float = 4.0,
-                 normalize: bool = False) -> None:
+    def __init__(self, beta: float = 0.8, window_factor: float = 4.0) -> None:
         self.beta, self.window_factor = beta, window_factor
-        self.normalize = normalize
         self.conf = 0.0
         self.raw = 0.0
         self.best_length: int | None = None
-        self._window: deque[tuple[int, int]] = deque()
-        self._counts: Counter[tuple[int, int]] = Counter()
+        self._executed: set[tuple[int, int]] = set()
+        self._window: deque[bool] = deque()
+        """True for a step whose (s, a) was new to the task."""
+        self._new_in_window = 0
 
     @property
     def goal_reached(self) -> bool:
@@ -41,29 +47,24 @@ class Confidence:
     def step(self, state: int, action: int) -> None:
         """One primitive was executed."""
         key = (state, action)
-        self._window.append(key)
-        self._counts[key] += 1
+        new = key not in self._executed
+        if new:
+            self._executed.add(key)
+            self._new_in_window += 1
+        self._window.append(new)
         self._trim()
 
     def _trim(self) -> None:
         size = self.window_size()
         limit = size if size is not None else 1 << 17  # no best path yet: a cap only
         while len(self._window) > limit:
-            old = self._window.popleft()
-            left = self._counts[old] - 1
-            if left:
-                self._counts[old] = left
-            else:
-                del self._counts[old]
+            if self._window.popleft():
+                self._new_in_window -= 1
 
     def raw_confidence(self) -> float:
-        """1 − unique/steps over the current window (0 for an empty window); with `normalize`,
-        divided by its maximum 1 − 1/window_factor (repeating the best path exactly → 1)."""
+        """1 − (steps that executed a new pair) / steps over the window; 0 when empty."""
         steps = len(self._window)
-        raw = 1.0 - len(self._counts) / steps if steps else 0.0
-        if self.normalize and self.window_factor > 1.0:
-            raw = min(1.0, raw / (1.0 - 1.0 / self.window_factor))
-        return raw
+        return 1.0 - self._new_in_window / steps if steps else 0.0
 
     def end_episode(self, success: bool, length: int) -> float:
         """Fold the episode into Conf (momentum β); returns the new Conf."""
@@ -78,15 +79,22 @@ class Confidence:
         return self.conf
 
 
-def h_star(h_minus: float, h_plus: float | None, conf: float, form: str = "linear") -> float:
-    """H* = Conf·H⁺ + (1 − Conf)·H⁻ ('linear', the spec), or H⁺^Conf · H⁻^(1 − Conf)
-    ('geometric', the same mix in log space); H⁻ where no H⁺ exists yet."""
+def confidence_reference(steps: list[tuple[int, int]], window: int) -> float:
+    """raw confidence recomputed from the whole step list (slow, obviously right)."""
+    recent = range(max(0, len(steps) - window), len(steps))
+    if not recent:
+        return 0.0
+    first = {}
+    for i, key in enumerate(steps):
+        first.setdefault(key, i)
+    new = sum(first[steps[i]] == i for i in recent)
+    return 1.0 - new / len(recent)
+
+
+def h_star(h_minus: float, h_plus: float | None, conf: float) -> float:
+    """H* = Conf·H⁺ + (1 − Conf)·H⁻; H⁻ where no H⁺ exists yet (eq. 4)."""
     if h_plus is None:
         return h_minus
-    if form == "geometric":
-        if h_plus <= 0.0 or h_minus <= 0.0:
-            return conf * h_plus + (1.0 - conf) * h_minus if conf < 1.0 else h_plus
-        return math.exp(conf * math.log(h_plus) + (1.0 - conf) * math.log(h_minus))
     return conf * h_plus + (1.0 - conf) * h_minus
 
 

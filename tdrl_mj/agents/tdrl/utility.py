@@ -203,3 +203,65 @@ def chain_h(segments: Sequence[float], p: float = 2.0) -> float:
     n^(p-1), i.e. n for p = 2): eq. (1) with D*(g,G)^p the sum over the later segments."""
     total = sum(segments)
     return total ** p / sum(d ** p for d in segments)
+
+
+# --------------------------------------------------------------------------- thesis score
+GOAL_NODE = -1
+"""The node a sub-path ends on when its last primitive was the successful grab."""
+
+
+class SubPaths:
+    """The best executed sub-path between decision points, and the DP over them (§4.3.1).
+
+    The thesis scores TDRL by "the DP derived concatenation of the best executed paths
+    between subgoals": every pursuit, from the cell where it was chosen to the cell where it
+    ended (`GOAL_NODE` after the grab), is an edge weighted by its primitives; an edge keeps
+    the shortest length it was ever executed in. The score is the cheapest chain from the
+    start cell to `GOAL_NODE`. Every executed episode is such a chain, so the score never
+    exceeds the episode's primitives, and it only falls as the task goes on.
+    """
+
+    def __init__(self) -> None:
+        self.best: dict[tuple[int, int], int] = {}
+        self._out: dict[int, dict[int, int]] = {}
+
+    def add(self, start: int, end: int, length: int) -> None:
+        """A pursuit from `start` ended on `end` after `length` primitives."""
+        if start == end or length <= 0:
+            return
+        old = self.best.get((start, end))
+        if old is None or length < old:
+            self.best[start, end] = length
+            self._out.setdefault(start, {})[end] = length
+
+    def shortest(self, start: int) -> int | None:
+        """Fewest primitives from `start` to the grab over the best sub-paths (Dijkstra);
+        None when no chain of executed sub-paths reaches the gold."""
+        dist = {start: 0}
+        heap = [(0, start)]
+        while heap:
+            d, u = heapq.heappop(heap)
+            if u == GOAL_NODE:
+                return d
+            if d > dist.get(u, d):
+                continue
+            for v, w in self._out.get(u, {}).items():
+                if d + w < dist.get(v, d + w + 1):
+                    dist[v] = d + w
+                    heapq.heappush(heap, (d + w, v))
+        return None
+
+
+def subpaths_shortest_reference(best: dict[tuple[int, int], int], start: int) -> int | None:
+    """Bellman–Ford over the same edges: the slow reference for `SubPaths.shortest`."""
+    dist: dict[int, float] = {start: 0.0}
+    for _ in range(len(best) + 1):
+        changed = False
+        for (u, v), w in best.items():
+            if u in dist and dist[u] + w < dist.get(v, INF):
+                dist[v] = dist[u] + w
+                changed = True
+        if not changed:
+            break
+    goal = dist.get(GOAL_NODE)
+    return None if goal is None else int(goal)
