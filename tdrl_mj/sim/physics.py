@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim.health import StateBounds
 from tdrl_mj.sim.mjcf import WALL_GROUP, SimConfig, build_model, cell_center_xy, cell_of_xy
 from tdrl_mj.world.layout import Cell, Layout
 
@@ -28,9 +29,10 @@ ROBOT_ACTUATORS = ("base_x", "base_y", "lift", "finger_left", "finger_right")
 
 
 class SimulationError(RuntimeError):
-    """The simulation became invalid (non-finite state or a MuJoCo warning such as
-    mjWARN_BADQACC, after which MuJoCo silently resets the data), or MuJoCo raised an
-    error inside a step or a sensor (`mujoco_failure`)."""
+    """The simulation became invalid (non-finite state, a MuJoCo warning such as
+    mjWARN_BADQACC, after which MuJoCo silently resets the data, or a finite but impossible
+    state: `tdrl_mj.sim.health`), or MuJoCo raised an error inside a step or a sensor
+    (`mujoco_failure`)."""
 
 
 def mujoco_failure(message: str) -> SimulationError:
@@ -58,6 +60,7 @@ class PhysicsIds:
     finger_u: tuple[int, int]
     finger_a: tuple[int, int]
     gold_q: int
+    gold_v: int
     gold_geom: int
     finger_geoms: tuple[int, int]
     wall_geoms: tuple[int, int]
@@ -81,7 +84,7 @@ class PhysicsIds:
         lu, la = actuator("lift")
         fl, fr = joint("finger_left"), joint("finger_right")
         ful, fur = actuator("finger_left"), actuator("finger_right")
-        gq, _ = joint("gold")
+        gq, gv = joint("gold")
         walls = np.flatnonzero(model.geom_group == WALL_GROUP)
         if walls.size and walls[-1] - walls[0] + 1 != walls.size:
             raise ValueError("wall geoms must be consecutive")
@@ -90,7 +93,7 @@ class PhysicsIds:
             lift_q=lq, lift_v=lv, lift_u=lu, lift_a=la,
             finger_q=(fl[0], fr[0]), finger_v=(fl[1], fr[1]),
             finger_u=(ful[0], fur[0]), finger_a=(ful[1], fur[1]),
-            gold_q=gq, gold_geom=model.geom("gold").id,
+            gold_q=gq, gold_v=gv, gold_geom=model.geom("gold").id,
             finger_geoms=(model.geom("finger_left").id, model.geom("finger_right").id),
             wall_geoms=(int(walls[0]), int(walls[-1]) + 1) if walls.size else (0, 0),
         )
@@ -125,6 +128,9 @@ class Physics:
         self.cell_size = self.config.cell_size
         self.timestep = float(self.model.opt.timestep)
         self.elliptic_cone = self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self.bounds = StateBounds.derive(self.model, layout, self.ids, self.cell_size,
+                                         self.config.wall_height)
+        """What a possible state is (`tdrl_mj.sim.health`), checked by `check_health`."""
         """Friction cone type, read once (`model.opt` builds a wrapper on every access)."""
         self._warning_number = self.data.warning.number
         """A view of MuJoCo's warning counters (the same memory: it follows every step)."""
@@ -224,16 +230,19 @@ class Physics:
         self._warning_total = int(counts.sum())
 
     def check_health(self, context: str) -> None:
-        """Raise `SimulationError` naming `context` if the state is non-finite or MuJoCo has
+        """Raise `SimulationError` naming `context` if the state is non-finite, MuJoCo has
         issued a warning since `set_task` (bad qpos/qvel/qacc, full contact or constraint
-        buffers, ...). MuJoCo auto-resets after a bad qacc, so the warning counter is what
+        buffers, ...), or the state is finite but impossible (`self.bounds`: the base outside
+        the map or in a wall, the gold outside the arena, a joint faster than its actuator
+        can drive it). MuJoCo auto-resets after a bad qacc, so the warning counter is what
         reveals it.
 
-        Runs after every primitive, so a healthy state is recognised with three sums: a sum
-        is finite whenever every entry is (a NaN or an inf anywhere makes it NaN or inf), and
-        the counters only grow between `set_task`/`restore_state`, so an unchanged total
-        means no new warning. Anything else — or a finite state whose sum overflows — goes
-        to `_check_health_reference`, which decides and names the fault."""
+        Runs after every primitive, so a healthy state is recognised with three sums and
+        `StateBounds.holds`: a sum is finite whenever every entry is (a NaN or an inf anywhere
+        makes it NaN or inf), and the counters only grow between `set_task`/`restore_state`,
+        so an unchanged total means no new warning. Anything else — or a finite state whose
+        sum overflows — goes to `_check_health_reference`, which decides and names the
+        fault."""
         if not self.is_healthy():
             self._check_health_reference(context)
 
@@ -241,12 +250,15 @@ class Physics:
         """The fast half of `check_health`: True means healthy for certain; False means
         `check_health` must look (and will raise, unless a finite sum overflowed)."""
         d = self.data  # sums of short arrays: builtin sum over tolist beats numpy's reductions
-        return (math.isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist()) + sum(d.act.tolist()))
-                and sum(self._warning_number.tolist()) == self._warning_total)
+        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
+        return (math.isfinite(sum(qpos) + sum(qvel) + sum(d.act.tolist()))
+                and sum(self._warning_number.tolist()) == self._warning_total
+                and self.bounds.holds(qpos, qvel))
 
     def _check_health_reference(self, context: str) -> None:
         """The obvious check: every qpos, qvel and act finite; no counter above its value at
-        `set_task`."""
+        `set_task`; then `StateBounds.violation`. (In this order: after a MuJoCo reset the
+        base stands at the origin, and the warning is the fault to name.)"""
         d = self.data
         for name in ("qpos", "qvel", "act"):
             if not np.isfinite(getattr(d, name)).all():
@@ -256,6 +268,9 @@ class Physics:
         if raised.size:
             names = ", ".join(f"{mujoco.mjtWarning(int(i)).name} (x{counts[i]})" for i in raised)
             raise SimulationError(f"{context}: MuJoCo warning {names} at t={d.time:.3f} s")
+        fault = self.bounds.violation(d.qpos, d.qvel)
+        if fault is not None:
+            raise SimulationError(f"{context}: impossible state, {fault} at t={d.time:.3f} s")
 
     # ----------------------------------------------------------------- save / restore
     def capture_state(self) -> PhysicsState:

@@ -19,13 +19,14 @@ The controllers here are the reference. Without a recorder and without actuator 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.physics import Physics, mujoco_failure
+from tdrl_mj.sim.physics import Physics, SimulationError, mujoco_failure
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
 
@@ -131,13 +132,20 @@ def _step_recorded(model: mujoco.MjModel, data: mujoco.MjData, n: int,
 
 def execute(physics: Physics, action: Action | int,
             rng: np.random.Generator | None = None,
-            recorder: StepRecorder | None = None) -> PrimitiveOutcome:
+            recorder: StepRecorder | None = None, *,
+            last_cell: Cell | None = None) -> PrimitiveOutcome:
     """Run one primitive to completion and report its outcome.
 
     `rng` drives the optional actuator noise (`SimConfig.actuator_noise_std`); it is never
     drawn from when the noise is 0, and a positive noise without an `rng` is an error (no
     hidden global RNG). `recorder` (videos) sees the state after every step; the outcome
     and the final state are the same with or without it.
+
+    A fault raises `SimulationError` naming the primitive and the cell it started from:
+    the base's cell before it, checked possible (`start_cell`), and after it the whole of
+    `Physics.check_health` — on either path, so the compiled one needs no copy of it.
+    `last_cell` (the caller's last settled cell) is named when the base position is
+    already non-finite at the start.
     """
     action = action if type(action) is Action else Action(action)
     cfg = physics.config
@@ -145,21 +153,42 @@ def execute(physics: Physics, action: Action | int,
         raise ValueError("actuator_noise_std > 0 needs an explicit numpy Generator (rng=...)")
     noise = rng if cfg.actuator_noise_std > 0 else None
     compiled = physics.native if recorder is None and noise is None else None
+    here = start_cell(physics, action, last_cell)
     there: Cell | None = None
     try:
         if action is Action.GRAB:
             grabbed, steps, peak = _execute_grab(physics, compiled, recorder)
         else:
             grabbed = False
-            there, steps, peak = _execute_move(physics, action, compiled, recorder, noise)
+            there, steps, peak = _execute_move(physics, action, here, compiled, recorder,
+                                               noise)
     except mujoco.FatalError as exc:  # the compiled path raises the same
         raise mujoco_failure(str(exc)) from exc
-    cell = physics.base_cell()
     if not physics.is_healthy():  # the message is only built for a fault
-        physics.check_health(f"{action.name} from {cell} at t={physics.time:.2f} s")
+        physics.check_health(f"{action.name} from {here}")
+    cell = physics.base_cell()
     return PrimitiveOutcome(cell=cell, blocked=there is not None and cell != there,
                             grabbed=grabbed, physics_steps=steps, peak_contact_force=peak,
                             sim_time=steps * physics.timestep)
+
+
+def start_cell(physics: Physics, action: Action, last_cell: Cell | None = None) -> Cell:
+    """The base's cell before `action`; `SimulationError` if the base is not finite or not
+    in a free cell of the map (a state written from outside: a primitive always ends in
+    one), since no primitive can start from there."""
+    q, qpos = physics.ids.base_q, physics.data.qpos
+    x, y = qpos.item(q), qpos.item(q + 1)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        where = f"{last_cell} (last settled)" if last_cell is not None else "an unknown cell"
+        raise SimulationError(f"{action.name} from {where}: non-finite base position "
+                              f"({x}, {y}) at t={physics.time:.3f} s")
+    here = physics.bounds.base_cell(x, y)
+    if here is None:
+        where = physics.nearest_cell(x, y) if abs(x) + abs(y) < 1e9 else "outside the map"
+        raise SimulationError(f"{action.name} from {where}: impossible state, the base "
+                              f"centre ({x:.3g}, {y:.3g}) m is not in a free cell of the map "
+                              f"at t={physics.time:.3f} s")
+    return here
 
 
 def _execute_grab(physics: Physics, compiled: NativeController | None,
@@ -172,12 +201,13 @@ def _execute_grab(physics: Physics, compiled: NativeController | None,
     return _grab(physics, run), run.steps, run.peak_force
 
 
-def _execute_move(physics: Physics, action: Action, compiled: NativeController | None,
+def _execute_move(physics: Physics, action: Action, here: Cell,
+                  compiled: NativeController | None,
                   recorder: StepRecorder | None, noise: np.random.Generator | None
                   ) -> tuple[Cell, int, float]:
     """(the neighbour aimed at, physics steps, peak force) of a move, compiled or by the
     reference."""
-    here, there, travel = _move_targets(physics, action)
+    there, travel = _move_targets(here, action)
     budget = physics.config.move_budget_steps
     if compiled is not None:
         steps, peak = compiled.move(physics.cell_center(here), physics.cell_center(there),
@@ -189,13 +219,11 @@ def _execute_move(physics: Physics, action: Action, compiled: NativeController |
 
 
 # --------------------------------------------------------------------------- moves
-def _move_targets(physics: Physics, action: Action
-                  ) -> tuple[Cell, Cell, tuple[float, float]]:
-    """(own cell, neighbour, world travel direction) of a move from where the base is."""
-    here = physics.base_cell()
+def _move_targets(here: Cell, action: Action) -> tuple[Cell, tuple[float, float]]:
+    """(neighbour, world travel direction) of a move from cell `here`."""
     dr, dc = MOVES[action]
     travel = (float(dc), float(-dr))  # world direction: +x east, +y north (row 0 is north)
-    return here, (here[0] + dr, here[1] + dc), travel
+    return (here[0] + dr, here[1] + dc), travel
 
 
 def _move(physics: Physics, run: _Run, here: Cell, there: Cell, travel: tuple[float, float],

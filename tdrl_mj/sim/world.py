@@ -116,7 +116,8 @@ class PhysicsWorld:
             raise ValueError(f"action {action!r} outside Discrete({NUM_ACTIONS})")
         primitive = _ACTIONS[index]
         try:
-            outcome = execute(self.physics, primitive, self.rng, self.recorder)
+            outcome = execute(self.physics, primitive, self.rng, self.recorder,
+                              last_cell=self._cell)
         except SimulationError as exc:
             raise SimulationError(f"{self.layout.label} task start={self.physics.start} "
                                   f"gold={self.layout.gold} primitive {primitive.name}"
