@@ -273,6 +273,31 @@ class Physics:
             raise SimulationError(f"{context}: impossible state, {fault} at t={d.time:.3f} s")
 
     # ----------------------------------------------------------------- save / restore
+    def __getstate__(self) -> dict:
+        """Pickle/deepcopy support: the compiled binding holds raw pointers into this
+        process's model and data, so it is left out and rebuilt by `__setstate__`, and so is
+        the view of the warning counters."""
+        state = self.__dict__.copy()
+        state["native"] = self.native is not None
+        state["_awake"] = {name: getattr(self.data, name) for name in _AWAKE_COUNTERS}
+        del state["_warning_number"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """The copy's data is a fresh `MjData` of its own model, filled by `mj_copyData`
+        (warm-start and sleep state included, as `restore_state` does), so it steps
+        bitwise like the original; then the compiled path is bound again when the original
+        had it (and this process can build it)."""
+        bound, awake = state.pop("native"), state.pop("_awake")
+        self.__dict__.update(state)
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, state["data"])
+        for name, value in awake.items():  # MjData's own pickle loses these (mujoco 4.1)
+            setattr(data, name, value)
+        self.data = data
+        self._warning_number = data.warning.number
+        self.native = _bind_native(self, None if bound else False)
+
     def capture_state(self) -> PhysicsState:
         """A full copy of the data (warm-start and sleep state included) and the task."""
         copy = mujoco.MjData(self.model)
@@ -284,6 +309,12 @@ class Physics:
         mujoco.mj_copyData(self.data, self.model, state.data)
         self.start, self.gold = state.start, state.gold
         self._set_warning_baseline(np.array(state.warnings, dtype=np.int64))
+
+
+_AWAKE_COUNTERS = ("nbody_awake", "ntree_awake", "nv_awake", "nparent_awake")
+"""Sleep counters of `MjData` that its pickle does not keep (it restores every array, and
+these as if all awake): copied by hand, or the next `mj_step` fails ("found sleeping tree")
+or steps differently."""
 
 
 def _bind_native(physics: Physics, native: bool | None):

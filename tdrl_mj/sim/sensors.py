@@ -110,6 +110,17 @@ class SubgoalSensor:
         self._geomid = np.zeros(n, dtype=np.int32)
         self._init_fast_path(walls, ring, rows)
 
+    def __getstate__(self) -> dict:
+        """Pickle/deepcopy: `_flat_vec` is a view of `_all_vec` (observe writes one, casts
+        the other); a copy would split them, so it is made again by `__setstate__`."""
+        state = self.__dict__.copy()
+        del state["_flat_vec"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._flat_vec = self._all_vec.reshape(-1)
+
     def _init_fast_path(self, walls: np.ndarray, ring: RangeRing | None, rows: int) -> None:
         """Tables and buffers of `observe`, built once per task: the hot path allocates as
         little as it can. The ring's directions are written into the ray buffer here, once

@@ -70,6 +70,22 @@ class PhysicsWorld:
         self.recorder: StepRecorder | None = None
         """Sees every physics step of the next primitives (videos); None: batched stepping."""
 
+    # ----------------------------------------------------------------- pickling
+    def __getstate__(self) -> dict:
+        """Pickle/deepcopy: the compiled sensor points into this process's arrays; it is
+        rebuilt on the copy's own (`Physics.__getstate__` does the same for the
+        controller). A recorder (videos) is not copied."""
+        state = self.__dict__.copy()
+        state["_native_sensor"] = None
+        state["recorder"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.physics.native is not None:
+            self._native_sensor = NativeSensor(self.physics.native.lib, self._sensor,
+                                               self.physics)
+
     # ----------------------------------------------------------------- task
     def set_task(self, layout: Layout) -> None:
         """Another start/gold on the same map: a state write, no recompile."""
