@@ -95,3 +95,18 @@ def test_physics_env_copies_mid_episode_step_identically(how, native):
             break
     assert twin.world.physics.state_hash() == env.world.physics.state_hash()
     assert twin.world.physics.data is not env.world.physics.data
+
+
+def test_record_video_plays_at_simulated_time(tmp_path):
+    """RecordVideo (moviepy, from the video extra) takes the env's render_fps."""
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gym.make("tdrl_mj/ForagingGrid-v0", family="M2", render_mode="rgb_array",
+                               render_size=(48, 64)), str(tmp_path / "v"), disable_logger=True)
+    env.reset(seed=0)
+    for action in (1, 2, 3):
+        env.step(action)
+    env.close()
+    assert env.frames_per_sec == pytest.approx(1 / 0.55)
+    assert [p.suffix for p in (tmp_path / "v").iterdir()] == [".mp4"]

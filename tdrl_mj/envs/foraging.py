@@ -64,7 +64,7 @@ DEFAULT_MAX_PRIMITIVES = 2000
 """The primitive budget of an episode (registered as ``max_episode_steps``)."""
 TYPICAL_PRIMITIVE_SECONDS = 0.55
 """Mean simulated duration of a primitive over random primitives (54.6 physics steps of
-0.01 s on M6, `tdrl-mj bench sim`; a move ≈ 0.4-0.6 s, a grab longer). One rendered frame
+0.01 s on M6, `tdrl-mj bench sim`; a move 0.4-0.5 s, a grab 0.7-0.8 s). One rendered frame
 per primitive at ``render_fps`` = 1 / this plays at about simulated time."""
 RESET_OPTIONS = ("layout", "family", "task")
 _KWARGS = ("backend", "layout", "family", "size", "max_primitives", "split_corners",
