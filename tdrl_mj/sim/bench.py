@@ -135,7 +135,7 @@ def _gym_sim_seconds_per_second(seconds: float) -> float:
 
     import tdrl_mj  # noqa: F401  (registers the ids)
 
-    env = gym.make("tdrl_mj/Foraging-v0", family="M6", max_primitives=10**9)
+    env = gym.make("tdrl_mj/Foraging-v0", family="M6", max_episode_steps=10**9)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     sim_time, start = 0.0, time.perf_counter()
