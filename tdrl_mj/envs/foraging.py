@@ -7,7 +7,7 @@ Observation (a `Dict`):
 - ``cell``: the (row, col) the robot is in (for the physics: the cell its base settled in);
 - ``features``: f(s) of TDRL_SPEC §2, (distance in cells, bearing in radians counter-
   clockwise from east) per slot: gold 1, doors 3, corners 5 (18 floats; ``split_corners``:
-  gold 1, doors 3, convex 3, concave 3). A slot no visible instance fills holds the
+  gold 1, doors 3, convex 3, concave 3: 20 floats). A slot no visible instance fills holds the
   placeholder (the map's diagonal, π): 24.04 cells on a 17×17 map;
 - ``scan``: the rangefinder ring, distance in cells from the base centre to the nearest wall
   along each of `NUM_RAYS` directions, (k + ½)·22.5° counter-clockwise from east.
@@ -72,7 +72,11 @@ _KWARGS = ("backend", "layout", "family", "size", "max_primitives", "split_corne
 
 
 class ForagingEnv(gym.Env):
-    """Find and grab the gold; every primitive is a grid transition or real MuJoCo physics."""
+    """Find and grab the gold; every primitive is a grid transition or real MuJoCo physics.
+
+    Observation, actions (`get_action_meanings`), reward, info keys, placeholders,
+    termination and truncation, simulated time per primitive, reset options, seeding,
+    copying and vector envs: this module's docstring, in full ``docs/ENVIRONMENT.md``."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"],
                                           "render_fps": 1.0 / TYPICAL_PRIMITIVE_SECONDS}
