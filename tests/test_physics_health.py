@@ -47,11 +47,13 @@ def _corrupt(kind: str, world: PhysicsWorld) -> None:
         d.qpos[ids.gold_q] = 13_000.0
     elif kind == "gold too fast":
         d.qvel[ids.gold_v + 2] = -2 * world.physics.bounds.gold_speed
+    elif kind == "gold spun":
+        d.qvel[ids.gold_v + 4] = 1.01 * world.physics.bounds.gold_spin
 
 
 AFTER = {"base too fast": "joint speed", "base in a wall": "inside wall cell",
          "base outside the map": "outside the map", "gold flung": "outside the arena",
-         "gold too fast": "gold speed"}
+         "gold too fast": "gold speed", "gold spun": "gold spin"}
 
 
 def _assert_names(exc: pytest.ExceptionInfo, world: PhysicsWorld, action: Action,
@@ -155,6 +157,7 @@ def test_fast_bounds_equal_the_reference():
                                                                    rows * s + 0.5])
         qpos[bounds.gold_q:bounds.gold_q + 3] += rng.normal(0, [2.0, 2.0, 0.3])
         qvel[:] = rng.normal(0, 1.5 * SPEED_MARGIN, qvel.shape)
+        qvel[bounds.gold_v + 3:bounds.gold_v + 6] *= rng.choice([1.0, 200.0])
         fast = bounds.holds(qpos.tolist(), qvel.tolist())
         assert fast == (bounds.violation(qpos, qvel) is None)
         verdicts.add(fast)

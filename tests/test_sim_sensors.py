@@ -193,11 +193,18 @@ def test_fast_health_check_agrees_with_the_reference():
     with pytest.raises(SimulationError, match="mjWARN_CONTACTFULL"):
         physics.check_health("warned")
     world.reset()
-    physics.data.qpos[0] = 1e308  # finite, but the sum overflows: the reference decides
-    physics.data.qpos[1] = 1e308
+    physics.data.act[0] = 1e308  # finite, but the sum overflows: the reference decides
+    physics.data.act[1] = 1e308
     with np.errstate(over="ignore"):
         assert not physics.is_healthy()
         physics.check_health("huge but finite")  # does not raise
+    world.reset()
+    physics.data.qpos[0] = 1e308  # a base that far is finite but impossible (sim.health)
+    physics.data.qpos[1] = 1e308
+    with np.errstate(over="ignore"):
+        assert not physics.is_healthy()
+        with pytest.raises(SimulationError, match="outside the map"):
+            physics.check_health("huge base position")
 
 
 def test_fast_action_check_equals_contains():

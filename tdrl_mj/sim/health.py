@@ -19,7 +19,8 @@ The bounds, all read from the model and the layout (none is a tuned number):
   rebound from a wall returns at most the speed it came with, so the margin of 2 is wide;
 - the gold is no faster than `SPEED_MARGIN` times what carrying it can give (the base's
   two axes, the lift and a finger at their slew limits, added) plus a fall from the top of
-  the walls (√(2 g h)).
+  the walls (√(2 g h)), and spins no faster than that speed at its half edge (contacts
+  on its faces are all that can turn it).
 
 `StateBounds.holds` is the per-primitive fast path (plain floats); `StateBounds.violation`
 is its obvious reference, which names the fault; a test checks they agree.
@@ -57,11 +58,14 @@ class StateBounds:
     """(qvel address, largest speed) of every actuated joint: base x, base y, lift, fingers."""
     gold_z: tuple[float, float]
     gold_speed: float
+    gold_spin: float
+    """Largest angular speed of the gold, rad/s."""
 
     @classmethod
-    def derive(cls, model: mujoco.MjModel, layout: Layout, ids, cell_size: float,
-               wall_height: float) -> StateBounds:
-        """The bounds for `model` built from `layout` (`ids`: its `PhysicsIds`)."""
+    def derive(cls, model: mujoco.MjModel, layout: Layout, ids, config) -> StateBounds:
+        """The bounds for `model` built from `layout` with `config` (a `SimConfig`; `ids`:
+        the model's `PhysicsIds`)."""
+        cell_size, wall_height = config.cell_size, config.wall_height
         slew = {name: float(model.actuator_dynprm[model.actuator(name).id, 1])
                 for name in ("base_x", "base_y", "lift", "finger_left", "finger_right")}
         addresses = {"base_x": ids.base_v, "base_y": ids.base_v + 1, "lift": ids.lift_v,
@@ -70,13 +74,14 @@ class StateBounds:
         carried = (math.hypot(slew["base_x"], slew["base_y"]) + slew["lift"]
                    + max(slew["finger_left"], slew["finger_right"]))
         rows, cols = layout.shape
+        gold_speed = SPEED_MARGIN * (carried + math.sqrt(2.0 * gravity * wall_height))
         return cls(
             rows=rows, cols=cols, cell_size=cell_size,
             free=tuple(tuple(layout.is_free((r, c)) for c in range(cols)) for r in range(rows)),
             base_q=ids.base_q, base_v=ids.base_v, gold_q=ids.gold_q, gold_v=ids.gold_v,
             joint_speeds=tuple((addresses[n], SPEED_MARGIN * slew[n]) for n in addresses),
             gold_z=(0.0, wall_height),
-            gold_speed=SPEED_MARGIN * (carried + math.sqrt(2.0 * gravity * wall_height)))
+            gold_speed=gold_speed, gold_spin=gold_speed / config.gold_half_size)
 
     def free_cell(self, cell: tuple[int, int]) -> bool:
         """`cell` lies in the map and is not a wall."""
@@ -106,7 +111,8 @@ class StateBounds:
             if abs(qvel[adr]) > limit:
                 return False
         v = self.gold_v
-        return qvel[v] ** 2 + qvel[v + 1] ** 2 + qvel[v + 2] ** 2 <= self.gold_speed ** 2
+        return (qvel[v] ** 2 + qvel[v + 1] ** 2 + qvel[v + 2] ** 2 <= self.gold_speed ** 2
+                and qvel[v + 3] ** 2 + qvel[v + 4] ** 2 + qvel[v + 5] ** 2 <= self.gold_spin ** 2)
 
     def violation(self, qpos: np.ndarray, qvel: np.ndarray) -> str | None:
         """The obvious check: what is impossible about the (finite) state, or None."""
@@ -128,4 +134,7 @@ class StateBounds:
         speed = float(np.linalg.norm(qvel[self.gold_v:self.gold_v + 3]))
         if speed > self.gold_speed:
             return f"gold speed {speed:.3g} m/s above what the robot can give it"
+        spin = float(np.linalg.norm(qvel[self.gold_v + 3:self.gold_v + 6]))
+        if spin > self.gold_spin:
+            return f"gold spin {spin:.3g} rad/s above what the robot can give it"
         return None

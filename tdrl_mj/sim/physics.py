@@ -128,8 +128,7 @@ class Physics:
         self.cell_size = self.config.cell_size
         self.timestep = float(self.model.opt.timestep)
         self.elliptic_cone = self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-        self.bounds = StateBounds.derive(self.model, layout, self.ids, self.cell_size,
-                                         self.config.wall_height)
+        self.bounds = StateBounds.derive(self.model, layout, self.ids, self.config)
         """What a possible state is (`tdrl_mj.sim.health`), checked by `check_health`."""
         """Friction cone type, read once (`model.opt` builds a wrapper on every access)."""
         self._warning_number = self.data.warning.number
