@@ -30,12 +30,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.mjcf import cell_of_xy
+from tdrl_mj.sim.mjcf import SimConfig, cell_of_xy
 from tdrl_mj.world.layout import Layout
+
+if TYPE_CHECKING:
+    from tdrl_mj.sim.physics import PhysicsIds
 
 SPEED_MARGIN = 2.0
 """Factor on the actuators' slew limits that no healthy joint speed reaches (see above)."""
@@ -62,9 +66,9 @@ class StateBounds:
     """Largest angular speed of the gold, rad/s."""
 
     @classmethod
-    def derive(cls, model: mujoco.MjModel, layout: Layout, ids, config) -> StateBounds:
-        """The bounds for `model` built from `layout` with `config` (a `SimConfig`; `ids`:
-        the model's `PhysicsIds`)."""
+    def derive(cls, model: mujoco.MjModel, layout: Layout, ids: PhysicsIds,
+               config: SimConfig) -> StateBounds:
+        """The bounds for `model` built from `layout` with `config` (`ids`: its addresses)."""
         cell_size, wall_height = config.cell_size, config.wall_height
         slew = {name: float(model.actuator_dynprm[model.actuator(name).id, 1])
                 for name in ("base_x", "base_y", "lift", "finger_left", "finger_right")}
