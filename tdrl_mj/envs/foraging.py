@@ -44,6 +44,7 @@ Version history: v0 — first release.
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Any, ClassVar
 
@@ -55,6 +56,7 @@ from tdrl_mj.envs.backends import BACKENDS, World, make_world
 from tdrl_mj.envs.reward import reward_terms
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, max_distance
+from tdrl_mj.world.generate import FAMILIES
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS
 from tdrl_mj.world.layout import Layout, parse_layout
 
@@ -263,16 +265,12 @@ def _check_kwargs(unknown: dict[str, Any], backend: str, family: str,
 
 
 def _check_family(family: Any) -> None:
-    from tdrl_mj.world.generate import FAMILIES
-
     if family not in FAMILIES:
         raise ValueError(f"unknown map family {family!r} (valid: {', '.join(FAMILIES)})")
 
 
 def _backend_options(backend: str) -> tuple[str, ...]:
     """The keyword options the backend's world takes besides the layout and split_corners."""
-    import inspect
-
     if backend == "grid":
         from tdrl_mj.world.grid import GridWorld as world
     else:
