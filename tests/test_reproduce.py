@@ -15,8 +15,13 @@ from scipy import stats
 from tdrl_mj.cli import main
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_stats import (
+    CLAIMS,
+    Comparison,
     Interval,
+    RunScore,
     comparison_rng,
+    evaluate_claim,
+    family_claim,
     paired_ratio_ci,
     part_verdict,
 )
@@ -116,16 +121,59 @@ def test_other_settings_in_the_same_directory_are_refused(quick: Path,
     assert "other settings" in capsys.readouterr().err
 
 
+def _comp(metric: str, ratio: Interval, poi: Interval | None = None) -> Comparison:
+    return Comparison("a", "b", metric, 10, 1.0, 1.0, ratio, poi or Interval(0.5, 0.4, 0.6))
+
+
 def test_verdict_rules() -> None:
-    assert part_verdict(Interval(0.4, 0.3, 0.6), 0.5) == "held"
-    assert part_verdict(Interval(0.7, 0.5, 0.9), 0.5) == "weaker"
-    assert part_verdict(Interval(0.7, 0.5, 0.9), None) == "held"
-    assert part_verdict(Interval(0.9, 0.7, 1.2), None) == "not shown"
-    assert part_verdict(Interval(1.1, 0.9, 1.3), None) == "did not hold"
-    assert part_verdict(Interval(1.5, 1.2, 1.9), None) == "reversed"
-    # on the censored near score P(A < B) must agree: the worse reading counts
-    assert part_verdict(Interval(0.4, 0.3, 0.6), 0.5, Interval(0.9, 0.8, 1.0)) == "held"
-    assert part_verdict(Interval(0.9, 0.8, 0.95), None, Interval(0.03, 0.0, 0.08)) == "reversed"
+    """\"significantly lower\": the interval below 1; no factor is part of a verdict."""
+    assert part_verdict(_comp("first", Interval(0.4, 0.3, 0.6))) == "held"
+    assert part_verdict(_comp("first", Interval(0.7, 0.5, 0.9))) == "held"
+    assert part_verdict(_comp("total", Interval(0.9, 0.7, 1.2))) == "not shown"
+    assert part_verdict(_comp("total", Interval(1.1, 0.9, 1.3))) == "did not hold"
+    assert part_verdict(_comp("total_t", Interval(1.5, 1.2, 1.9))) == "reversed"
+    # on the censored near scores P(A < B) must agree: the worse reading counts
+    good, bad = Interval(0.9, 0.8, 1.0), Interval(0.03, 0.0, 0.08)
+    assert part_verdict(_comp("near", Interval(0.4, 0.3, 0.6), good)) == "held"
+    assert part_verdict(_comp("near", Interval(0.9, 0.8, 0.95), bad)) == "reversed"
+    assert part_verdict(_comp("near_t", Interval(0.9, 0.8, 0.95), bad)) == "reversed"
+    assert part_verdict(_comp("first", Interval(0.9, 0.8, 0.95), bad)) == "held"
+
+
+def test_our_bar_is_shown_beside_the_verdict_not_in_it() -> None:
+    spec = CLAIMS[0]
+    assert spec.id == "C1" and spec.bar == 0.5 and "significantly lower" in spec.text
+    scores = {m: [_run_score(i, first) for i, first in enumerate(firsts)]
+              for m, firsts in (("tdrl", [1.0, 2.0, 2.0, 3.0]), ("ql", [8.0, 9.0, 8.5, 9.5]))}
+    result = evaluate_claim(spec, {}, scores, reps=200)
+    assert result.verdict == "held" and result.bar_met is True
+    scores["tdrl"] = [_run_score(i, 0.8 * f) for i, f in enumerate([8.0, 9.0, 8.5, 9.5])]
+    result = evaluate_claim(spec, {}, scores, reps=200)
+    assert result.verdict == "held" and result.bar_met is False
+    plus = family_claim(spec, "plus", "thesis")
+    assert plus.parts == (("tdrl_plus", "ql", "first_t"),)
+
+
+def _run_score(index: int, first: float) -> RunScore:
+    return RunScore(run_index=index, family=f"M{index % 2}", task_id=str(index), first=first,
+                    near=first, near_reached=True, total=first, episodes_to_near=1,
+                    capped_episodes=0, late_ratio=1.0, first_t=first, near_t=first,
+                    near_t_reached=True, total_t=first, episodes_to_near_t=1,
+                    late_ratio_t=1.0)
+
+
+def test_thesis_score_is_best_so_far_for_rl_and_the_dp_for_tdrl() -> None:
+    from tdrl_mj.experiments.metrics import thesis_lengths
+
+    def ep(prims: int, success: bool = True, dp: int | None = -1) -> dict:
+        return {"primitives": prims, "success": success, "optimal": 10,
+                "log": {} if dp == -1 else {"dp_path": dp}}
+
+    flat = {"episodes": [ep(50, False), ep(40), ep(60), ep(20), ep(30)]}
+    assert thesis_lengths(flat) == [50, 40, 40, 20, 20]
+    tdrl = {"episodes": [ep(50, False, None), ep(40, True, 25), ep(60, True, 25),
+                         ep(30, True, 12)]}
+    assert thesis_lengths(tdrl) == [50, 25, 25, 12]
 
 
 def test_compaction_keeps_counts_and_drops_decision_lists() -> None:

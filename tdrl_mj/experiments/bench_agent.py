@@ -1,4 +1,5 @@
-"""`tdrl-mj bench agent`: Q(λ) speed on the grid backend and the harness's overhead.
+"""`tdrl-mj bench agent`: Q(λ) speed on the grid backend, the harness's overhead, and the
+cost per primitive of the TDRL agents beside Q(λ)'s.
 
 Both numbers come from one process, measured side by side: the same agent class and world,
 seeded alike, driven once by a minimal hand-written loop and once by `run_episode`. Seeded
@@ -18,7 +19,7 @@ from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig, QLambdaTable
 from tdrl_mj.envs.backends import World, make_world
 from tdrl_mj.envs.reward import reward
-from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, run_episode, task_info
+from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, run_episode, run_task, task_info
 from tdrl_mj.experiments.tasks import Task
 from tdrl_mj.world.layout import Layout
 
@@ -83,6 +84,29 @@ def table_updates_per_second(updates: int = 200_000, seed: int = 0) -> float:
     return updates / (time.perf_counter() - began)
 
 
+AGENT_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
+"""The methods whose cost per primitive the bench compares (TDRL with the shipped priors)."""
+
+
+def agent_costs(*, episodes: int = 10, repeats: int = 3, seed: int = 0,
+                methods: tuple[str, ...] = AGENT_METHODS) -> dict[str, dict[str, float]]:
+    """Wall time per primitive of each method through `run_task` on the bench task (grid
+    backend: the agent's own cost dominates), the fastest of `repeats` alternating rounds;
+    the TDRL agents' first episode includes evaluating the prior nets on new cells."""
+    best: dict[str, float] = {}
+    steps: dict[str, int] = {}
+    for _ in range(repeats):
+        for method in methods:
+            began = time.perf_counter()
+            run = run_task(BENCH_TASK, method, episodes=episodes, seed=seed)
+            took = time.perf_counter() - began
+            steps[method] = sum(e.primitives for e in run.episodes)
+            best[method] = min(best.get(method, took), took)
+    base = best[methods[0]] / steps[methods[0]]
+    return {m: {"primitives": float(steps[m]), "us_per_primitive": 1e6 * best[m] / steps[m],
+                "vs_first": (best[m] / steps[m]) / base} for m in methods}
+
+
 def measure(*, episodes: int = 30, repeats: int = 5, seed: int = 0) -> dict[str, float]:
     """Side-by-side timings; returns the numbers `print_bench_agent` prints."""
     layout = _layout()
@@ -111,3 +135,7 @@ def print_bench_agent(quick: bool = False) -> None:
     print(f"agent + world, harness: {numbers['harness_steps_per_s']:>10,.0f} updates/s")
     verdict = "ok" if numbers["overhead_pct"] <= 5.0 else "ABOVE the 5 % target"
     print(f"harness overhead      : {numbers['overhead_pct']:>+9.1f} %  ({verdict})")
+    costs = agent_costs(episodes=5 if quick else 10, repeats=2 if quick else 3)
+    for method, row in costs.items():
+        print(f"{method:<9} / primitive : {row['us_per_primitive']:>10.1f} µs "
+              f"({row['vs_first']:.2f} × {AGENT_METHODS[0]}, {row['primitives']:.0f} primitives)")

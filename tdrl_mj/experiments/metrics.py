@@ -85,6 +85,30 @@ def primitives_to_near_optimal(run: Any, *, threshold: float = NEAR_OPTIMAL_RATI
     return None if k is None else int(sum(e["primitives"] for e in eps[:k + 1]))
 
 
+def thesis_lengths(run: Any) -> list[int]:
+    """The thesis's score of every episode (§4.3.1), in primitives: "the best executed path
+    so far" for flat RL, and for TDRL "the DP derived concatenation of the best executed
+    paths between subgoals" (the ``dp_path`` its agents log, `SubPaths`). Until a method has
+    a path (a capped first episode), the episode's own primitives stand in. Both only fall
+    as a run goes on; the thesis notes that the DP "provides some bias towards TDRL"."""
+    out: list[int] = []
+    best: int | None = None
+    for e in _episodes(run):
+        log = e.get("log") or {}
+        if "dp_path" in log:
+            best = log["dp_path"] if log["dp_path"] is not None else best
+        elif e["success"] and (best is None or e["primitives"] < best):
+            best = int(e["primitives"])
+        out.append(int(e["primitives"]) if best is None else int(best))
+    return out
+
+
+def thesis_ratios(run: Any) -> list[float]:
+    """`thesis_lengths` ÷ the optimum: the curve the thesis's Figures 14 and 15 plot."""
+    eps = _episodes(run)
+    return [length / e["optimal"] for length, e in zip(thesis_lengths(run), eps, strict=True)]
+
+
 @dataclass(frozen=True)
 class RunScores:
     """The per-run numbers the summary and the figures aggregate."""

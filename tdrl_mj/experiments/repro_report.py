@@ -19,16 +19,20 @@ from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO, NEAR_OPTIMAL_WINDOW
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_maps import table2_agreement
 from tdrl_mj.experiments.repro_stats import (
+    CLAIMS,
     EARLY_EPISODES,
+    FAMILIES,
     LABELS,
     LAST_EPISODES,
     METRICS,
+    SCORINGS,
     VERDICT_TEXT,
     Analysis,
     ClaimResult,
     Comparison,
     MethodStats,
     PursuitStats,
+    part_verdict,
     poi_verdict,
     pursuit_stats,
     ratio_verdict,
@@ -75,8 +79,26 @@ COMPARISON_HEAD = ("| claim | A vs B | score | paired runs | IQM A | IQM B | IQM
                    "|---|---|---|---|---|---|---|---|---|")
 
 
+FAMILY_TEXT = {"faithful": "the thesis's methods (TDRL and its ablations)",
+               "plus": "TDRL+ (our departures) and its ablations"}
+SCORING_TEXT = {"executed": "primitives executed",
+                "thesis": "the thesis's score (best path so far; DP over sub-paths for TDRL)"}
+
+
+def _bar(result: ClaimResult) -> str:
+    if result.bar_met is None:
+        return ""
+    return f" (our ≤ {result.spec.bar:g} bar: {'met' if result.bar_met else 'not met'})"
+
+
 def claims_section(analysis: Analysis) -> list[str]:
     out = ["## Thesis claims (§4.3)", "",
+           "Each claim is judged for " + " and for ".join(FAMILY_TEXT.values()) + ", and "
+           "under two scorings of a run: the **primitives it executed**, and **the thesis's "
+           "score** (§4.3.1: \"The optimal path in the case of RL is the best executed path "
+           "so far, and in the case of TDRL it is the optimal path as the DP derived "
+           "concatenation of the best executed paths between subgoals\" — which, the thesis "
+           "notes, \"provides some bias towards TDRL\").", "",
            "Scores (per run, ÷ the task's optimum; lower is better): "
            + "; ".join(f"**{k}** = {v}" for k, v in METRICS.items()) + ".",
            "A comparison *A vs B* is paired by run index (same task and seed). The ratio is "
@@ -84,35 +106,49 @@ def claims_section(analysis: Analysis) -> list[str]:
            "run indices resampled jointly for both methods); P(A < B) is the probability "
            "of improvement (ties ½) with its stratified-bootstrap interval — on *near* it "
            "counts a run that never became near-optimal as worse than any that did. "
-           "Verdict rules: **held** = interval entirely below 1 (and, for C1/C2, ratio ≤ ½); "
-           "**partly** = below 1 but ratio > ½; **not shown** = ratio < 1, interval includes "
-           "1; **did not hold** = ratio ≥ 1; **reversed** = interval entirely above 1. A "
-           "claim with several parts holds only if every part does. On *near* the same "
-           "rules are applied to P(A < B) against ½ as well and the worse reading counts, "
-           "since the censored ratio credits a run that never converges with its budget. "
-           "C1 and C2 use the "
-           "scores the thesis names; C3–C6 compare learning curves (Figs. 14, 15, 17) and "
-           "are judged on *total*, the area under the curve.", "",
-           "| claim | thesis | source | verdict |", "|---|---|---|---|"]
-    for result in analysis.claims:
-        out.append(f"| {result.spec.id} | {result.spec.text} | {result.spec.source} | "
-                   f"{CLAIM_MARK[result.verdict]} |")
-    out += ["", COMPARISON_HEAD]
-    for result in analysis.claims:
-        for comp, verdict in zip(result.parts, result.part_verdicts, strict=True):
-            out.append(comparison_row(result.spec.id, comp, verdict))
+           "Verdict rules (\"significantly lower\" read as a 95 % interval below 1): "
+           "**held** = interval entirely below 1; **not shown** = ratio < 1, interval "
+           "includes 1; **did not hold** = ratio ≥ 1; **reversed** = interval entirely above "
+           "1. A claim with several parts holds only if every part does. On *near* the same "
+           "rules are applied to P(A < B) against ½ as well and the worse reading counts. "
+           "The thesis gives no factor for C1 and C2; **our own bar** of ≤ ½ (the whole "
+           "interval below ½) is shown beside their verdicts and is not part of them. C3–C6 "
+           "compare learning curves (Figs. 14, 15, 17) and are judged on *total*, the area "
+           "under the curve; C6's \"lower STD\" compares the across-run STD of the curve, "
+           "averaged over episodes.", "",
+           "| claim | thesis | source | " + " | ".join(
+               f"{f} · {sc}" for f in FAMILIES for sc in SCORINGS) + " |",
+           "|---|---|---|" + "---|" * (len(FAMILIES) * len(SCORINGS))]
+    for k, spec in enumerate(CLAIMS):
+        cells = [CLAIM_MARK[r.verdict] + _bar(r)
+                 for r in (analysis.claims[f, sc][k] for f in FAMILIES for sc in SCORINGS)]
+        out.append(f"| {spec.id} | {spec.text} | {spec.source} | {' | '.join(cells)} |")
+    for family in FAMILIES:
+        for scoring in SCORINGS:
+            out += ["", f"### {FAMILY_TEXT[family]}, scored by {SCORING_TEXT[scoring]}", "",
+                    COMPARISON_HEAD]
+            for result in analysis.claims[family, scoring]:
+                for comp, verdict in zip(result.parts, result.part_verdicts, strict=True):
+                    out.append(comparison_row(result.spec.id, comp, verdict))
+    return out
+
+
+def departures_section(analysis: Analysis) -> list[str]:
+    if not analysis.departures:
+        return []
+    out = ["## What each departure buys", "",
+           "TDRL+ against TDRL+ less one departure (paired runs): a ratio below 1 is what the "
+           "departure buys on that score. The departures and the measurements that chose "
+           "them (training families only) are in `docs/ALGORITHM.md`.", "", COMPARISON_HEAD]
+    out += [comparison_row("–", c, part_verdict(c)) for c in analysis.departures]
     return out
 
 
 def supporting_section(analysis: Analysis) -> list[str]:
     out = ["## Every claim pair on every score", "",
-           "The same comparisons on all three scores (the verdict column applies the "
-           "below-1 rule without a target factor).", "", COMPARISON_HEAD]
-    from tdrl_mj.experiments.repro_stats import part_verdict
-
+           "The same comparisons on all six scores.", "", COMPARISON_HEAD]
     for comp in analysis.supporting:
-        poi = comp.poi if comp.metric == "near" else None
-        out.append(comparison_row("–", comp, part_verdict(comp.ratio, None, poi)))
+        out.append(comparison_row("–", comp, part_verdict(comp)))
     return out
 
 
@@ -122,10 +158,13 @@ def method_section(analysis: Analysis) -> list[str]:
            f"{LAST_EPISODES} episodes. Near-optimal = {NEAR_OPTIMAL_WINDOW} successive "
            f"successful episodes at ≤ {NEAR_OPTIMAL_RATIO:g} × optimal. Capped = episodes "
            "that hit the per-episode primitive cap without reaching the gold.", "",
+           "The last two columns score by the thesis's score instead (best path so far; the "
+           "DP over the best executed sub-paths for the TDRL methods).", "",
            "| method | runs | first: IQM [95 % CI] | first: median | first: max | "
            "near-optimal runs | median episode reached | late | total: IQM [95 % CI] | "
-           "capped episodes (runs) | across-run STD (mean over episodes) |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "capped episodes (runs) | across-run STD (mean over episodes) | "
+           "thesis's score: near-optimal runs | thesis's score: late |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in analysis.stats.values():
         reached = "–" if s.median_episodes_to_near is None else fmt(s.median_episodes_to_near,
                                                                      1)
@@ -134,7 +173,8 @@ def method_section(analysis: Analysis) -> list[str]:
                    f"{fmt(s.first_median, 2)} | {fmt(s.first_max, 2)} | "
                    f"{round(100 * s.near_fraction)} % | {reached} | {fmt(s.late_median, 2)} | "
                    f"{s.total_iqm.format(1)} | "
-                   f"{s.capped_episodes} ({s.capped_runs}) | {fmt(s.mean_std, 2)} |")
+                   f"{s.capped_episodes} ({s.capped_runs}) | {fmt(s.mean_std, 2)} | "
+                   f"{round(100 * s.near_fraction_t)} % | {fmt(s.late_median_t, 2)} |")
     return out
 
 
@@ -150,18 +190,18 @@ def observations(result: ClaimResult, analysis: Analysis) -> list[str]:
                      f"IQM {fmt(comp.iqm_a, 2)} vs {fmt(comp.iqm_b, 2)}, ratio "
                      f"{comp.ratio.format(3)}, P(A < B) "
                      f"{comp.poi.format(3)} — "
-                     f"{_reading(comp, verdict, result.spec.target)}.")
+                     f"{_reading(comp, verdict)}.")
         lines += [f"  - {_curve_facts(s)}" for s in (a, b)]
         lines += [f"  - {text}" for text in _conditions(comp, verdict, a, b, analysis)]
     return lines
 
 
-def _reading(comp: Comparison, verdict: str, target: float | None) -> str:
+def _reading(comp: Comparison, verdict: str) -> str:
     """The verdict in words; on *near* also what each of the two readings says."""
     text = f"{CLAIM_MARK[verdict]}: {VERDICT_TEXT[verdict]}"
-    if comp.metric != "near":
+    if not comp.metric.startswith("near"):
         return text
-    return (f"{text} (by the ratio: {ratio_verdict(comp.ratio, target)}; by P(A < B) "
+    return (f"{text} (by the ratio: {ratio_verdict(comp.ratio)}; by P(A < B) "
             f"against ½: {poi_verdict(comp.poi)}; the worse counts)")
 
 
@@ -189,6 +229,12 @@ def _find(analysis: Analysis, a: str, b: str, metric: str) -> Comparison | None:
 def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
                 analysis: Analysis) -> list[str]:
     out = []
+    if comp.metric.startswith("std"):
+        out.append(f"Across-run STD of the curve, mean over episodes: "
+                   f"{fmt(comp.iqm_a, 2)} for {LABELS[a.method]} against {fmt(comp.iqm_b, 2)} "
+                   f"for {LABELS[b.method]}; {LABELS[a.method]}'s band was narrower in "
+                   f"{round(100 * comp.poi.point)} % of the bootstrap resamples.")
+        return out
     if comp.metric in ("near", "total") and a.near_fraction < 0.5 <= b.near_fraction:
         out.append(f"{LABELS[a.method]}'s learning curve does not settle near the optimum "
                    f"within the {a.episodes} episodes (late {fmt(a.late_median, 2)} × vs "
@@ -202,7 +248,7 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
                    "became near-optimal; their *near* score is the whole budget's primitives, "
                    "a lower bound on the true cost.")
     first = _find(analysis, comp.a, comp.b, "first")
-    if comp.metric != "first" and first is not None and first.ratio.high < 1.0:
+    if not comp.metric.startswith("first") and first is not None and first.ratio.high < 1.0:
         out.append(f"On the first episode alone {LABELS[comp.a]} is cheaper (ratio "
                    f"{first.ratio.format(3)}); the "
                    "difference arises in the later episodes.")
@@ -211,9 +257,6 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
                    f"{_plural(a.capped_episodes, 'episode')} of "
                    f"{_plural(a.capped_runs, 'run')} ({', '.join(a.capped_tasks)}): it got "
                    "stuck there, and those runs dominate its mean curve (Figs. 14, 17).")
-    if verdict == "weaker":
-        out.append(f"{LABELS[comp.a]} is cheaper by a factor {fmt(1 / comp.ratio.point, 2)}, "
-                   "short of the thesis's factor ≥ 2.")
     if verdict == "not shown":
         out.append(f"The interval includes 1 with {comp.runs} paired runs: this sample cannot "
                    "tell the two apart.")
@@ -221,16 +264,17 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
 
 
 def failures_section(analysis: Analysis) -> list[str]:
-    out = ["## What did not hold (generated from the records)", ""]
-    failed = [r for r in analysis.claims if r.verdict != "held"]
-    if not failed:
-        return [*out, "Every claim held on this data."]
-    out.append("Each line below is printed because the numbers met its condition (see "
-               "`tdrl_mj/experiments/repro_report.py`, `_conditions`); none is typed in.")
-    for result in failed:
-        out += ["", f"### {result.spec.id}: {result.spec.text} — "
-                    f"{CLAIM_MARK[result.verdict]}", ""]
-        out += observations(result, analysis) or ["- no paired runs to compare."]
+    out = ["## What did not hold (generated from the records)", "",
+           "Each line below is printed because the numbers met its condition (see "
+           "`tdrl_mj/experiments/repro_report.py`, `_conditions`); none is typed in."]
+    for (family, scoring), results in analysis.claims.items():
+        failed = [r for r in results if r.verdict != "held"]
+        out += ["", f"### {FAMILY_TEXT[family]}, scored by {SCORING_TEXT[scoring]}", ""]
+        if not failed:
+            out.append("Every claim held.")
+        for result in failed:
+            out += ["", f"#### {result.spec.id} — {CLAIM_MARK[result.verdict]}", ""]
+            out += observations(result, analysis) or ["- no paired runs to compare."]
     return out
 
 
@@ -248,32 +292,45 @@ def mechanisms_section(analysis: Analysis) -> list[str]:
            "the primitives spent pursuing the final goal itself.", "",
            f"| method | episodes {lo}–{hi}: mean relative path length | first episode: "
            "primitives per pursuit (median over runs) | first episode: share pursuing the "
-           "final goal | episodes 2–E: share pursuing the final goal |",
-           "|---|---|---|---|---|"]
+           "final goal | episodes 2–E: share pursuing the final goal | last episodes: "
+           "decisions per episode (median) | Conf at the end (median) |",
+           "|---|---|---|---|---|---|---|"]
     for m, st in stats.items():
         per = "–" if st.per_pursuit_first is None else fmt(st.per_pursuit_first, 1)
-        out.append(f"| {LABELS[m]} | {fmt(st.early_ratio, 2)} | {per} | "
-                   f"{_pct(st.goal_share_first)} | {_pct(st.goal_share_later)} |")
-    findings = _mechanism_findings(stats)
+        late = "–" if st.late_decisions is None else fmt(st.late_decisions, 1)
+        conf = "–" if st.final_conf is None else fmt(st.final_conf, 2)
+        out.append(f"| {LABELS.get(m, m)} | {fmt(st.early_ratio, 2)} | {per} | "
+                   f"{_pct(st.goal_share_first)} | {_pct(st.goal_share_later)} | {late} | "
+                   f"{conf} |")
+    findings = _mechanism_findings(stats, analysis.stats)
     return out + (["", *findings] if findings else [])
 
 
-def _mechanism_findings(stats: Mapping[str, PursuitStats]) -> list[str]:
+def _mechanism_findings(stats: Mapping[str, PursuitStats],
+                        method_stats: Mapping[str, MethodStats]) -> list[str]:
     """Sentences about the mechanisms, each printed because its condition holds."""
     out = []
     tdrl, nodec = stats.get("tdrl"), stats.get("tdrl_no_decomposition")
     noshape = stats.get("tdrl_no_shaping")
     lo, hi = EARLY_EPISODES
-    if tdrl is not None and tdrl.goal_share_later is not None and tdrl.goal_share_later >= 0.8:
+    if tdrl is not None and tdrl.goal_share_later is not None and tdrl.goal_share_later >= 0.5:
         out.append(f"- After its first success TDRL spends {_pct(tdrl.goal_share_later)} of "
-                   "its primitives pursuing the final goal directly: wherever an executed "
-                   "path to G is known, "
-                   "the goal and the instances on a shortest such path are scored by H* "
-                   "alone, and such a pursuit is not interrupted (`TDRLConfig."
-                   "known_goal_exempt`, `known_path_exempt`, `commit_to_known_goal`, chosen "
-                   "on the training families). Its later episodes are therefore close to "
-                   "exploration shaping alone, and most of what decomposition adds, it adds "
-                   "in the first episodes.")
+                   "its primitives pursuing the final goal directly (first episode: "
+                   f"{_pct(tdrl.goal_share_first)}): as Conf rises, H* moves from the prior "
+                   "H⁻ to the online H⁺, which is 1 for the goal and at most 1 for every "
+                   "other instance, and InvFreq's weight fades (§3.6).")
+    faithful = method_stats.get("tdrl")
+    if (tdrl is not None and faithful is not None and tdrl.late_decisions is not None
+            and tdrl.final_conf is not None and faithful.late_median > NEAR_OPTIMAL_RATIO
+            and tdrl.late_decisions > 1):
+        out.append(f"- At the end TDRL still makes {fmt(tdrl.late_decisions, 1)} subgoal "
+                   f"decisions per episode (median over its last {LAST_EPISODES}) at a "
+                   f"median Conf of {fmt(tdrl.final_conf, 2)}, and its late episodes cost "
+                   f"{fmt(faithful.late_median, 2)} × optimal: while Conf < 1 the prior keeps a "
+                   "weight 1 − Conf in H* (eq. 4), and a corner's H⁻ (p = 2, often 2–3) "
+                   "times that weight lifts instances next to the known way above the goal's "
+                   "H = 1, so the agent hops between them; every new pair walked on such a "
+                   "hop lowers the next Conf again.")
     if (tdrl is not None and nodec is not None and tdrl.early_ratio > nodec.early_ratio
             and tdrl.goal_share_first is not None and nodec.goal_share_first is not None):
         out.append(f"- Right after the first success TDRL costs more than ∇: episodes "
@@ -281,10 +338,9 @@ def _mechanism_findings(stats: Mapping[str, PursuitStats]) -> list[str]:
                    f"{fmt(nodec.early_ratio, 2)} × for {LABELS['tdrl_no_decomposition']}. "
                    f"In the first episode TDRL pursued the final goal for "
                    f"{_pct(tdrl.goal_share_first)} of its primitives (∇: "
-                   f"{_pct(nodec.goal_share_first)}), so its goal table Q_G learned that "
-                   "episode mostly off-policy, by the one-step updates made during subgoal "
-                   "pursuits, where ∇ learned it on-policy with traces — the likely reason "
-                   "its goal pursuits are longer then.")
+                   f"{_pct(nodec.goal_share_first)}), and only the pursued table learns "
+                   "(§3.4.2), so its goal table Q_G learned from that share of the steps "
+                   "alone, where ∇'s learned from all of them.")
     if (noshape is not None and tdrl is not None and noshape.per_pursuit_first is not None
             and tdrl.per_pursuit_first is not None
             and noshape.per_pursuit_first > 2 * tdrl.per_pursuit_first):
@@ -394,14 +450,21 @@ def claims_json(analysis: Analysis) -> dict[str, Any]:
         return {"a": c.a, "b": c.b, "metric": c.metric, "runs": c.runs, "iqm_a": c.iqm_a,
                 "iqm_b": c.iqm_b, "ratio": vars(c.ratio), "poi": vars(c.poi)}
 
-    return {"claims": [{"id": r.spec.id, "text": r.spec.text, "verdict": r.verdict,
-                        "parts": [comp(c) | {"verdict": v}
-                                  for c, v in zip(r.parts, r.part_verdicts, strict=True)]}
-                       for r in analysis.claims],
+    def claim(r: ClaimResult) -> dict[str, Any]:
+        return {"id": r.spec.id, "text": r.spec.text, "verdict": r.verdict,
+                "our_bar": r.spec.bar, "our_bar_met": r.bar_met,
+                "parts": [comp(c) | {"verdict": v}
+                          for c, v in zip(r.parts, r.part_verdicts, strict=True)]}
+
+    return {"claims": {f"{family}/{scoring}": [claim(r) for r in results]
+                       for (family, scoring), results in analysis.claims.items()},
             "supporting": [comp(c) for c in analysis.supporting],
+            "departures": [comp(c) for c in analysis.departures],
             "methods": {m: {"runs": s.runs, "first_iqm": vars(s.first_iqm),
                             "total_iqm": vars(s.total_iqm), "near_fraction": s.near_fraction,
-                            "late_median": s.late_median, "capped_episodes": s.capped_episodes}
+                            "near_fraction_thesis": s.near_fraction_t,
+                            "late_median": s.late_median, "late_median_thesis": s.late_median_t,
+                            "capped_episodes": s.capped_episodes}
                         for m, s in analysis.stats.items()}}
 
 

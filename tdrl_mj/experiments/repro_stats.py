@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -39,20 +39,36 @@ from tdrl_mj.experiments.metrics import (
     near_optimal_index,
     probability_of_improvement_ci,
     stratified_resamples,
+    thesis_ratios,
 )
 
-METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping",
-                            "tdrl_split_corners")
-"""The methods of TDRL_SPEC §11, in the order the figures and tables list them."""
+FAITHFUL: tuple[str, ...] = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping",
+                             "tdrl_split_corners")
+"""The thesis's methods (§4.3), in the order the figures and tables list them."""
+PLUS_METHODS: tuple[str, ...] = ("tdrl_plus", "tdrl_plus_no_decomposition",
+                                 "tdrl_plus_no_shaping", "tdrl_plus_split_corners")
+"""`tdrl_plus` (our departures on) and the thesis's three ablations of it."""
+METHODS: tuple[str, ...] = FAITHFUL + PLUS_METHODS
 LABELS: dict[str, str] = {"ql": "Q(λ) (flat)", "tdrl": "TDRL",
                           "tdrl_no_decomposition": "TDRL without decomposition (∇)",
                           "tdrl_no_shaping": "TDRL without shaping (Δ)",
-                          "tdrl_split_corners": "TDRL, split corners"}
+                          "tdrl_split_corners": "TDRL, split corners",
+                          "tdrl_plus": "TDRL+ (our departures)",
+                          "tdrl_plus_no_decomposition": "TDRL+ without decomposition (∇+)",
+                          "tdrl_plus_no_shaping": "TDRL+ without shaping (Δ+)",
+                          "tdrl_plus_split_corners": "TDRL+, split corners"}
 METRICS: dict[str, str] = {
     "first": "first-episode primitives ÷ optimal",
     "near": "primitives to near-optimal ÷ optimal (never: the budget's total)",
     "total": "primitives over all episodes ÷ optimal",
+    "first_t": "thesis's score of the first episode ÷ optimal",
+    "near_t": "primitives until the thesis's score is near-optimal ÷ optimal (never: total)",
+    "total_t": "area under the thesis's curve (Σ best path so far ÷ optimal)",
 }
+"""Executed primitives (``first``, ``near``, ``total``) and the thesis's own score (``_t``:
+best path so far for flat RL, the DP over the best executed sub-paths for TDRL, §4.3.1)."""
+SCORINGS: dict[str, str] = {"executed": "", "thesis": "_t"}
+"""The two ways to score a run; a claim is judged under each (metric name + suffix)."""
 REPS = 2_000
 CONFIDENCE = 0.95
 LAST_EPISODES = 10
@@ -75,6 +91,14 @@ class RunScore:
     capped_episodes: int
     late_ratio: float
     """Median relative path length over the run's last `LAST_EPISODES` episodes."""
+    first_t: float
+    """The same three scores under the thesis's score (`metrics.thesis_lengths`): its
+    first episode, the primitives executed until its curve is near-optimal, its area."""
+    near_t: float
+    near_t_reached: bool
+    total_t: float
+    episodes_to_near_t: int | None
+    late_ratio_t: float
 
 
 def score_run(record: Mapping[str, Any]) -> RunScore:
@@ -85,21 +109,36 @@ def score_run(record: Mapping[str, Any]) -> RunScore:
     k = near_optimal_index([e["ratio"] for e in eps], [bool(e["success"]) for e in eps])
     near_prims = sum(prims) if k is None else sum(prims[:k + 1])
     late = [e["ratio"] for e in eps[-LAST_EPISODES:]]
+    curve = thesis_ratios(record)
+    found = np.cumsum([bool(e["success"]) for e in eps]) > 0
+    kt = near_optimal_index(curve, found.tolist())
     return RunScore(run_index=int(record["run_index"]), family=str(record["task"]["family"]),
                     task_id=str(record["task_id"]), first=prims[0] / optimal,
                     near=near_prims / optimal, near_reached=k is not None,
                     total=sum(prims) / optimal, episodes_to_near=None if k is None else k + 1,
                     capped_episodes=sum(not e["success"] for e in eps),
-                    late_ratio=float(np.median(late)))
+                    late_ratio=float(np.median(late)), first_t=curve[0],
+                    near_t=(sum(prims) if kt is None else sum(prims[:kt + 1])) / optimal,
+                    near_t_reached=kt is not None, total_t=float(sum(curve)),
+                    episodes_to_near_t=None if kt is None else kt + 1,
+                    late_ratio_t=float(np.median(curve[-LAST_EPISODES:])))
 
 
 def ratio_matrix(records: Sequence[Mapping[str, Any]]) -> np.ndarray:
     """(runs, episodes) relative path lengths; runs of unequal length are cut to the
     shortest (a sweep in progress never has them: all runs share E)."""
+    return curve_matrix(records)
+
+
+def curve_matrix(records: Sequence[Mapping[str, Any]], *, thesis: bool = False) -> np.ndarray:
+    """(runs, episodes) relative path lengths, or with `thesis` the thesis's score
+    (`metrics.thesis_ratios`); cut to the shortest run."""
     if not records:
         return np.zeros((0, 0))
     n = min(len(r["episodes"]) for r in records)
-    return np.array([[e["ratio"] for e in r["episodes"][:n]] for r in records], dtype=float)
+    rows = [thesis_ratios(r)[:n] if thesis else [e["ratio"] for e in r["episodes"][:n]]
+            for r in records]
+    return np.array(rows, dtype=float)
 
 
 # --------------------------------------------------------------------------- comparisons
@@ -129,6 +168,8 @@ def metric_values(scores: Sequence[RunScore], metric: str, *, for_poi: bool = Fa
     """The score column; for P(A < B) on `near`, runs that never got there are +inf."""
     if metric == "near" and for_poi:
         return as_scores(s.near if s.near_reached else None for s in scores)
+    if metric == "near_t" and for_poi:
+        return as_scores(s.near_t if s.near_t_reached else None for s in scores)
     return np.array([getattr(s, metric) for s in scores], dtype=float)
 
 
@@ -186,27 +227,50 @@ class ClaimSpec:
 
     id: str
     text: str
+    """The thesis's own words."""
     source: str
     parts: tuple[tuple[str, str, str], ...]
-    target: float | None = None
-    """Ratio the point estimate must not exceed (the halving claims); None: below 1."""
+    bar: float | None = None
+    """Our own stricter bar on the ratio (the thesis gives no factor): met when the whole
+    interval lies below it. Shown beside the verdict, never part of it."""
 
 
 CLAIMS: tuple[ClaimSpec, ...] = (
-    ClaimSpec("C1", "TDRL needs at most half of Q(λ)'s primitives to reach the goal the "
-              "first time", "§4.3.1, Figs. 14 and 16", (("tdrl", "ql", "first"),), 0.5),
-    ClaimSpec("C2", "TDRL needs at most half of Q(λ)'s primitives to reach a near-optimal "
-              "policy", "§4.3.1, Fig. 14", (("tdrl", "ql", "near"),), 0.5),
-    ClaimSpec("C3", "each mechanism alone helps: shaping alone (∇) and decomposition alone "
-              "(Δ) each beat Q(λ)", "§4.3.1, Figs. 14 and 15",
+    ClaimSpec("C1", "\"the number of steps to achieve the task for the first time\" is "
+              "\"significantly lower\" with TDRL than with Q-learning", "§4.3.1, Figs. 14, 16",
+              (("tdrl", "ql", "first"),), 0.5),
+    ClaimSpec("C2", "\"the number of steps needed to learn a close to optimal policy\" is "
+              "\"significantly lower\" with TDRL", "§4.3.1, Fig. 14",
+              (("tdrl", "ql", "near"),), 0.5),
+    ClaimSpec("C3", "\"the benefit of each of the individual techniques\": shaping alone (∇) "
+              "and decomposition alone (Δ) each beat Q-learning", "§4.3.1, Figs. 14, 15",
               (("tdrl_no_decomposition", "ql", "total"), ("tdrl_no_shaping", "ql", "total"))),
-    ClaimSpec("C4", "decomposition helps more than shaping (Δ beats ∇)", "§4.3.1, Fig. 14",
+    ClaimSpec("C4", "\"task decomposition exhibits a stronger performance increase than "
+              "exploration shaping\" (Δ beats ∇)", "§4.3.1, Fig. 14",
               (("tdrl_no_shaping", "tdrl_no_decomposition", "total"),)),
-    ClaimSpec("C5", "both mechanisms together beat either alone", "§4.3.1, Fig. 15",
+    ClaimSpec("C5", "\"the synergy of the two techniques, achieving significantly better "
+              "performance when used together than when only one of the two mechanisms is "
+              "used\"", "§4.3.1, Fig. 15",
               (("tdrl", "tdrl_no_decomposition", "total"), ("tdrl", "tdrl_no_shaping", "total"))),
-    ClaimSpec("C6", "splitting corners into convex and concave helps slightly",
-              "§4.3.2, Fig. 17", (("tdrl_split_corners", "tdrl", "total"),)),
+    ClaimSpec("C6", "splitting corners into convex and concave \"leads to a slight performance "
+              "improvement and lower STD\"", "§4.3.2, Fig. 17",
+              (("tdrl_split_corners", "tdrl", "total"), ("tdrl_split_corners", "tdrl", "std"))),
 )
+FAMILIES: dict[str, dict[str, str]] = {
+    "faithful": {},
+    "plus": {"tdrl": "tdrl_plus", "tdrl_no_decomposition": "tdrl_plus_no_decomposition",
+             "tdrl_no_shaping": "tdrl_plus_no_shaping",
+             "tdrl_split_corners": "tdrl_plus_split_corners"},
+}
+"""The claims are judged for the thesis's methods and again with `tdrl_plus` in the place
+of `tdrl` (and its ablations in the place of theirs); Q(λ) is the same baseline for both."""
+
+
+def family_claim(spec: ClaimSpec, family: str, scoring: str) -> ClaimSpec:
+    """`spec` for a method family (`FAMILIES`) under a scoring (`SCORINGS`)."""
+    rename, suffix = FAMILIES[family], SCORINGS[scoring]
+    parts = tuple((rename.get(a, a), rename.get(b, b), m + suffix) for a, b, m in spec.parts)
+    return replace(spec, parts=parts)
 
 
 @dataclass(frozen=True)
@@ -216,12 +280,15 @@ class ClaimResult:
     part_verdicts: tuple[str, ...]
     verdict: str
     """One of `VERDICT_ORDER`, the worst of the parts; 'no data' without paired runs."""
+    bar_met: bool | None = None
+    """Every part's interval below `spec.bar` (None: the claim has no bar of ours)."""
 
 
-def ratio_verdict(ratio: Interval, target: float | None) -> str:
-    """Classify a ratio interval IQM(A)/IQM(B) (see `VERDICT_TEXT`)."""
+def ratio_verdict(ratio: Interval) -> str:
+    """Classify a ratio interval IQM(A)/IQM(B) (see `VERDICT_TEXT`): "significantly lower"
+    when the whole interval lies below 1."""
     if ratio.high < 1.0:
-        return "held" if target is None or ratio.point <= target else "weaker"
+        return "held"
     if ratio.point < 1.0:
         return "not shown"
     return "reversed" if ratio.low > 1.0 else "did not hold"
@@ -236,34 +303,69 @@ def poi_verdict(poi: Interval) -> str:
     return "reversed" if poi.high < 0.5 else "did not hold"
 
 
-def part_verdict(ratio: Interval, target: float | None, poi: Interval | None = None) -> str:
-    """The verdict of one comparison: the ratio's, or with `poi` the worse of both.
-
-    Both readings count on the censored `near` score: there the ratio alone would credit a
-    method that never converges with its budget's total, while P(A < B) ranks "never" last.
-    """
-    verdict = ratio_verdict(ratio, target)
-    if poi is None:
+def part_verdict(comp: Comparison) -> str:
+    """The verdict of one comparison: the ratio's, and on the censored near-optimal scores
+    the worse of it and P(A < B)'s — there the ratio alone would credit a method that never
+    converges with its budget's total, while P(A < B) ranks "never" last."""
+    verdict = ratio_verdict(comp.ratio)
+    if not comp.metric.startswith("near"):
         return verdict
-    return max(verdict, poi_verdict(poi), key=VERDICT_ORDER.index)
+    return max(verdict, poi_verdict(comp.poi), key=VERDICT_ORDER.index)
 
 
-def evaluate_claim(spec: ClaimSpec, scores: Mapping[str, Sequence[RunScore]], *,
-                   seed: int = 0, reps: int = REPS,
-                   computed: Mapping[tuple[str, str, str], Comparison | None] | None = None
+def evaluate_claim(spec: ClaimSpec, records: Mapping[str, Sequence[Mapping[str, Any]]],
+                   scores: Mapping[str, Sequence[RunScore]], *, seed: int = 0,
+                   reps: int = REPS,
+                   computed: dict[tuple[str, str, str], Comparison | None] | None = None
                    ) -> ClaimResult:
-    """The claim's verdict from its parts; `computed` holds comparisons already made (the
-    bootstrap of each (a, b, metric) is seeded by that key, so they are the same ones)."""
-    computed = computed or {}
-    comps = [computed[a, b, m] if (a, b, m) in computed
-             else compare(scores, a, b, m, seed=seed, reps=reps) for a, b, m in spec.parts]
+    """The claim's verdict from its parts; `computed` caches comparisons (the bootstrap of
+    each (a, b, metric) is seeded by that key, so a cached one is the same one)."""
+    computed = {} if computed is None else computed
+    comps = []
+    for a, b, m in spec.parts:
+        if (a, b, m) not in computed:
+            computed[a, b, m] = (compare_std(records, scores, a, b, m, seed=seed, reps=reps)
+                                 if m.startswith("std") else
+                                 compare(scores, a, b, m, seed=seed, reps=reps))
+        comps.append(computed[a, b, m])
     if any(c is None for c in comps):
         return ClaimResult(spec, (), (), "no data")
     found = tuple(c for c in comps if c is not None)
-    verdicts = tuple(part_verdict(c.ratio, spec.target, c.poi if c.metric == "near" else None)
-                     for c in found)
+    verdicts = tuple(part_verdict(c) for c in found)
     worst = max(verdicts, key=VERDICT_ORDER.index)
-    return ClaimResult(spec, found, verdicts, worst)
+    bar = None if spec.bar is None else all(c.ratio.high < spec.bar for c in found)
+    return ClaimResult(spec, found, verdicts, worst, bar)
+
+
+def compare_std(records: Mapping[str, Sequence[Mapping[str, Any]]],
+                scores: Mapping[str, Sequence[RunScore]], a: str, b: str, metric: str, *,
+                seed: int = 0, reps: int = REPS, confidence: float = CONFIDENCE
+                ) -> Comparison | None:
+    """A against B on the across-run STD of the learning curve (Fig. 17's band), averaged
+    over episodes: ``std`` on relative path lengths, ``std_t`` on the thesis's score. The
+    paired run indices are resampled within strata for both methods; `poi` is the share of
+    resamples in which A's band is narrower."""
+    sa, sb = paired(scores.get(a, ()), scores.get(b, ()))
+    if len(sa) < 2:
+        return None
+    by_a = {int(r["run_index"]): r for r in records[a]}
+    by_b = {int(r["run_index"]): r for r in records[b]}
+    thesis = metric.endswith("_t")
+    ma = curve_matrix([by_a[s.run_index] for s in sa], thesis=thesis)
+    mb = curve_matrix([by_b[s.run_index] for s in sb], thesis=thesis)
+    labels = np.asarray([s.family for s in sa])
+    groups = [np.flatnonzero(labels == key) for key in sorted(set(labels.tolist()))]
+    idx = stratified_resamples(groups, reps, comparison_rng(seed, a, b, metric))
+    band_a = ma[idx].std(axis=1).mean(axis=-1)
+    band_b = mb[idx].std(axis=1).mean(axis=-1)
+    boot = band_a / band_b
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.percentile(boot, [100 * alpha, 100 * (1 - alpha)])
+    point_a, point_b = float(ma.std(axis=0).mean()), float(mb.std(axis=0).mean())
+    share = float(np.mean(band_a < band_b))
+    return Comparison(a, b, metric, len(sa), point_a, point_b,
+                      Interval(point_a / point_b, float(low), float(high)),
+                      Interval(share, share, share))
 
 
 # --------------------------------------------------------------------------- per method
@@ -288,6 +390,10 @@ class MethodStats:
     episodes: int
     mean_std: float
     """Across-run STD of the relative path length, averaged over episodes (Fig. 17's band)."""
+    near_fraction_t: float = math.nan
+    """Fraction of runs near-optimal under the thesis's score (`metrics.thesis_lengths`)."""
+    late_median_t: float = math.nan
+    """Median over runs of the thesis's score over the last `LAST_EPISODES` episodes."""
 
 
 def method_stats(method: str, records: Sequence[Mapping[str, Any]],
@@ -313,10 +419,17 @@ def method_stats(method: str, records: Sequence[Mapping[str, Any]],
         capped_runs=sum(s.capped_episodes > 0 for s in scores),
         capped_tasks=tuple(s.task_id for s in scores if s.capped_episodes),
         episodes=mat.shape[1],
-        mean_std=float(np.mean(mat.std(axis=0))) if mat.size else math.nan)
+        mean_std=float(np.mean(mat.std(axis=0))) if mat.size else math.nan,
+        near_fraction_t=float(np.mean([s.near_t_reached for s in scores])),
+        late_median_t=float(np.median([s.late_ratio_t for s in scores])))
 
 
 # --------------------------------------------------------------------------- everything
+DEPARTURE_METRICS: tuple[str, ...] = ("first", "near", "total", "total_t")
+"""The scores on which "what each departure buys" compares `tdrl_plus` with itself less one
+departure."""
+
+
 @dataclass
 class Analysis:
     """All numbers of one reproduction, from its records."""
@@ -324,25 +437,41 @@ class Analysis:
     records: dict[str, list[dict[str, Any]]]
     scores: dict[str, list[RunScore]]
     stats: dict[str, MethodStats]
-    claims: list[ClaimResult]
+    claims: dict[tuple[str, str], list[ClaimResult]]
+    """(family, scoring) → C1–C6 (`FAMILIES`, `SCORINGS`)."""
     supporting: list[Comparison] = field(default_factory=list)
     """Every claim pair on every metric (the report's detail table)."""
+    departures: list[Comparison] = field(default_factory=list)
+    """`tdrl_plus` against `tdrl_plus_without_<d>` for every departure d with records: a
+    ratio below 1 is what d buys."""
 
 
 def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0,
-            reps: int = REPS) -> Analysis:
-    """Scores, per-method statistics, claims and supporting comparisons."""
-    recs = {m: sorted(records.get(m, []), key=lambda r: r["run_index"]) for m in METHODS
+            reps: int = REPS, departures: Sequence[str] = ()) -> Analysis:
+    """Scores, per-method statistics, claims under both scorings for both families, the
+    supporting comparisons, and (for the `departures` given) what each departure buys."""
+    ablations = {d: f"tdrl_plus_without_{d}" for d in departures}
+    wanted = (*METHODS, *ablations.values())
+    recs = {m: sorted(records.get(m, []), key=lambda r: r["run_index"]) for m in wanted
             if records.get(m)}
     scores = {m: [score_run(r) for r in rs] for m, rs in recs.items()}
     stats = {m: method_stats(m, recs[m], scores[m], seed=seed, reps=reps) for m in recs}
-    pairs = list(dict.fromkeys((a, b) for c in CLAIMS for a, b, _ in c.parts))
-    computed = {(a, b, m): compare(scores, a, b, m, seed=seed, reps=reps)
-                for a, b in pairs for m in METRICS}
-    claims = [evaluate_claim(c, scores, seed=seed, reps=reps, computed=computed)
-              for c in CLAIMS]
+    computed: dict[tuple[str, str, str], Comparison | None] = {}
+    claims = {(family, scoring): [evaluate_claim(family_claim(c, family, scoring), recs,
+                                                 scores, seed=seed, reps=reps,
+                                                 computed=computed) for c in CLAIMS]
+              for family in FAMILIES for scoring in SCORINGS}
+    pairs = list(dict.fromkeys((a, b) for c in CLAIMS for f in FAMILIES
+                               for a, b, _ in family_claim(c, f, "executed").parts))
+    for a, b in pairs:
+        for m in METRICS:
+            if (a, b, m) not in computed:
+                computed[a, b, m] = compare(scores, a, b, m, seed=seed, reps=reps)
     supporting = [comp for comp in computed.values() if comp is not None]
-    return Analysis(recs, scores, stats, claims, supporting)
+    bought = [compare(scores, "tdrl_plus", ablation, m, seed=seed, reps=reps)
+              for ablation in ablations.values() for m in DEPARTURE_METRICS]
+    return Analysis(recs, scores, stats, claims, supporting,
+                    [c for c in bought if c is not None])
 
 
 def curve_bands(records: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
@@ -374,6 +503,11 @@ class PursuitStats:
     """The same over episodes 2..E."""
     per_pursuit_first: float | None = None
     """Median over runs of first-episode primitives ÷ decisions: the cost of one pursuit."""
+    late_decisions: float | None = None
+    """Median over runs and the last `LAST_EPISODES` episodes of subgoal decisions per
+    episode (1 = the goal pursued straight from the start)."""
+    final_conf: float | None = None
+    """Median over runs of Conf after the last episode."""
 
 
 def pursuit_stats(method: str, records: Sequence[Mapping[str, Any]]) -> PursuitStats:
@@ -389,7 +523,13 @@ def pursuit_stats(method: str, records: Sequence[Mapping[str, Any]]) -> PursuitS
             spent[k > 0] += episode["primitives"]
     per_pursuit = [r["episodes"][0]["primitives"] / max(1, r["episodes"][0]["log"]["decisions"])
                    for r in records]
+    late = [e["log"]["decisions"] for r in records for e in r["episodes"][-LAST_EPISODES:]
+            if "decisions" in e["log"]]
+    confs = [r["episodes"][-1]["log"]["conf"] for r in records
+             if "conf" in r["episodes"][-1]["log"]]
     return PursuitStats(method, early_ratio,
                         goal[0] / spent[0] if spent[0] else None,
                         goal[1] / spent[1] if spent[1] else None,
-                        float(np.median(per_pursuit)))
+                        float(np.median(per_pursuit)),
+                        float(np.median(late)) if late else None,
+                        float(np.median(confs)) if confs else None)
