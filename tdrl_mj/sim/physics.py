@@ -21,23 +21,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim import native as compiled
+from tdrl_mj.sim.errors import SimulationError
 from tdrl_mj.sim.mjcf import WALL_GROUP, SimConfig, build_model, cell_center_xy, cell_of_xy
 from tdrl_mj.world.layout import Cell, Layout
 
 ROBOT_ACTUATORS = ("base_x", "base_y", "lift", "finger_left", "finger_right")
-
-
-class SimulationError(RuntimeError):
-    """The simulation became invalid (non-finite state or a MuJoCo warning such as
-    mjWARN_BADQACC, after which MuJoCo silently resets the data), or MuJoCo raised an
-    error inside a step or a sensor (`mujoco_failure`)."""
-
-
-def mujoco_failure(message: str) -> SimulationError:
-    """The `SimulationError` for an error MuJoCo raised (its message on one line): the same
-    on the Python path (`mujoco.FatalError`) and the compiled one."""
-    return SimulationError(f"MuJoCo error: {' '.join(str(message).split())} (the data is no "
-                           "longer valid: reset the task or build a new world)")
 
 
 @dataclass(frozen=True)
@@ -271,9 +260,7 @@ class Physics:
         self._set_warning_baseline(np.array(state.warnings, dtype=np.int64))
 
 
-def _bind_native(physics: Physics, native: bool | None):
-    from tdrl_mj.sim import native as compiled
-
+def _bind_native(physics: Physics, native: bool | None) -> compiled.NativeController | None:
     return None if native is False else compiled.bind(physics, required=native is True)
 
 

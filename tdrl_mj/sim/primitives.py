@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.physics import Physics, mujoco_failure
+from tdrl_mj.sim.errors import mujoco_failure
+from tdrl_mj.sim.physics import Physics
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
 

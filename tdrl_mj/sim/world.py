@@ -21,9 +21,10 @@ import math
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim.errors import SimulationError, mujoco_failure
 from tdrl_mj.sim.mjcf import SimConfig
 from tdrl_mj.sim.native import NativeSensor
-from tdrl_mj.sim.physics import Physics, SimulationError, mujoco_failure
+from tdrl_mj.sim.physics import Physics
 from tdrl_mj.sim.primitives import PrimitiveOutcome, StepRecorder, execute
 from tdrl_mj.sim.sensors import SubgoalSensor, range_ring
 from tdrl_mj.world.actions import NUM_ACTIONS, Action

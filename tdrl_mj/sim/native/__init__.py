@@ -32,6 +32,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim.errors import mujoco_failure
+
 SOURCE = Path(__file__).with_name("fastpath.c")
 FLAGS = ("-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fast-math")
 ENV_SWITCH = "TDRL_MJ_NATIVE"
@@ -255,8 +257,6 @@ class NativeController:
 
 def raise_mujoco_error(lib: ctypes.CDLL) -> None:
     """A MuJoCo error inside a compiled call, as the Python path reports one."""
-    from tdrl_mj.sim.physics import mujoco_failure
-
     raise mujoco_failure(lib.tdrl_last_error().decode(errors="replace"))
 
 
