@@ -20,8 +20,8 @@ from tdrl_mj.agents.tdrl.priors import (
     fit_net,
     resolve_priors,
 )
-from tdrl_mj.agents.tdrl.training import TrainConfig, train_priors
 from tdrl_mj.experiments.tasks import Task
+from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, max_distance
 
 QUICK = TrainConfig(hidden=4, epochs=2, extra_starts=2, max_episodes=40,
@@ -147,10 +147,9 @@ def test_training_pipeline_is_reproducible() -> None:
 
 def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                               monkeypatch: pytest.MonkeyPatch) -> None:
-    from tdrl_mj.agents.tdrl import training
-    from tdrl_mj.cli import main
+    from tdrl_mj.cli import main, train_priors
 
-    monkeypatch.setattr(training, "TrainConfig", lambda: QUICK)
+    monkeypatch.setattr(train_priors, "TrainConfig", lambda: QUICK)
     out = tmp_path / "pri"
     argv = ["train-priors", "--families", "M1", "--tasks", "2", "--out", str(out), "--seed",
             "1", "--variant", "unsplit", "--no-progress"]

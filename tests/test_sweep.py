@@ -18,7 +18,7 @@ import pytest
 from tdrl_mj.agents.registry import register_method
 from tdrl_mj.experiments.executor import LocalExecutor, RayExecutor
 from tdrl_mj.experiments.runner import run_task, strip_timing
-from tdrl_mj.experiments.store import SweepConfig, SweepConfigError, SweepStore
+from tdrl_mj.experiments.store import StoreError, SweepConfig, SweepStore
 from tdrl_mj.experiments.sweep import all_specs, run_sweep
 from tdrl_mj.experiments.tasks import (
     HELD_OUT_FAMILIES,
@@ -95,7 +95,7 @@ def test_store_resumes_and_refuses_another_config(tmp_path: Path) -> None:
     assert manifest["config"]["runs"] == 4 and "git_commit" in manifest
     assert manifest["versions"]["numpy"] and manifest["versions"]["python"]
     other = SweepConfig(**{**SMALL.__dict__, "episodes": 5, "max_primitives": 10})
-    with pytest.raises(SweepConfigError) as info:
+    with pytest.raises(StoreError) as info:
         SweepStore.open(out, other)
     message = str(info.value)
     assert "episodes, max_primitives" in message and "--out" in message
@@ -314,7 +314,7 @@ def test_a_prior_path_resumes_under_another_spelling(tmp_path: Path, monkeypatch
     manifest = json.loads((tmp_path / "s" / "manifest.json").read_text())
     assert manifest["config"]["agent_kwargs"]["ql"]["priors"] == "priors"
     other = replace(SMALL, agent_kwargs={"ql": {"priors": "elsewhere"}})
-    with pytest.raises(SweepConfigError, match="differ"):
+    with pytest.raises(StoreError, match="differ"):
         SweepStore.open(tmp_path / "s", other)
 
 
@@ -329,5 +329,5 @@ def test_resuming_with_fewer_methods_keeps_the_others_settings(tmp_path: Path) -
     SweepStore.open(tmp_path / "s", replace(SMALL, methods=("ql",)))
     manifest = json.loads((tmp_path / "s" / "manifest.json").read_text())
     assert manifest["config"]["agent_kwargs"] == {"tdrl": {"priors": str(tmp_path / "priors")}}
-    with pytest.raises(SweepConfigError, match=r"agent_kwargs\[tdrl\]"):
+    with pytest.raises(StoreError, match=r"agent_kwargs\[tdrl\]"):
         SweepStore.open(tmp_path / "s", replace(SMALL, methods=("ql", "tdrl")))

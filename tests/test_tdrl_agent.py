@@ -15,10 +15,10 @@ import pytest
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.registry import known_methods, make_agent, method_spec
 from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
-from tdrl_mj.agents.tdrl.training import TrainConfig, train_priors
 from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
 from tdrl_mj.experiments.tasks import Task, make_tasks
+from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.world.layout import parse_layout
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,5 @@
-"""Learners behind one interface (`base.Agent`): flat Q(λ) now, TDRL registered later."""
+"""Learners behind one interface (`base.Agent`): flat Q(λ) and TDRL (`agents.tdrl`), looked
+up by method name in `registry`."""
 
 from tdrl_mj.agents.base import Agent, Observation, TaskInfo
 from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig, QLambdaTable

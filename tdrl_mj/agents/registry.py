@@ -1,16 +1,11 @@
 """Method names → agent factories, the one place the harness and the CLI look methods up.
 
 A method is a name, a factory taking keyword hyperparameters, and the world options it needs
-(`split_corners` for `tdrl_split_corners`). The TDRL methods of TDRL_SPEC §11 (`tdrl`,
-`tdrl_no_decomposition`, `tdrl_no_shaping`, `tdrl_split_corners`) register themselves: on
-the first lookup this module imports each module in `PLUGIN_MODULES`, and such a module calls
-`register_method(...)` at import time. Until `tdrl_mj.agents.tdrl` exists, only `ql` is known.
-
-Registration hook for the TDRL author (in `tdrl_mj/agents/tdrl/__init__.py`)::
-
-    from tdrl_mj.agents.registry import register_method
-    register_method("tdrl", TDRLAgent.from_kwargs, description="...")
-    register_method("tdrl_split_corners", ..., split_corners=True)
+(`split_corners` for `tdrl_split_corners`). `ql` is registered here; the TDRL methods of
+TDRL_SPEC §11 (`tdrl`, `tdrl_no_decomposition`, `tdrl_no_shaping`, `tdrl_split_corners`)
+register themselves when `tdrl_mj.agents.tdrl` is imported, which the first lookup does
+(`PLUGIN_MODULES`: the registry sits below the package that fills it, so it imports it by
+name).
 """
 
 from __future__ import annotations
@@ -25,9 +20,6 @@ from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig
 
 PLUGIN_MODULES: tuple[str, ...] = ("tdrl_mj.agents.tdrl",)
 """Modules imported on first lookup; each registers its methods."""
-PLANNED_METHODS: tuple[str, ...] = ("tdrl", "tdrl_no_decomposition", "tdrl_no_shaping",
-                                    "tdrl_split_corners")
-"""Methods of TDRL_SPEC §11 still to come; named in the error when one is asked for."""
 
 
 @dataclass(frozen=True)
@@ -60,11 +52,7 @@ def _load_plugins() -> None:
         return
     _plugins_loaded = True
     for module in PLUGIN_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:  # not written yet; a broken import still raises
-            if exc.name is None or not module.startswith(exc.name):
-                raise
+        importlib.import_module(module)
 
 
 def known_methods() -> tuple[str, ...]:
@@ -78,10 +66,7 @@ def method_spec(method: str) -> MethodSpec:
     _load_plugins()
     spec = _METHODS.get(method)
     if spec is None:
-        pending = [m for m in PLANNED_METHODS if m not in _METHODS]
-        later = f"; not available yet: {', '.join(pending)}" if pending else ""
-        raise ValueError(f"unknown method {method!r} (known: {', '.join(known_methods())}"
-                         f"{later})")
+        raise ValueError(f"unknown method {method!r} (known: {', '.join(known_methods())})")
     return spec
 
 

@@ -12,6 +12,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from tdrl_mj.world.features import FeatureLayout
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.subgoals import Subgoal
 
@@ -30,6 +31,10 @@ class World(Protocol):
 
     layout: Layout
     subgoals: tuple[Subgoal, ...]
+    split_corners: bool
+    """Convex and concave corners as separate subgoal types."""
+    feature_layout: FeatureLayout
+    """The slots of f(s) (`features`)."""
 
     @property
     def cell(self) -> Cell: ...
@@ -47,6 +52,9 @@ class World(Protocol):
 
     def scan(self) -> np.ndarray:
         """The rangefinder ring: cells to the nearest wall, counter-clockwise from east."""
+
+    def close(self) -> None:
+        """Release what the backend holds (callers close every world they make)."""
 
 
 def make_world(layout: Layout, backend: str = "grid", *, split_corners: bool = False,

@@ -11,14 +11,15 @@ fastest of each is compared, so machine noise hits both equally. Target: ≤ 5 %
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig, QLambdaTable
-from tdrl_mj.envs.backends import World, make_world
+from tdrl_mj.envs.backends import World
 from tdrl_mj.envs.reward import reward
-from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, run_episode, task_info
+from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, run_episode, start_run
 from tdrl_mj.experiments.tasks import Task
 from tdrl_mj.world.layout import Layout
 
@@ -55,12 +56,12 @@ def _harness_episodes(world: World, agent: QLambdaAgent, episodes: int) -> int:
                for _ in range(episodes))
 
 
-def _timed(loop, layout: Layout, episodes: int, seed: int) -> tuple[float, int]:
-    world = make_world(layout, "grid")
-    agent = QLambdaAgent()
-    agent.begin_task(task_info(world), np.random.default_rng(seed))
+def _timed(loop: Callable[[World, QLambdaAgent, int], int], layout: Layout, episodes: int,
+           seed: int) -> tuple[float, int]:
+    run = start_run(layout, "ql", rng=seed, agent=QLambdaAgent())
+    assert isinstance(run.agent, QLambdaAgent)
     began = time.perf_counter()
-    steps = loop(world, agent, episodes)
+    steps = loop(run.world, run.agent, episodes)
     return time.perf_counter() - began, steps
 
 

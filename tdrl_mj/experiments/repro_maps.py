@@ -20,21 +20,18 @@ the thesis's "normalised relative to the one of other subgoals" (1: go for the g
 
 from __future__ import annotations
 
-import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tdrl_mj.experiments.store import (
-    atomic_write_json,
-    git_commit,
-    package_versions,
-    same_paths,
-)
+from tdrl_mj.experiments.executor import Executor
+from tdrl_mj.experiments.runner import start_run
+from tdrl_mj.experiments.store import ResultsStore
 from tdrl_mj.experiments.tasks import Task, agent_seed
 from tdrl_mj.world.actions import Action
 from tdrl_mj.world.layout import Cell, Layout
@@ -46,10 +43,6 @@ GRAB_LABEL = 27
 """Table 2's number for the grab action on the gold's cell."""
 MAP_SEED_OFFSET = 500
 """Map runs draw agent seeds from (seed + offset, i): independent of the sweep's pairs."""
-
-
-class MapStoreError(Exception):
-    """The map directory holds runs of another configuration (one-line message)."""
 
 
 def map_layout(seed: int) -> Layout:
@@ -88,30 +81,18 @@ def map_specs(config: dict[str, Any]) -> list[MapRunSpec]:
 
 def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
     """Learn the Table 1 task for `spec.episodes` episodes, then extract the value maps."""
-    from tdrl_mj.agents.registry import make_agent, method_spec
-    from tdrl_mj.envs.backends import make_world
-    from tdrl_mj.experiments.runner import observer, run_episode, task_info
-    from tdrl_mj.world.paths import optimal_primitives
-
     began = time.perf_counter()
-    layout = spec.task.layout()
-    world = make_world(layout, spec.backend, split_corners=method_spec(spec.method).split_corners)
+    run = start_run(spec.task.layout(), spec.method, rng=spec.agent_seed, backend=spec.backend,
+                    agent_kwargs=spec.agent_kwargs)
     try:
-        agent = make_agent(spec.method, **spec.agent_kwargs)
-        agent.begin_task(task_info(world), np.random.default_rng(spec.agent_seed))
-        optimal = optimal_primitives(layout)
-        make_obs = observer(world, agent)
-        episodes = [run_episode(world, agent, max_primitives=spec.max_primitives,
-                                optimal=optimal, observe_fn=make_obs).to_dict()
-                    for _ in range(spec.episodes)]
-        maps = learned_maps(agent)
+        episodes = [r.to_dict() for r in run.episodes(spec.episodes,
+                                                       max_primitives=spec.max_primitives)]
+        maps = learned_maps(run.agent)
     finally:
-        close = getattr(world, "close", None)
-        if callable(close):
-            close()
+        run.close()
     return {"method": spec.method, "task_id": spec.task.id, "task": spec.task.to_dict(),
             "run_index": spec.run_index, "agent_seed": spec.agent_seed,
-            "backend": spec.backend, "optimal": optimal, "episodes": episodes,
+            "backend": spec.backend, "optimal": run.optimal, "episodes": episodes,
             "maps": {k: grid_to_json(v) for k, v in maps.items()},
             "wall_time": time.perf_counter() - began}
 
@@ -154,53 +135,19 @@ def grid_from_json(rows: list[list[float | None]]) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- the store
-def open_map_store(root: Path, config: dict[str, Any]) -> None:
-    """Create `root` with a manifest, or check that its manifest holds the same config."""
-    path = root / "manifest.json"
-    if path.is_file():
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-        old, new = manifest["config"], json.loads(json.dumps(config))
-        if _same_paths(old) != _same_paths(new):
-            differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-            raise MapStoreError(f"{root} holds a map experiment with other settings "
-                                f"({', '.join(differ)} differ); use another --out")
-        if old != new:  # only a path's spelling differs: keep the caller's form
-            manifest["config"] = new
-            atomic_write_json(path, manifest)
-        return
-    atomic_write_json(path, {"config": config, "git_commit": git_commit(),
-                             "versions": package_versions()})
-
-
-def _same_paths(config: dict[str, Any]) -> dict[str, Any]:
-    """The config with prior directories resolved, so two spellings of one path are equal."""
-    kwargs = {m: same_paths(kw) for m, kw in config.get("agent_kwargs", {}).items()}
-    return {**config, "agent_kwargs": kwargs}
-
-
-def map_record_path(root: Path, method: str, task_id: str) -> Path:
-    return root / "runs" / method / f"{task_id}.json"
-
-
 def map_records(root: Path, method: str) -> list[dict[str, Any]]:
     """The finished map runs of `method`, in run order."""
-    folder = root / "runs" / method
-    found = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
-    return sorted(found, key=lambda r: r["run_index"])
+    return ResultsStore(root).records(method)
 
 
-def run_map_experiment(root: Path, config: dict[str, Any], executor: Any,
-                       compact: Any = None) -> tuple[int, int]:
+def run_map_experiment(root: Path, config: dict[str, Any], executor: Executor,
+                       compact: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+                       ) -> tuple[int, int]:
     """Run what `root` lacks; returns (runs done now, runs already there)."""
-    open_map_store(root, config)
+    store = ResultsStore.open_plain(root, config)
     specs = map_specs(config)
-    todo = [s for s in specs if not map_record_path(root, s.method, s.task.id).is_file()]
-    done = 0
-    for _, record in executor.imap(execute_map_run, todo):
-        if compact is not None:
-            record = compact(record)
-        atomic_write_json(map_record_path(root, record["method"], record["task_id"]), record)
-        done += 1
+    todo = [s for s in specs if not store.has(s.method, s.task.id)]
+    done = store.fill(todo, execute_map_run, executor, transform=compact)
     return done, len(specs) - len(todo)
 
 

@@ -1,4 +1,5 @@
-"""`tdrl-mj reproduce`: the thesis's experiments (§4.2–4.3) end to end, into one directory.
+"""The thesis's experiments (§4.2–4.3) end to end, into one directory (`tdrl-mj reproduce`,
+whose options `tdrl_mj.cli.reproduce` turns into `Settings`).
 
     tdrl-mj reproduce                       # full profile: physics, 30 paired runs, E = 40
     tdrl-mj reproduce --backend grid        # the same on the exact grid model
@@ -36,11 +37,8 @@ profile takes ~3.5 min on 2 cores (the sweep ~3 min, with the compiled fast path
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
-import os
-import shlex
 import sys
 import time
 from collections.abc import Iterator
@@ -48,13 +46,25 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-try:  # the top-level CLI's error type, so its handler prints us in one line
-    from tdrl_mj.cli import CliError
-except ImportError:  # pragma: no cover - a build without the top-level CLI
+from tqdm import tqdm
 
-    class CliError(Exception):  # type: ignore[no-redef]
-        """An expected, user-facing failure: one line on stderr, exit status 2."""
-
+from tdrl_mj.agents.tdrl.config import TDRLConfig
+from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
+from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
+from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.repro_report import Provenance, claims_json, write_report
+from tdrl_mj.experiments.repro_stats import METHODS, analyse
+from tdrl_mj.experiments.store import (
+    SweepConfig,
+    SweepStore,
+    atomic_write_json,
+    git_commit,
+    git_dirty,
+)
+from tdrl_mj.experiments.sweep import check_tasks, run_sweep
+from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, TRAIN_FAMILIES, make_tasks
+from tdrl_mj.experiments.training import TrainConfig, train_priors
+from tdrl_mj.world.generate import DEFAULT_SIZE
 
 DEFAULT_OUT = "results"
 PRIORS_SPEC = "reproduce_priors.json"
@@ -107,94 +117,6 @@ class Settings:
     progress: bool = False
 
 
-# --------------------------------------------------------------------------- command line
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `reproduce` subcommand (called by `tdrl_mj.cli`)."""
-    p = subparsers.add_parser("reproduce", help="the thesis's experiments end to end: priors, "
-                              "sweep, value maps, figures, REPORT.md",
-                              description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true",
-                   help="grid, 2 runs, 6 episodes, tiny priors (CI smoke profile, < 60 s)")
-    p.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: "
-                   f"{DEFAULT_OUT}/)")
-    p.add_argument("--workers", default=None,
-                   help="parallel workers (default: all CPUs; 1 with --quick)")
-    p.add_argument("--executor", default="local", help="local | ray (default: local)")
-    p.add_argument("--ray-address", default=None, help="join this Ray cluster (with --executor"
-                   " ray; default: a private local instance)")
-    p.add_argument("--runs", default=None, help="paired runs per method (default: 30; "
-                   "2 with --quick)")
-    p.add_argument("--episodes", default=None, help="episodes per run E (default: 40; "
-                   "6 with --quick)")
-    p.add_argument("--backend", default=None, help="physics | grid (default: physics; grid "
-                   "with --quick)")
-    p.add_argument("--priors", default="train", help="DIR of a prior set to reuse, or "
-                   "'train' (default): train into <out>/priors")
-    p.add_argument("--seed", default="0", help="base seed of tasks, agents and priors")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.set_defaults(func=reproduce_command)
-
-
-def _int(text: Any, flag: str, minimum: int) -> int:
-    try:
-        value = int(str(text))
-    except ValueError:
-        raise CliError(f"{flag} must be an integer, got {text!r}") from None
-    if value < minimum:
-        raise CliError(f"{flag} must be at least {minimum}, got {value}")
-    return value
-
-
-def _cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def _backend(name: str) -> str:
-    """The backend name, checked here so a typo fails before priors are trained."""
-    import importlib.util
-
-    if name not in ("grid", "physics"):
-        raise CliError(f"unknown backend {name!r} (use physics or grid)")
-    if name == "physics" and importlib.util.find_spec("mujoco") is None:
-        raise CliError("the physics backend needs mujoco (pip install mujoco; or --backend "
-                       "grid)")
-    return name
-
-
-def settings_from_args(args: argparse.Namespace) -> Settings:
-    """Validate the options (CliError, one line) and resolve the profile's defaults."""
-    profile = PROFILES["quick" if args.quick else "full"]
-    backend = _backend(args.backend or profile.backend)
-    runs = _int(args.runs or profile.runs, "--runs", 1)
-    episodes = _int(args.episodes or profile.episodes, "--episodes", 1)
-    workers = _int(args.workers or (1 if args.quick else _cpus()), "--workers", 1)
-    if args.executor not in ("local", "ray"):
-        raise CliError(f"unknown executor {args.executor!r} (use local or ray)")
-    if args.ray_address and args.executor != "ray":
-        raise CliError("--ray-address needs --executor ray")
-    priors = None if args.priors in (None, "train") else str(Path(args.priors).resolve())
-    seed = _int(args.seed, "--seed", 0)
-    words = ["tdrl-mj", "reproduce", *(["--quick"] if args.quick else []), "--out", args.out,
-             "--backend", backend, "--runs", runs, "--episodes", episodes,
-             "--priors", args.priors or "train", "--seed", seed, "--workers", workers,
-             "--executor", args.executor]
-    if args.ray_address:
-        words += ["--ray-address", args.ray_address]
-    return Settings(profile=profile, out=Path(args.out), backend=backend, runs=runs,
-                    episodes=episodes, workers=workers, executor=args.executor,
-                    ray_address=args.ray_address, priors=priors, seed=seed,
-                    command=" ".join(shlex.quote(str(w)) for w in words),
-                    progress=not args.no_progress)
-
-
-def reproduce_command(args: argparse.Namespace) -> int:
-    reproduce(settings_from_args(args))
-    return 0
-
-
 # --------------------------------------------------------------------------- timing
 def timing_history(out: Path) -> list[dict[str, Any]]:
     """The invocations recorded in `<out>/timing.json`, oldest first (an older file holding
@@ -241,10 +163,6 @@ class PriorsInfo:
 def priors_spec(settings: Settings) -> dict[str, Any]:
     """What decides the trained priors (their cache key): the training settings, and the
     TDRL configuration whose pursuits fill the achievability histograms."""
-    from tdrl_mj.agents.tdrl.config import TDRLConfig
-    from tdrl_mj.agents.tdrl.training import TrainConfig
-    from tdrl_mj.experiments.tasks import DEFAULT_SIZE, TRAIN_FAMILIES
-
     cfg = replace(TrainConfig(), **settings.profile.train)
     agent = {k: v for k, v in asdict(TDRLConfig()).items()
              if k not in ("priors", "split_corners")}
@@ -254,38 +172,30 @@ def priors_spec(settings: Settings) -> dict[str, Any]:
 
 
 def prepare_priors(settings: Settings) -> PriorsInfo:
-    """Reuse --priors DIR, or the cached <out>/priors, or train them there."""
-    from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
-
+    """Reuse --priors DIR, or the cached <out>/priors, or train them there (`PriorsError`
+    when the directory cannot serve: one line for the command layer)."""
     if settings.priors is not None:
-        try:
-            for split in (False, True):
-                if resolve_priors(settings.priors, split).split_corners != split:
-                    raise PriorsError(f"{settings.priors} holds one prior set; the sweep "
-                                      "needs both variants (unsplit/ and split/ subfolders)")
-        except PriorsError as exc:
-            raise CliError(str(exc)) from None
+        for split in (False, True):
+            if resolve_priors(settings.priors, split).split_corners != split:
+                raise PriorsError(f"{settings.priors} holds one prior set; the sweep "
+                                  "needs both variants (unsplit/ and split/ subfolders)")
         return PriorsInfo(Path(settings.priors), "given (--priors)", {"dir": settings.priors})
     root = (settings.out / "priors").resolve()
     spec = priors_spec(settings)
     spec_path = root / PRIORS_SPEC
     if spec_path.is_file():
         if json.loads(spec_path.read_text(encoding="utf-8")) != json.loads(json.dumps(spec)):
-            raise CliError(f"{root} holds priors trained with other settings; use another "
-                           f"--out, or --priors {root} to reuse them as they are")
+            raise PriorsError(f"{root} holds priors trained with other settings; use another "
+                              f"--out, or --priors {root} to reuse them as they are")
         return PriorsInfo(root, "cached (same training spec, not retrained)", spec)
     if root.exists() and any(root.iterdir()):
-        raise CliError(f"{root} is not empty and has no {PRIORS_SPEC} (use another --out)")
+        raise PriorsError(f"{root} is not empty and has no {PRIORS_SPEC} (use another --out)")
     train_into(root, spec, settings)
     return PriorsInfo(root, "trained by this invocation", spec)
 
 
 def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
     """Train both variants and save them; the spec file is written last (marks success)."""
-    from tdrl_mj.agents.tdrl.training import TrainConfig, train_priors
-    from tdrl_mj.experiments.store import atomic_write_json
-    from tdrl_mj.experiments.tasks import make_tasks
-
     slots = make_tasks(spec["families"], spec["tasks"], spec["seed"])
     layouts = [s.task.layout(size=spec["size"]) for s in slots]
     cfg = TrainConfig(**spec["train_config"])
@@ -309,11 +219,8 @@ def portable_path(path: Path) -> str:
         return str(resolved)
 
 
-def sweep_config(settings: Settings, priors_dir: Path) -> Any:
-    from tdrl_mj.experiments.repro_stats import METHODS
-    from tdrl_mj.experiments.store import SweepConfig
-    from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES
-
+def sweep_config(settings: Settings, priors_dir: Path) -> SweepConfig:
+    """The sweep of step b: the five methods on the held-out families."""
     return SweepConfig(methods=METHODS, families=HELD_OUT_FAMILIES, runs=settings.runs,
                        episodes=settings.episodes, backend=settings.backend,
                        max_primitives=settings.profile.max_primitives, seed=settings.seed,
@@ -328,34 +235,24 @@ def compact_record(record: dict[str, Any]) -> dict[str, Any]:
     return {**record, "episodes": episodes}
 
 
-def _bar(settings: Settings, desc: str) -> Any:
-    from tqdm import tqdm
-
+def _bar(settings: Settings, desc: str) -> tqdm:
     return tqdm(total=0, unit="run", desc=desc, file=sys.stderr, dynamic_ncols=True,
                 disable=True if not settings.progress else None)
 
 
-def run_reproduction_sweep(settings: Settings, config: Any, executor: Any) -> tuple[int, int]:
-    """Step b; returns (runs done now, runs kept from before)."""
-    from tdrl_mj.experiments.store import SweepStore, atomic_write_json
-    from tdrl_mj.experiments.sweep import run_sweep
-
-    root = settings.out / "sweep"
-    store = SweepStore(root, config)
+def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Executor
+                           ) -> tuple[int, int]:
+    """Step b; returns (runs done now, runs kept from before). Each record is stored
+    once, compacted."""
     bar = _bar(settings, "sweep")
 
     def on_plan(todo: int, done: int) -> None:
         bar.reset(total=todo + done)
         bar.update(done)
 
-    def on_record(record: dict[str, Any]) -> None:
-        atomic_write_json(store.record_path(record["method"], record["task_id"]),
-                          compact_record(record))
-        bar.update(1)
-
     try:
-        result = run_sweep(config, root, executor=executor, on_plan=on_plan,
-                           on_record=on_record)
+        result = run_sweep(config, settings.out / "sweep", executor=executor, on_plan=on_plan,
+                           on_record=lambda _record: bar.update(1), transform=compact_record)
     finally:
         bar.close()
     return result.completed, result.skipped
@@ -363,29 +260,24 @@ def run_reproduction_sweep(settings: Settings, config: Any, executor: Any) -> tu
 
 # --------------------------------------------------------------------------- c. maps
 def maps_config(settings: Settings, priors_dir: Path) -> dict[str, Any]:
-    from tdrl_mj.experiments.repro_maps import MAP_LAYOUT, MAP_METHODS
-
-    return {"layout": MAP_LAYOUT, "methods": list(MAP_METHODS),
+    """The value-map experiment of step c (its store's manifest config)."""
+    return {"layout": repro_maps.MAP_LAYOUT, "methods": list(repro_maps.MAP_METHODS),
             "runs": settings.profile.map_runs, "episodes": settings.episodes,
             "backend": settings.backend, "max_primitives": settings.profile.max_primitives,
             "seed": settings.seed, "transposed": False,
             "agent_kwargs": {"tdrl": {"priors": portable_path(priors_dir)}}}
 
 
-def run_maps(settings: Settings, config: dict[str, Any], executor: Any) -> tuple[int, int]:
-    from tdrl_mj.experiments.repro_maps import MapStoreError, run_map_experiment
-
-    try:
-        return run_map_experiment(settings.out / "maps", config, executor, compact_record)
-    except MapStoreError as exc:
-        raise CliError(str(exc)) from None
+def run_maps(settings: Settings, config: dict[str, Any], executor: Executor
+             ) -> tuple[int, int]:
+    """Step c (`StoreError` when <out>/maps holds another map experiment)."""
+    return repro_maps.run_map_experiment(settings.out / "maps", config, executor,
+                                         compact_record)
 
 
 # --------------------------------------------------------------------------- d. outputs
-def load_records(settings: Settings, config: Any) -> dict[str, list[dict[str, Any]]]:
+def load_records(settings: Settings, config: SweepConfig) -> dict[str, list[dict[str, Any]]]:
     """The sweep's records of this config's run slots, per method (compacted)."""
-    from tdrl_mj.experiments.store import SweepStore
-
     store = SweepStore(settings.out / "sweep", config)
     wanted = {s.task.id for s in config.slots()}
     return {m: [compact_record(r) for r in store.records(m) if r["task_id"] in wanted]
@@ -394,8 +286,6 @@ def load_records(settings: Settings, config: Any) -> dict[str, list[dict[str, An
 
 def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]]) -> None:
     """Figs. 14–18 from the sweep's records."""
-    from tdrl_mj.experiments import repro_figures
-
     n = {len(v) for v in records.values()}
     runs_text = f"{n.pop() if len(n) == 1 else sorted(n)} runs per method"
     footer = (f"{settings.command}  ·  {runs_text}, {settings.backend}, "
@@ -406,9 +296,6 @@ def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]]) 
 def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, Any]
                 ) -> tuple[tuple[int, int], dict[str, list[dict[str, Any]]]]:
     """Figs. 19–24 and table2.md; returns (Table 2 agreement, the map runs' records)."""
-    from tdrl_mj.agents.tdrl.priors import resolve_priors
-    from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
-
     root = settings.out / "maps"
     recs = {m: repro_maps.map_records(root, m) for m in map_config["methods"]}
     layout = repro_maps.map_layout(0)
@@ -429,12 +316,9 @@ def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, An
     return table2, recs
 
 
-def provenance(settings: Settings, config: Any, priors: PriorsInfo,
-               map_config: dict[str, Any], steps: Steps) -> Any:
+def provenance(settings: Settings, config: SweepConfig, priors: PriorsInfo,
+               map_config: dict[str, Any], steps: Steps) -> Provenance:
     """What REPORT.md says about how it was made (timings are filled in last)."""
-    from tdrl_mj.experiments.repro_report import Provenance
-    from tdrl_mj.experiments.store import SweepStore, git_commit, git_dirty
-
     return Provenance(
         command=settings.command, profile=settings.profile.name, git_commit=git_commit(),
         git_dirty=git_dirty(),
@@ -445,14 +329,10 @@ def provenance(settings: Settings, config: Any, priors: PriorsInfo,
                        "tdrl_mj/experiments/reproduce.py (module docstring)."))
 
 
-def write_outputs(settings: Settings, config: Any, priors: PriorsInfo,
+def write_outputs(settings: Settings, config: SweepConfig, priors: PriorsInfo,
                   map_config: dict[str, Any], steps: Steps) -> str:
     """Step d: figures, table2.md, claims.json and REPORT.md from the records on disk;
     returns the step's one-line summary."""
-    from tdrl_mj.experiments.repro_report import claims_json, write_report
-    from tdrl_mj.experiments.repro_stats import analyse
-    from tdrl_mj.experiments.store import atomic_write_json
-
     began = time.perf_counter()
     (settings.out / "figures").mkdir(parents=True, exist_ok=True)
     records = load_records(settings, config)
@@ -486,11 +366,10 @@ class ReproResult:
 
 
 def reproduce(settings: Settings) -> ReproResult:
-    """Run steps a–d (see the module doc) and print each step's wall time and the total."""
-    from tdrl_mj.experiments.cli_run import check_tasks
-    from tdrl_mj.experiments.executor import make_executor
-    from tdrl_mj.experiments.store import atomic_write_json
+    """Run steps a–d (see the module doc) and print each step's wall time and the total.
 
+    Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
+    task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
     steps = Steps(4)
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)

@@ -1,11 +1,16 @@
-"""Drive an agent through episodes of one world and record what happened.
+"""The one way an agent meets a world: build both, start the agent, run episodes, close.
 
-`run_episode` is the hot loop (one primitive per iteration, nothing looked up by name inside
-it); `run_task` builds the world once per run — a new episode is `world.reset(start)`, which
-on the physics backend is a cheap state write, not a model rebuild — and the agent once per
-run, seeded from the run's own seed. A `RunRecord` is therefore a pure function of (task,
-method, hyperparameters, episodes, backend, seed, max_primitives); only its wall times vary,
-and `strip_timing` removes them for comparisons.
+`start_run` builds the world of a layout for a method (its `split_corners`), makes the agent
+(or takes one) and calls `begin_task` with the run's own Generator: every caller that runs
+an agent — the sweep's `run_task`, the value-map runs, the prior training's learning and
+achievability runs, the video job, the benches — goes through it. `AgentRun.episode` is one
+episode (`run_episode`, the hot loop: one primitive per iteration, nothing looked up by name
+inside it), with optional hooks: a recorder that watches it (videos, the training's
+experienced-transition graph) and, in `AgentRun.episodes`, a per-episode callback. A new
+episode is `world.reset(start)`, which on the physics backend is a cheap state write, not a
+model rebuild. A `RunRecord` is therefore a pure function of (task, method,
+hyperparameters, episodes, backend, seed, max_primitives); only its wall times vary, and
+`strip_timing` removes them for comparisons.
 """
 
 from __future__ import annotations
@@ -21,17 +26,19 @@ from tdrl_mj.agents.base import Agent, Observation, TaskInfo
 from tdrl_mj.agents.registry import make_agent, method_spec
 from tdrl_mj.envs.backends import StepResult, World, make_world
 from tdrl_mj.envs.reward import reward
-from tdrl_mj.experiments.tasks import DEFAULT_SIZE, Task
+from tdrl_mj.experiments.tasks import Task
 from tdrl_mj.world.actions import NUM_ACTIONS
 from tdrl_mj.world.features import instance_feature
+from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.geometry import cell_center
-from tdrl_mj.world.layout import Cell
+from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.paths import optimal_primitives
 from tdrl_mj.world.subgoals import subgoal_types
 
 DEFAULT_MAX_PRIMITIVES = 20_000
-"""Per-episode cap. A flat learner's first episode on a 17×17 map takes up to ~160× the
-optimum (thesis Figure 16), i.e. a few thousand primitives; the cap only stops a broken agent."""
+"""Per-episode cap of runs, prior training and videos alike. A flat learner's first episode
+on a 17×17 map takes up to ~160× the optimum (thesis Figure 16), i.e. a few thousand
+primitives; the cap only stops a broken agent."""
 TIMING_FIELDS = frozenset({"wall_time"})
 """Record fields that measure time and so differ between identical runs."""
 
@@ -131,10 +138,9 @@ def _jsonable(value: Any) -> Any:
 # --------------------------------------------------------------------------- observations
 def task_info(world: World) -> TaskInfo:
     """What an agent may know about `world` before acting (sizes and vocabularies only)."""
-    split = bool(getattr(world, "split_corners", False))
-    feature_layout = getattr(world, "feature_layout", None)
+    split = world.split_corners
     return TaskInfo(shape=world.layout.shape, num_actions=NUM_ACTIONS,
-                    feature_layout=feature_layout.describe() if feature_layout else {},
+                    feature_layout=world.feature_layout.describe(),
                     subgoal_types=tuple(t.value for t in subgoal_types(split)),
                     split_corners=split)
 
@@ -234,6 +240,79 @@ def run_episode(world: World, agent: Agent, *, max_primitives: int, optimal: int
     return record
 
 
+@dataclass
+class AgentRun:
+    """One agent started on one world (`start_run`): what the episodes of a run share."""
+
+    world: World
+    agent: Agent
+    optimal: int
+    """BFS moves + the grab from the layout's start (the same for every episode)."""
+    split_corners: bool
+    """The method's world option, for a second world of the same run (`world_for`)."""
+    _observers: dict[int, Callable[[Cell], Observation]] = field(default_factory=dict,
+                                                                  repr=False)
+
+    def world_for(self, backend: str, **backend_options: Any) -> World:
+        """Another world of the same layout for this run's agent (a video trains on the
+        grid and films the physics: agents see the same observations on both)."""
+        return make_world(self.world.layout, backend, split_corners=self.split_corners,
+                          **backend_options)
+
+    def episode(self, *, max_primitives: int, recorder: EpisodeRecorder | None = None,
+                world: World | None = None) -> EpisodeRecord:
+        """One episode on this run's world (or on `world`, another of the same layout)."""
+        world = self.world if world is None else world
+        observe = self._observers.get(id(world))
+        if observe is None:
+            observe = self._observers[id(world)] = observer(world, self.agent)
+        return run_episode(world, self.agent, max_primitives=max_primitives,
+                           optimal=self.optimal, observe_fn=observe, recorder=recorder)
+
+    def episodes(self, count: int, *, max_primitives: int,
+                 recorders: RecorderFactory | None = None,
+                 on_episode: Callable[[EpisodeRecord], None] | None = None
+                 ) -> list[EpisodeRecord]:
+        """`count` episodes; `recorders(k)` may film episode k, `on_episode` sees each."""
+        records = []
+        for k in range(count):
+            record = self.episode(max_primitives=max_primitives,
+                                  recorder=recorders(k) if recorders is not None else None)
+            records.append(record)
+            if on_episode is not None:
+                on_episode(record)
+        return records
+
+    def agent_config(self, agent_kwargs: dict[str, Any]) -> dict[str, Any]:
+        """The agent's full configuration when it has a dataclass one, else its options."""
+        config = getattr(self.agent, "config", None)
+        return asdict(config) if is_dataclass(config) else dict(agent_kwargs)
+
+    def close(self) -> None:
+        """Release the world's resources."""
+        self.world.close()
+
+
+def start_run(layout: Layout, method: str, *, rng: np.random.Generator | int,
+              backend: str = "grid", agent_kwargs: dict[str, Any] | None = None,
+              backend_options: dict[str, Any] | None = None,
+              agent: Agent | None = None) -> AgentRun:
+    """Build `method`'s world for `layout`, make its agent and start it on the task.
+
+    `rng` is the run's Generator (or the seed of a fresh one); `agent` replaces the method's
+    factory when the caller holds a ready agent (the prior training's TDRL, whose priors
+    are not on disk yet); the world is still the method's.
+    """
+    spec = method_spec(method)
+    world = make_world(layout, backend, split_corners=spec.split_corners,
+                       **(backend_options or {}))
+    if agent is None:
+        agent = make_agent(method, **(agent_kwargs or {}))
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    agent.begin_task(task_info(world), generator)
+    return AgentRun(world, agent, optimal_primitives(layout), spec.split_corners)
+
+
 def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", seed: int,
              max_primitives: int = DEFAULT_MAX_PRIMITIVES,
              agent_kwargs: dict[str, Any] | None = None, size: int = DEFAULT_SIZE,
@@ -245,37 +324,23 @@ def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", s
     (`--video-every`); the record is the same with or without them."""
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    spec = method_spec(method)
     began = time.perf_counter()
-    layout = task.layout(size=size)
-    world = make_world(layout, backend, split_corners=spec.split_corners,
-                       **(backend_options or {}))
-    agent = make_agent(method, **(agent_kwargs or {}))
-    agent.begin_task(task_info(world), np.random.default_rng(seed))
-    optimal = optimal_primitives(layout)
-    make_obs = observer(world, agent)
-    records = []
-    for k in range(episodes):
-        record = run_episode(world, agent, max_primitives=max_primitives, optimal=optimal,
-                             observe_fn=make_obs,
-                             recorder=recorders(k) if recorders is not None else None)
-        records.append(record)
-        if on_episode is not None:
-            on_episode(record)
-    config = getattr(agent, "config", None)
-    agent_config = asdict(config) if is_dataclass(config) else dict(agent_kwargs or {})
-    _close(world)
-    run = RunRecord(method=method, task=task, agent_seed=int(seed), backend=backend,
-                    max_primitives=max_primitives, optimal=optimal, episodes=records,
-                    agent_config=agent_config, wall_time=time.perf_counter() - began,
-                    run_index=run_index)
+    run = start_run(task.layout(size=size), method, rng=seed, backend=backend,
+                    agent_kwargs=agent_kwargs, backend_options=backend_options)
+    records = run.episodes(episodes, max_primitives=max_primitives, recorders=recorders,
+                           on_episode=on_episode)
+    agent_config = run.agent_config(agent_kwargs or {})
+    run.close()
+    record = RunRecord(method=method, task=task, agent_seed=int(seed), backend=backend,
+                       max_primitives=max_primitives, optimal=run.optimal, episodes=records,
+                       agent_config=agent_config, wall_time=time.perf_counter() - began,
+                       run_index=run_index)
     _close(recorders)  # videos are rendered now, outside the run's own timing
-    return run
+    return record
 
 
-def _close(resource: Any) -> None:
-    """Release a backend's resources (the physics may hold a model and renderer), or
-    finish a recorder factory (which renders its videos then)."""
-    close = getattr(resource, "close", None)
+def _close(recorders: RecorderFactory | None) -> None:
+    """Finish a recorder factory that has a ``close()`` (it renders its videos then)."""
+    close = getattr(recorders, "close", None)
     if callable(close):
         close()

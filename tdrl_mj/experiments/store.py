@@ -1,7 +1,8 @@
-"""A sweep's results on disk: one directory, a manifest, one JSON file per finished run.
+"""Results on disk — a sweep's and the value-map runs' alike: one directory, a manifest,
+one JSON file per finished run (`ResultsStore`).
 
-    OUT/manifest.json                 config, git commit, package versions, created time
-    OUT/runs/<method>/<task_id>.json  one RunRecord each, written atomically
+    OUT/manifest.json                 config, git commit, package versions (sweeps: created)
+    OUT/runs/<method>/<task_id>.json  one record each, written once, atomically
 
 Why this shape: a run is the unit of work and of failure. Each record is written to a
 temporary file in the same directory and moved into place with `os.replace`, so a sweep
@@ -10,7 +11,8 @@ run whose record exists and does the rest. Nothing else keeps state, so there is
 get out of sync. The manifest pins the settings that decide the results; pointing another
 configuration at the same directory is refused (`SweepConfigError`) instead of mixing runs
 of two experiments. Adding a method to an existing sweep is allowed — its runs go to their
-own folder and pair with the others by run index.
+own folder and pair with the others by run index. A value-map directory
+(`ResultsStore.open_plain`) pins a plain config dict the same way.
 """
 
 from __future__ import annotations
@@ -24,19 +26,28 @@ import platform
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+import tdrl_mj
+from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
-from tdrl_mj.experiments.tasks import DEFAULT_SIZE, RunSlot, make_tasks
+from tdrl_mj.experiments.tasks import RunSlot, make_tasks
+from tdrl_mj.world.generate import DEFAULT_SIZE
 
 MANIFEST = "manifest.json"
 FORMAT_VERSION = 1
 
 
-class SweepConfigError(Exception):
-    """The output directory holds a sweep with other settings (one-line message)."""
+Record = dict[str, Any]
+Spec = TypeVar("Spec")
+
+
+class StoreError(Exception):
+    """The output directory holds results of other settings, or is not a results directory
+    (one-line message)."""
 
 
 @dataclass(frozen=True)
@@ -152,8 +163,6 @@ def package_versions() -> dict[str, str | None]:
         found = importlib.util.find_spec(module) is not None
         versions[dist] = _version(dist) if found else None
     if versions["tdrl_mj"] is None:  # a source checkout, not installed
-        import tdrl_mj
-
         versions["tdrl_mj"] = getattr(tdrl_mj, "__version__", "source checkout")
     return versions
 
@@ -176,25 +185,110 @@ def atomic_write_json(path: Path, data: Any) -> None:
         raise
 
 
-class SweepStore:
-    """One sweep directory. `open` creates it or checks that its config matches."""
+class ResultsStore:
+    """One results directory: its manifest and one record per finished run."""
 
-    def __init__(self, root: Path, config: SweepConfig) -> None:
-        self.root, self.config = Path(root), config
+    def __init__(self, root: Path | str) -> None:
+        self.root = Path(root)
+
+    @classmethod
+    def open_plain(cls, root: Path | str, config: dict[str, Any]) -> ResultsStore:
+        """Create `root` with a manifest of `config`, or check that its manifest holds the
+        same config (prior directories compared resolved; the caller's spelling is kept)."""
+        store = cls(root)
+        path = store.root / MANIFEST
+        if path.is_file():
+            manifest = json.loads(path.read_text(encoding="utf-8"))
+            old, new = manifest["config"], json.loads(json.dumps(config))
+            if _same_config_paths(old) != _same_config_paths(new):
+                differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+                raise StoreError(f"{store.root} holds a map experiment with other settings "
+                                 f"({', '.join(differ)} differ); use another --out")
+            if old != new:  # only a path's spelling differs: keep the caller's form
+                manifest["config"] = new
+                atomic_write_json(path, manifest)
+        else:
+            atomic_write_json(path, {"config": config, "git_commit": git_commit(),
+                                     "versions": package_versions()})
+        return store
+
+    def manifest(self) -> dict[str, Any]:
+        return json.loads((self.root / MANIFEST).read_text(encoding="utf-8"))
+
+    def record_path(self, method: str, task_id: str) -> Path:
+        return self.root / "runs" / method / f"{task_id}.json"
+
+    def has(self, method: str, task_id: str) -> bool:
+        return self.record_path(method, task_id).is_file()
+
+    def write(self, record: Record) -> Path:
+        path = self.record_path(record["method"], record["task_id"])
+        atomic_write_json(path, record)
+        return path
+
+    def read(self, method: str, task_id: str) -> Record:
+        return json.loads(self.record_path(method, task_id).read_text(encoding="utf-8"))
+
+    def records(self, method: str) -> list[Record]:
+        """The finished records of `method`, in run-index order."""
+        folder = self.root / "runs" / method
+        if not folder.is_dir():
+            return []
+        out = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
+        return sorted(out, key=lambda r: (r.get("run_index") is None, r.get("run_index") or 0,
+                                          r["task_id"]))
+
+    def fill(self, todo: Iterable[Spec], work: Callable[[Spec], Record], executor: Executor, *,
+             transform: Callable[[Record], Record] | None = None,
+             on_record: Callable[[Record], None] | None = None) -> int:
+        """Run `work` on every spec of `todo` with `executor` and write each record once, as
+        it arrives (`transform`ed first: the stored form); `on_record` sees it on disk.
+        Returns the number of records written."""
+        written = 0
+        for _, record in executor.imap(work, todo):
+            if transform is not None:
+                record = transform(record)
+            self.write(record)
+            written += 1
+            if on_record is not None:
+                on_record(record)
+        return written
+
+    def _remove_stale_temporaries(self) -> None:
+        """Temporary files of writers killed mid-write are never records; drop them."""
+        runs = self.root / "runs"
+        if runs.is_dir():
+            for tmp in runs.glob("*/.*.tmp"):
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+
+
+def _same_config_paths(config: dict[str, Any]) -> dict[str, Any]:
+    """A plain config with prior directories resolved, so two spellings of one path match."""
+    kwargs = {m: same_paths(kw) for m, kw in config.get("agent_kwargs", {}).items()}
+    return {**config, "agent_kwargs": kwargs}
+
+
+class SweepStore(ResultsStore):
+    """A sweep's directory: `open` creates it or checks that its `SweepConfig` matches."""
+
+    def __init__(self, root: Path | str, config: SweepConfig) -> None:
+        super().__init__(root)
+        self.config = config
 
     @classmethod
     def open(cls, root: Path | str, config: SweepConfig) -> SweepStore:
         root = Path(root)
         if root.exists() and not root.is_dir():
-            raise SweepConfigError(f"{root} is a file, not a results directory "
-                                   "(choose another --out)")
+            raise StoreError(f"{root} is a file, not a results directory "
+                             "(choose another --out)")
         path = root / MANIFEST
         if path.exists():
             manifest = json.loads(path.read_text(encoding="utf-8"))
             old = SweepConfig.from_dict(manifest["config"])
             differ = config_conflicts(old, config)
             if differ:
-                raise SweepConfigError(
+                raise StoreError(
                     f"{root} holds a sweep with other settings ({', '.join(differ)} differ); "
                     "use another --out, or repeat that sweep's settings to resume it")
             respelled = _respelled(old, config)
@@ -212,8 +306,8 @@ class SweepStore:
                                              agent_kwargs=merged).to_dict()
                 atomic_write_json(path, manifest)
         elif root.exists() and any(p for p in root.iterdir() if not p.name.startswith(".")):
-            raise SweepConfigError(f"{root} is not empty and has no {MANIFEST} "
-                                   "(choose another --out)")
+            raise StoreError(f"{root} is not empty and has no {MANIFEST} "
+                             "(choose another --out)")
         else:
             atomic_write_json(path, {"format": FORMAT_VERSION, "config": config.to_dict(),
                                      "git_commit": git_commit(), "git_dirty": git_dirty(),
@@ -222,37 +316,3 @@ class SweepStore:
         store = cls(root, config)
         store._remove_stale_temporaries()
         return store
-
-    def manifest(self) -> dict[str, Any]:
-        return json.loads((self.root / MANIFEST).read_text(encoding="utf-8"))
-
-    def record_path(self, method: str, task_id: str) -> Path:
-        return self.root / "runs" / method / f"{task_id}.json"
-
-    def has(self, method: str, task_id: str) -> bool:
-        return self.record_path(method, task_id).is_file()
-
-    def write(self, record: dict[str, Any]) -> Path:
-        path = self.record_path(record["method"], record["task_id"])
-        atomic_write_json(path, record)
-        return path
-
-    def read(self, method: str, task_id: str) -> dict[str, Any]:
-        return json.loads(self.record_path(method, task_id).read_text(encoding="utf-8"))
-
-    def records(self, method: str) -> list[dict[str, Any]]:
-        """The finished records of `method`, in run-index order."""
-        folder = self.root / "runs" / method
-        if not folder.is_dir():
-            return []
-        out = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
-        return sorted(out, key=lambda r: (r.get("run_index") is None, r.get("run_index") or 0,
-                                          r["task_id"]))
-
-    def _remove_stale_temporaries(self) -> None:
-        """Temporary files of writers killed mid-write are never records; drop them."""
-        runs = self.root / "runs"
-        if runs.is_dir():
-            for tmp in runs.glob("*/.*.tmp"):
-                with contextlib.suppress(OSError):
-                    tmp.unlink()

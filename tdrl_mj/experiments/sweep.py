@@ -9,7 +9,7 @@ picklable unit of work: a `RunSpec` in, a record dict out.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,8 @@ from tdrl_mj.experiments.executor import Executor, LocalExecutor
 from tdrl_mj.experiments.metrics import MethodSummary, summarize
 from tdrl_mj.experiments.runner import run_task
 from tdrl_mj.experiments.store import SweepConfig, SweepStore
-from tdrl_mj.experiments.tasks import Task
+from tdrl_mj.experiments.tasks import Task, TaskError
+from tdrl_mj.render.video import SweepVideos
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,51 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
                       agent_kwargs=spec.agent_kwargs, size=spec.size,
                       run_index=spec.run_index)
     return record.to_dict()
+
+
+def execute_run_filmed(item: tuple[SweepVideos, RunSpec]) -> dict[str, Any]:
+    """`execute_run` with the run's episodes filmed: ``item`` is (SweepVideos, RunSpec).
+    Same arguments to `run_task`, plus the recorders, so the same record."""
+    videos, spec = item
+    record = run_task(spec.task, spec.method, episodes=spec.episodes, backend=spec.backend,
+                      seed=spec.agent_seed, max_primitives=spec.max_primitives,
+                      agent_kwargs=spec.agent_kwargs, size=spec.size,
+                      run_index=spec.run_index,
+                      recorders=videos.for_run(spec.method, spec.task.id))
+    return record.to_dict()
+
+
+class FilmingExecutor:
+    """An executor that runs the sweep's `execute_run` as `execute_run_filmed`.
+
+    The sweep (and its store) stay as they are: videos are not part of a sweep's config,
+    since they do not change a single record. Each item sent to a worker carries the small,
+    picklable `SweepVideos`, so this works with local processes and Ray alike.
+    """
+
+    def __init__(self, inner: Executor, videos: SweepVideos) -> None:
+        self.inner, self.videos = inner, videos
+
+    def imap(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
+        if fn is not execute_run:
+            yield from self.inner.imap(fn, items)
+            return
+        for (_, spec), record in self.inner.imap(execute_run_filmed,
+                                                 [(self.videos, s) for s in items]):
+            yield spec, record
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def check_tasks(config: SweepConfig) -> None:
+    """Generate every map once up front, so a bad family/seed fails here in one line
+    (`TaskError`) instead of inside a worker halfway through the sweep."""
+    try:
+        for slot in config.slots():
+            slot.task.layout(size=config.size)
+    except ValueError as exc:  # LayoutError and generation errors are ValueErrors
+        raise TaskError(str(exc).splitlines()[0]) from None
 
 
 def all_specs(config: SweepConfig) -> list[RunSpec]:
@@ -74,20 +120,18 @@ class SweepResult:
 
 def run_sweep(config: SweepConfig, out: Path | str, *, executor: Executor | None = None,
               on_record: Callable[[dict[str, Any]], None] | None = None,
-              on_plan: Callable[[int, int], None] | None = None) -> SweepResult:
+              on_plan: Callable[[int, int], None] | None = None,
+              transform: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+              ) -> SweepResult:
     """Execute what `out` lacks of `config`; `on_plan(todo, done)` is called once before
-    the first run, `on_record(record)` after each record is safely on disk."""
+    the first run, `on_record(record)` after each record is safely on disk. `transform`
+    makes the stored form of a record (the reproduction's compaction): written once."""
     store = SweepStore.open(out, config)
     todo, done = plan(config, store)
     if on_plan is not None:
         on_plan(len(todo), done)
-    executor = executor or LocalExecutor(1)
-    completed = 0
-    for _, record in executor.imap(execute_run, todo):
-        store.write(record)
-        completed += 1
-        if on_record is not None:
-            on_record(record)
+    completed = store.fill(todo, execute_run, executor or LocalExecutor(1),
+                           transform=transform, on_record=on_record)
     return SweepResult(store, completed, done)
 
 

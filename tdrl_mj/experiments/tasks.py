@@ -18,20 +18,26 @@ from typing import Any
 
 import numpy as np
 
+from tdrl_mj.world import generate
+from tdrl_mj.world.generate import DEFAULT_SIZE, NAMED_LAYOUTS
 from tdrl_mj.world.layout import Layout
 
-DEFAULT_SIZE = 17
-"""Map side in cells, outer wall ring included (thesis §4.1)."""
-ALL_FAMILIES: tuple[str, ...] = tuple(f"M{i}" for i in range(1, 11))
+ALL_FAMILIES: tuple[str, ...] = tuple(generate.FAMILIES)
+"""M1–M10, in order (the generator's families)."""
 TRAIN_FAMILIES: tuple[str, ...] = ALL_FAMILIES[:8]
 """Families the priors learn on (M1–M8)."""
 HELD_OUT_FAMILIES: tuple[str, ...] = ALL_FAMILIES[8:]
 """Families evaluated with priors that never saw them (M9–M10)."""
-NAMED_LAYOUTS: tuple[str, ...] = ("thesis_table1",)
 FAMILY_ALIASES: dict[str, tuple[str, ...]] = {"train": TRAIN_FAMILIES,
                                               "heldout": HELD_OUT_FAMILIES,
                                               "held_out": HELD_OUT_FAMILIES,
                                               "all": ALL_FAMILIES}
+
+
+class TaskError(ValueError):
+    """A task whose map cannot be made (an unknown family, a seed no layout fits); one line."""
+
+
 _ID = re.compile(r"^(?P<family>.+)-s(?P<seed>\d+)-(?P<t>[TN])$")
 
 
@@ -59,8 +65,6 @@ class Task:
 
     def layout(self, *, size: int = DEFAULT_SIZE) -> Layout:
         """The task's validated `Layout` (start and gold placed)."""
-        from tdrl_mj.world import generate
-
         if self.family in NAMED_LAYOUTS:
             return generate.named_layout(self.family, seed=self.seed,
                                          transposed=self.transposed)

@@ -1,4 +1,5 @@
-"""`tdrl-mj bench render`: video frames per second end to end beside the bare render.
+"""`tdrl-mj bench render`'s measurement: video frames per second end to end beside the bare
+render (the episode itself is recorded by `tdrl_mj.experiments.bench_render`).
 
 One recorded physics episode (TDRL on a held-out map, so the overlays have a target and a
 full set of rays) is rendered at 320x240 and 640x480 with both presets. For each, in the
@@ -24,31 +25,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from tdrl_mj.render.recorder import Recorder, Recording
+import numpy as np
+
+from tdrl_mj.render.recorder import Recording
 from tdrl_mj.render.video import RecordingRenderer, VideoOptions, VideoWriter, has_h264
 
-TASK = "M9-s0001-T"
 SIZES = ((320, 240), (640, 480))
 PRESETS = ("fast", "pretty")
 TARGET_FPS = 150.0
 TARGET_RATIO = 0.70
-
-
-def bench_recording(seconds: float) -> Recording:
-    """`seconds` of a TDRL episode on physics (the episode stops when the video is full)."""
-    import numpy as np
-
-    from tdrl_mj.agents.registry import make_agent
-    from tdrl_mj.envs.backends import make_world
-    from tdrl_mj.experiments.runner import run_episode, task_info
-    from tdrl_mj.experiments.tasks import Task
-
-    world = make_world(Task.parse(TASK).layout(), "physics")
-    agent = make_agent("tdrl")
-    agent.begin_task(task_info(world), np.random.default_rng(0))
-    recorder = Recorder(0, seconds_max=seconds, stop_when_full=True)
-    run_episode(world, agent, max_primitives=20_000, recorder=recorder)
-    return recorder.recording
 
 
 def measure(recording: Recording, options: VideoOptions, codec: str,
@@ -64,8 +49,6 @@ def measure(recording: Recording, options: VideoOptions, codec: str,
     median of the passes' own ratios keeps a burst of load on a shared machine from
     falling on one side only.
     """
-    import numpy as np
-
     with RecordingRenderer(recording, options) as renderer, \
             tempfile.TemporaryDirectory() as tmp:
         n = len(renderer)
@@ -100,12 +83,10 @@ def measure(recording: Recording, options: VideoOptions, codec: str,
     return bare_fps, e2e_fps, ratio
 
 
-def print_bench_render(quick: bool = False) -> None:
+def print_table(recording: Recording, title: str, repeats: int) -> None:
     """Print one row per size x preset x codec: bare fps, end-to-end fps, their ratio."""
-    seconds, repeats = (2.0, 1) if quick else (6.0, 5)
-    recording = bench_recording(seconds)
     codecs = ("mp4v", "h264") if has_h264() else ("mp4v",)
-    print(f"render bench: {len(recording.frames)} frames of {TASK} (physics, tdrl), "
+    print(f"render bench: {len(recording.frames)} frames of {title}, "
           f"median of {repeats} passes; targets: fast 320x240 end to end >= "
           f"{TARGET_FPS:.0f} fps, end to end >= {TARGET_RATIO:.0%} of bare")
     print(f"{'size':>8} {'preset':>7} {'codec':>5} {'bare fps':>9} {'e2e fps':>8} "

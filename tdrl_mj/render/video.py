@@ -10,8 +10,9 @@ so a killed sweep never leaves half a video under the final name.
 
 Training hook (`tdrl-mj run --video-every N`): the sweep sends each worker a small picklable
 `SweepVideos`; per run it becomes an `EpisodeVideos`, the recorder factory `run_task` calls
-per episode, which renders the filmed episodes once the run's record is made.
-`record_task_video` is the `tdrl-mj video` command's job (train N episodes, film the next).
+per episode, which renders the filmed episodes once the run's record is made. The
+`tdrl-mj video` job (train N episodes, film the next) drives an agent, so it lives above
+this library, in `tdrl_mj.experiments.video`.
 
 Cost: the writer encodes on a thread (H.264: in an ffmpeg process at a lower priority);
 the overlays add 8 + 2 x (instances in sight) draw calls, and one for a target.
@@ -507,63 +508,3 @@ class SweepVideos:
     def for_run(self, method: str, task_id: str) -> EpisodeVideos:
         """The recorder factory of one run: ``<root>/<method>/<task_id>_ep<k>.mp4``."""
         return EpisodeVideos(str(Path(self.root) / method), task_id, self.every, self.options)
-
-
-# --------------------------------------------------------------------------- video command
-def record_task_video(task: Any, method: str, path: Path | str, *, backend: str = "physics",
-                      episodes_before: int = 0, seed: int = 0,
-                      options: VideoOptions | None = None,
-                      agent_kwargs: dict[str, Any] | None = None, size: int | None = None,
-                      train_backend: str | None = None,
-                      max_primitives: int | None = None) -> Path:
-    """Train a fresh `method` agent for `episodes_before` episodes on `task`, film the next
-    one and write it to `path` (the `tdrl-mj video` job; `record_task_video_result` also
-    returns the numbers). `train_backend` may differ from the filmed `backend`: agents see
-    the same observations on both, so training on the fast grid then filming physics works.
-    """
-    return record_task_video_result(
-        task, method, path, backend=backend, episodes_before=episodes_before, seed=seed,
-        options=options, agent_kwargs=agent_kwargs, size=size, train_backend=train_backend,
-        max_primitives=max_primitives).path
-
-
-def record_task_video_result(task: Any, method: str, path: Path | str, *,
-                             backend: str = "physics", episodes_before: int = 0,
-                             seed: int = 0, options: VideoOptions | None = None,
-                             agent_kwargs: dict[str, Any] | None = None,
-                             size: int | None = None, train_backend: str | None = None,
-                             max_primitives: int | None = None) -> VideoResult:
-    """`record_task_video`, returning the `VideoResult`."""
-    from tdrl_mj.agents.registry import make_agent, method_spec
-    from tdrl_mj.envs.backends import make_world
-    from tdrl_mj.experiments.runner import (
-        DEFAULT_MAX_PRIMITIVES,
-        observer,
-        run_episode,
-        task_info,
-    )
-    from tdrl_mj.experiments.tasks import DEFAULT_SIZE
-    from tdrl_mj.sim.mjcf import SimConfig
-
-    if episodes_before < 0:
-        raise ValueError(f"episodes_before must be >= 0, got {episodes_before}")
-    options = options or VideoOptions()
-    buffer = SimConfig()
-    if options.width > buffer.offwidth or options.height > buffer.offheight:
-        raise ValueError(f"video size {options.width}x{options.height} exceeds the offscreen "
-                         f"buffer {buffer.offwidth}x{buffer.offheight}")
-    cap = max_primitives or DEFAULT_MAX_PRIMITIVES
-    spec = method_spec(method)
-    layout = task.layout(size=size or DEFAULT_SIZE)
-    world = make_world(layout, backend, split_corners=spec.split_corners)
-    trainer = (world if train_backend in (None, backend)
-               else make_world(layout, train_backend, split_corners=spec.split_corners))
-    agent = make_agent(method, **(agent_kwargs or {}))
-    agent.begin_task(task_info(world), np.random.default_rng(seed))
-    observe = observer(trainer, agent)
-    for _ in range(episodes_before):
-        run_episode(trainer, agent, max_primitives=cap, observe_fn=observe)
-    recorder = Recorder(episodes_before, fps=options.fps, seconds_max=options.seconds_max,
-                        stop_when_full=True, frames_per_move=options.frames_per_move)
-    run_episode(world, agent, max_primitives=cap, recorder=recorder)
-    return render_recording(recorder.recording, path, options)

@@ -180,6 +180,10 @@ class PhysicsWorld:
         out[1::2] = (out[1::2] + math.pi) % (2 * math.pi) - math.pi
         return out.astype(np.float32)
 
+    def close(self) -> None:
+        """Nothing to release: the model and data are freed with the object (the renderer
+        that draws a world is its caller's and closed there); the `World` protocol's hook."""
+
     def scan(self) -> np.ndarray:
         """Rangefinder ring in cells from the base centre, counter-clockwise from east.
 

@@ -63,6 +63,7 @@ from tdrl_mj.world.subgoals import room_bits, subgoal_bits
 MIN_SIZE = 7
 """Smallest map side (outer ring included) any family accepts."""
 DEFAULT_SIZE = 17
+"""Map side in cells, outer wall ring included (thesis §4.1): the one default everywhere."""
 MAX_WALL_TRIES = 300
 """Wall attempts per family build before `LayoutError` (on average 1 to 1.6 are needed)."""
 MAX_LAYOUT_TRIES = 20

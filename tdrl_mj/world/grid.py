@@ -140,6 +140,9 @@ class GridWorld:
             self._features[i] = cached
         return cached
 
+    def close(self) -> None:
+        """Nothing to release (tables only); the `World` protocol's hook."""
+
     def scan(self, cell: Cell | None = None) -> np.ndarray:
         """The rangefinder ring's exact readings (cells, counter-clockwise from east), cached."""
         i = self.state if cell is None else self.index[cell]

@@ -13,40 +13,44 @@ import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+
+from tdrl_mj.cli import validate
+from tdrl_mj.experiments.runner import run_task
+from tdrl_mj.experiments.tasks import RunSlot, make_tasks
+from tdrl_mj.experiments.video import record_task_video
+from tdrl_mj.world.describe import describe
+
 DEFAULT_OUT = "demo_out"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "demo", help="TDRL vs flat Q(λ) on held-out worlds, on physics (the make demo job)")
-    parser.add_argument("--runs", type=int, default=4, help="paired tasks (default 4)")
-    parser.add_argument("--episodes", type=int, default=8, help="episodes per run (default 8)")
-    parser.add_argument("--backend", default="physics", choices=("physics", "grid"))
+    parser.add_argument("--runs", default="4", help="paired tasks (default 4)")
+    parser.add_argument("--episodes", default="8", help="episodes per run (default 8)")
+    parser.add_argument("--backend", default="physics", help="physics (default) | grid")
     parser.add_argument("--out", default=DEFAULT_OUT, help="where the PNG and mp4 go")
     parser.add_argument("--no-video", action="store_true", help="skip the episode video")
     parser.set_defaults(func=run_demo)
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from tdrl_mj.experiments.runner import run_task
-    from tdrl_mj.experiments.tasks import make_tasks
-    from tdrl_mj.world.cli_map import describe
-
-    if args.runs <= 0 or args.episodes <= 0:
-        from tdrl_mj.cli import CliError
-
-        raise CliError("--runs and --episodes must be positive")
+    """Run both methods on the paired tasks, print and plot the result, film one episode."""
+    runs = validate.count(args.runs, "--runs")
+    episodes = validate.count(args.episodes, "--episodes")
+    backend = validate.backend(args.backend)
     began = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    slots = make_tasks(("M9", "M10"), args.runs, base_seed=0)
+    slots = make_tasks(("M9", "M10"), runs, base_seed=0)
     print(f"First task, {slots[0].task.id} (held-out family; the priors never saw it):")
     print(describe(slots[0].task.layout()))
     curves: dict[str, list[list[float]]] = {"ql": [], "tdrl": []}
     firsts: dict[str, list[int]] = {"ql": [], "tdrl": []}
     for slot in slots:
         for method in curves:
-            record = run_task(slot.task, method, episodes=args.episodes, backend=args.backend,
+            record = run_task(slot.task, method, episodes=episodes, backend=backend,
                               seed=slot.agent_seed, run_index=slot.index)
             curves[method].append([e.ratio for e in record.episodes])
             firsts[method].append(record.episodes[0].primitives)
@@ -54,12 +58,10 @@ def run_demo(args: argparse.Namespace) -> int:
                   f"{record.episodes[0].primitives:>6} primitives "
                   f"(optimal {record.optimal}), last {record.episodes[-1].primitives}")
     _print_summary(firsts)
-    png = _plot(curves, out / "learning_curve.png", args)
+    png = _plot(curves, out / "learning_curve.png", backend)
     print(f"learning curve: {png}")
     if not args.no_video:
-        video = _video(slots[0], out, args)
-        if video is not None:
-            print(f"episode video:  {video}")
+        print(f"episode video:  {_video(slots[0], out, backend, episodes)}")
     print(f"demo finished in {time.perf_counter() - began:.0f} s")
     return 0
 
@@ -70,12 +72,11 @@ def _print_summary(firsts: dict[str, list[int]]) -> None:
           f"(TDRL / Q(λ) = {tdrl / ql:.2f}; over {len(firsts['ql'])} paired tasks)")
 
 
-def _plot(curves: dict[str, list[list[float]]], path: Path, args: argparse.Namespace) -> Path:
-    import matplotlib
+def _plot(curves: dict[str, list[list[float]]], path: Path, backend: str) -> Path:
+    import matplotlib  # heavy: only the demo's plot needs it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
     labels = {"ql": "flat Q(λ)", "tdrl": "TDRL (shipped priors)"}
@@ -88,7 +89,7 @@ def _plot(curves: dict[str, list[list[float]]], path: Path, args: argparse.Names
     ax.set_yscale("log")
     ax.set_xlabel("episode")
     ax.set_ylabel("primitives / optimal (log)")
-    ax.set_title(f"Held-out worlds, {args.backend} backend: median and range of "
+    ax.set_title(f"Held-out worlds, {backend} backend: median and range of "
                  f"{len(curves['ql'])} paired runs", fontsize=9)
     ax.axhline(1.0, color="grey", lw=0.8, ls="--")
     ax.legend()
@@ -99,12 +100,7 @@ def _plot(curves: dict[str, list[list[float]]], path: Path, args: argparse.Names
     return path
 
 
-def _video(slot, out: Path, args: argparse.Namespace) -> Path | None:
-    try:
-        from tdrl_mj.render.video import record_task_video
-    except ImportError:
-        print("episode video:  skipped (the video module is not available in this build)")
-        return None
+def _video(slot: RunSlot, out: Path, backend: str, episodes: int) -> Path:
     path = out / f"tdrl_{slot.task.id}.mp4"
-    return record_task_video(slot.task, "tdrl", path, backend=args.backend,
-                             episodes_before=args.episodes - 1, seed=slot.agent_seed)
+    return record_task_video(slot.task, "tdrl", path, backend=backend,
+                             episodes_before=episodes - 1, seed=slot.agent_seed)

@@ -13,15 +13,18 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
-try:
-    from tdrl_mj.cli import CliError
-except ImportError:  # pragma: no cover - a build without the top-level CLI
+from tqdm import tqdm
 
-    class CliError(Exception):  # type: ignore[no-redef]
-        """An expected, user-facing failure: one line on stderr, exit status 2."""
-
+from tdrl_mj.cli import validate
+from tdrl_mj.cli.errors import reported
+from tdrl_mj.experiments.tasks import make_tasks
+from tdrl_mj.experiments.training import TrainConfig, format_fit, train_priors
+from tdrl_mj.world.generate import DEFAULT_SIZE
 
 VARIANT_CHOICES = ("both", "unsplit", "split")
 
@@ -38,53 +41,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--variant", default="both", help="both | unsplit | split (default: both)")
     p.add_argument("--hidden", default=None, help="hidden units per net, 1-18")
     p.add_argument("--epochs", default=None, help="training passes per net")
-    p.add_argument("--size", default="17", help="map side in cells (default: 17)")
+    p.add_argument("--size", default=str(DEFAULT_SIZE),
+                   help=f"map side in cells (default: {DEFAULT_SIZE})")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=train_command)
 
 
-def _int(text: str | None, flag: str, minimum: int, maximum: int | None = None) -> int:
-    try:
-        value = int(str(text))
-    except ValueError:
-        raise CliError(f"{flag} must be an integer, got {text!r}") from None
-    if value < minimum or (maximum is not None and value > maximum):
-        span = f"in {minimum}..{maximum}" if maximum is not None else f">= {minimum}"
-        raise CliError(f"{flag} must be {span}, got {value}")
-    return value
-
-
 def train_command(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from tqdm import tqdm
-
-    from tdrl_mj.agents.tdrl.training import TrainConfig, format_fit, train_priors
-    from tdrl_mj.experiments.tasks import make_tasks, parse_families
-
-    if args.variant not in VARIANT_CHOICES:
-        raise CliError(f"--variant must be one of {', '.join(VARIANT_CHOICES)}, "
-                       f"got {args.variant!r}")
-    try:
-        families = parse_families(args.families)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    tasks = _int(args.tasks, "--tasks", 1)
-    seed = _int(args.seed, "--seed", 0)
-    size = _int(args.size, "--size", 5)
+    """Train the prior set(s), save them under --out and print their fit quality."""
+    validate.choice(args.variant, "--variant", VARIANT_CHOICES)
+    families = validate.families(args.families)
+    tasks = validate.count(args.tasks, "--tasks")
+    seed = validate.count(args.seed, "--seed", minimum=0)
+    size = validate.count(args.size, "--size", minimum=5)
     cfg = TrainConfig()
     if args.hidden is not None:
-        cfg = replace(cfg, hidden=_int(args.hidden, "--hidden", 1, 18))
+        cfg = replace(cfg, hidden=validate.count(args.hidden, "--hidden", maximum=18))
     if args.epochs is not None:
-        cfg = replace(cfg, epochs=_int(args.epochs, "--epochs", 1))
+        cfg = replace(cfg, epochs=validate.count(args.epochs, "--epochs"))
     variants = ("unsplit", "split") if args.variant == "both" else (args.variant,)
     slots = make_tasks(families, tasks, seed)
-    try:
+    with reported(ValueError):
         layouts = [slot.task.layout(size=size) for slot in slots]
-    except ValueError as exc:
-        raise CliError(str(exc).splitlines()[0]) from None
 
-    def bar(items, **kwargs):
+    def bar(items: Iterable[Any], **kwargs: Any) -> tqdm:
         return tqdm(items, file=sys.stderr, disable=True if args.no_progress else None,
                     dynamic_ncols=True, **kwargs)
 

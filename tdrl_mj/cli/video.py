@@ -14,21 +14,18 @@ exit status 2, like every `tdrl-mj` command.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
-from pathlib import Path
+from typing import Any
 
+from tdrl_mj.cli import validate
+from tdrl_mj.cli.errors import reported
+from tdrl_mj.experiments.video import record_task_video_result
 from tdrl_mj.render.gl import RenderError, loaded_backend
+from tdrl_mj.render.renderer import PRESETS
+from tdrl_mj.render.video import CAMERAS, CODECS, TRAINING_SECONDS_MAX, VideoOptions, resolve_codec
+from tdrl_mj.world.generate import DEFAULT_SIZE
 
-try:  # the top-level CLI's error type, so its handler prints us in one line
-    from tdrl_mj.cli import CliError
-except ImportError:  # pragma: no cover - a build without the top-level CLI
-
-    class CliError(Exception):  # type: ignore[no-redef]
-        """An expected, user-facing failure: one line on stderr, exit status 2."""
-
-
-DEFAULT_SECONDS_MAX = 60.0
+DEFAULT_SECONDS_MAX = TRAINING_SECONDS_MAX
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -53,7 +50,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--codec", default="auto",
                    help="auto (H.264 when imageio-ffmpeg is installed, else mp4v) | mp4v | h264")
     p.add_argument("--seed", default="0", help="agent seed (default: 0)")
-    p.add_argument("--map-size", default="17", help="map side in cells (default: 17)")
+    p.add_argument("--map-size", default=str(DEFAULT_SIZE),
+                   help=f"map side in cells (default: {DEFAULT_SIZE})")
     p.add_argument("--priors", default=None, help="TDRL prior directory (default: shipped)")
     p.add_argument("--no-overlays", action="store_true", help="no subgoals, rays or target")
     p.add_argument("--no-text", action="store_true", help="no text strip")
@@ -61,111 +59,43 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 # --------------------------------------------------------------------------- parsing
-def parse_size(text: str) -> tuple[int, int]:
-    """'320x240' → (320, 240); CliError for anything else."""
-    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
-    if match is None:
-        raise CliError(f"--size must be WIDTHxHEIGHT (e.g. 320x240), got {text!r}")
-    return int(match[1]), int(match[2])
-
-
-def _int(text: str, flag: str, minimum: int) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise CliError(f"{flag} must be an integer, got {text!r}") from None
-    if value < minimum:
-        raise CliError(f"{flag} must be at least {minimum}, got {value}")
-    return value
-
-
-def _seconds(text: str) -> float | None:
-    try:
-        value = float(text)
-    except ValueError:
-        raise CliError(f"--seconds-max must be a number, got {text!r}") from None
-    if value < 0:
-        raise CliError(f"--seconds-max must be >= 0, got {value:g}")
-    return value or None
-
-
-def _choice(value: str, flag: str, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise CliError(f"unknown {flag} {value!r} (use one of {', '.join(choices)})")
-    return value
-
-
-def build_options(args: argparse.Namespace):
+def build_options(args: argparse.Namespace) -> VideoOptions:
     """A validated `VideoOptions` from the parsed arguments."""
-    from tdrl_mj.render.renderer import PRESETS
-    from tdrl_mj.render.video import CAMERAS, CODECS, VideoOptions
-
-    width, height = parse_size(args.size)
-    try:
-        return VideoOptions(camera=_choice(args.camera, "--camera", CAMERAS),
-                            preset=_choice(args.preset, "--preset", tuple(PRESETS)),
+    width, height = validate.size(args.size, "--size")
+    with reported(ValueError):
+        return VideoOptions(camera=validate.choice(args.camera, "--camera", CAMERAS),
+                            preset=validate.choice(args.preset, "--preset", tuple(PRESETS)),
                             width=width, height=height,
-                            codec=_choice(args.codec, "--codec", CODECS),
-                            seconds_max=_seconds(args.seconds_max),
+                            codec=validate.choice(args.codec, "--codec", CODECS),
+                            seconds_max=validate.seconds(args.seconds_max, "--seconds-max"),
                             overlays=not args.no_overlays, text=not args.no_text)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
 
 
-def _task(text: str):
-    from tdrl_mj.experiments.tasks import Task
-
-    try:
-        return Task.parse(text)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-
-
-def _method(name: str) -> str:
-    from tdrl_mj.agents.registry import method_spec
-
-    try:
-        method_spec(name)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    return name
-
-
-def _backend(name: str, flag: str) -> str:
-    from tdrl_mj.envs.backends import BACKENDS
-
-    return _choice(name, flag, BACKENDS)
-
-
-def _agent_kwargs(method: str, priors: str | None) -> dict:
+def _agent_kwargs(method: str, priors: str | None) -> dict[str, Any]:
     if priors is None:
         return {}
-    if not method.startswith("tdrl"):
-        raise CliError("--priors only applies to TDRL methods (e.g. --method tdrl)")
-    return {"priors": str(Path(priors).resolve())}
+    return {"priors": validate.prior_dir(priors, methods=(method,))}
 
 
 # --------------------------------------------------------------------------- command
 def video_command(args: argparse.Namespace) -> int:
-    from tdrl_mj.render.video import record_task_video_result, resolve_codec
-
+    """Train, film and write the episode; print what was written."""
     options = build_options(args)
-    task = _task(args.task)
-    method = _method(args.method)
-    backend = _backend(args.backend, "--backend")
-    train = _backend(args.train_backend, "--train-backend") if args.train_backend else None
-    episodes = _int(args.episodes_before, "--episodes-before", 0)
-    seed = _int(args.seed, "--seed", 0)
-    size = _int(args.map_size, "--map-size", 5)
-    try:
+    task = validate.task(args.task)
+    method = validate.method(args.method)
+    backend = validate.backend(args.backend)
+    train = (validate.backend(args.train_backend, "--train-backend") if args.train_backend
+             else None)
+    episodes = validate.count(args.episodes_before, "--episodes-before", minimum=0)
+    seed = validate.count(args.seed, "--seed", minimum=0)
+    size = validate.count(args.map_size, "--map-size", minimum=5)
+    agent_kwargs = _agent_kwargs(method, args.priors)
+    with reported(RenderError, ValueError):
         resolve_codec(options.codec)
         task.layout(size=size)  # a bad family or seed fails here, in one line
         result = record_task_video_result(
             task, method, args.out, backend=backend, episodes_before=episodes, seed=seed,
-            options=options, agent_kwargs=_agent_kwargs(method, args.priors), size=size,
-            train_backend=train)
-    except (RenderError, ValueError) as exc:
-        raise CliError(str(exc).splitlines()[0]) from None
+            options=options, agent_kwargs=agent_kwargs, size=size, train_backend=train)
     print(f"{result.path}: {result.frames} frames, {result.seconds:.1f} s at "
           f"{options.fps:g} fps, {options.width}x{options.height} {result.codec}, "
           f"{method} episode {episodes} on {task.id} ({backend}); "

@@ -42,9 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from tdrl_mj.agents.base import Observation
-from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig
+from tdrl_mj.agents.qlearning import QLambdaAgent
 from tdrl_mj.agents.tdrl.achievability import Achievability
+from tdrl_mj.agents.tdrl.agent import TDRLAgent
+from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.agents.tdrl.priors import (
     Net,
     Priors,
@@ -54,12 +55,13 @@ from tdrl_mj.agents.tdrl.priors import (
     fit_quality,
 )
 from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
+from tdrl_mj.envs.backends import StepResult, World
+from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, start_run
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
 from tdrl_mj.world.geometry import cell_center
 from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
-from tdrl_mj.world.paths import optimal_primitives
 from tdrl_mj.world.subgoals import SubgoalType, subgoal_types
 
 INF = math.inf
@@ -78,7 +80,7 @@ class TrainConfig:
     """Extra trajectory starts per task (shortest experienced paths to the gold)."""
     max_episodes: int = 200
     """Cap on flat Q(λ) episodes per training task."""
-    max_primitives: int = 20_000
+    max_primitives: int = DEFAULT_MAX_PRIMITIVES
     """Cap per learning episode."""
     near_optimal_ratio: float = 1.1
     near_optimal_window: int = 5
@@ -113,38 +115,52 @@ class LearnedTask:
     final_ratio: float
 
 
-def learn_task(layout: Layout, rng: np.random.Generator, cfg: TrainConfig) -> LearnedTask:
-    """Solve `layout` with flat Q(λ) on the grid and record the experienced graph."""
-    world = GridWorld(layout)
-    cols = layout.shape[1]
-    agent = QLambdaAgent(QLambdaConfig())
-    from tdrl_mj.agents.base import TaskInfo
+class ExperiencedEdges:
+    """An episode recorder (`runner.EpisodeRecorder`) that keeps every move executed, as
+    (from, to) cell indices: the experienced-transition graph of a learning run."""
 
-    agent.begin_task(TaskInfo(shape=layout.shape, num_actions=NUM_ACTIONS), rng)
-    optimal = optimal_primitives(layout)
-    edges: set[tuple[int, int]] = set()
+    def __init__(self, cols: int) -> None:
+        self.cols = cols
+        self.edges: set[tuple[int, int]] = set()
+        self._cell: Cell = (0, 0)
+
+    def begin_episode(self, world: World) -> None:
+        self._cell = world.cell
+
+    def before_primitive(self, agent: object, primitives: int, return_: float) -> None:
+        pass
+
+    def after_primitive(self, action: int, outcome: StepResult) -> bool:
+        cell, cols = outcome.cell, self.cols
+        if cell != self._cell:
+            self.edges.add((self._cell[0] * cols + self._cell[1], cell[0] * cols + cell[1]))
+            self._cell = cell
+        return False
+
+    def end_episode(self, record: object) -> None:
+        pass
+
+
+def learn_task(layout: Layout, rng: np.random.Generator, cfg: TrainConfig) -> LearnedTask:
+    """Solve `layout` with flat Q(λ) on the grid and record the experienced graph.
+
+    The episodes run through the one runner, rewards from `envs.reward` (−0.01 a
+    primitive, 0.99 for the grab: the values this loop always used, bit for bit); `rng`
+    is the agent's stream and then picks the extra starts, as before.
+    """
+    run = start_run(layout, "ql", rng=rng, backend="grid")
+    world, agent = run.world, run.agent
+    assert isinstance(world, GridWorld) and isinstance(agent, QLambdaAgent)
+    cols = layout.shape[1]
+    recorder = ExperiencedEdges(cols)
     streak, ratio, episode = 0, INF, 0
     for episode in range(1, cfg.max_episodes + 1):  # noqa: B007 - used after the loop
-        cell = world.reset()
-        obs = Observation(cell)
-        agent.begin_episode(obs)
-        steps = 0
-        while steps < cfg.max_primitives:
-            action = agent.act(obs)
-            out = world.step(action)
-            steps += 1
-            if out.cell != obs.cell:
-                edges.add((obs.cell[0] * cols + obs.cell[1], out.cell[0] * cols + out.cell[1]))
-            obs = Observation(out.cell)
-            agent.observe(action, 0.99 if out.grabbed else -0.01, obs, out.grabbed)
-            if out.grabbed:
-                break
-        agent.end_episode()
-        ratio = steps / optimal
+        ratio = run.episode(max_primitives=cfg.max_primitives, recorder=recorder).ratio
         streak = streak + 1 if ratio <= cfg.near_optimal_ratio else 0
         if streak >= cfg.near_optimal_window:
             break
-    path = greedy_rollout(agent, world, layout.start, 4 * optimal)
+    edges = recorder.edges
+    path = greedy_rollout(agent, world, layout.start, 4 * run.optimal)
     trajectories = [path] if path and path[-1] == layout.gold else []
     to_gold = reverse_bfs(edges, layout.gold[0] * cols + layout.gold[1], layout.shape)
     free = [c for c in layout.free_cells if math.isfinite(to_gold[c[0] * cols + c[1]])
@@ -153,6 +169,7 @@ def learn_task(layout: Layout, rng: np.random.Generator, cfg: TrainConfig) -> Le
         picks = rng.choice(len(free), size=min(cfg.extra_starts, len(free)), replace=False)
         for i in sorted(int(k) for k in picks):
             trajectories.append(descend(free[i], to_gold, world, cols))
+    run.close()
     return LearnedTask(layout, edges, trajectories, episode, ratio)
 
 
@@ -366,21 +383,15 @@ def collect_achievability(priors: Priors, layouts: Sequence[Layout], cfg: TrainC
                           progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None
                           ) -> Achievability:
     """Run TDRL with `priors` on `layouts` and return the histograms of its pursuits."""
-    from tdrl_mj.agents.tdrl.agent import TDRLAgent
-    from tdrl_mj.agents.tdrl.config import TDRLConfig
-    from tdrl_mj.experiments.runner import observer, run_episode, task_info
-
+    method = "tdrl_split_corners" if split_corners else "tdrl"
     priors.achievability = Achievability()
     items = list(enumerate(layouts))
     for i, layout in progress(items) if progress else items:
-        world = GridWorld(layout, split_corners=split_corners,
-                          feature_layout=FeatureLayout.for_corners(split_corners))
         agent = TDRLAgent(TDRLConfig(split_corners=split_corners), priors=priors)
-        agent.begin_task(task_info(world), np.random.default_rng([seed, i]))
-        make_obs = observer(world, agent)
-        for _ in range(cfg.achievability_episodes):
-            run_episode(world, agent, max_primitives=cfg.achievability_max_primitives,
-                        observe_fn=make_obs)
+        run = start_run(layout, method, rng=np.random.default_rng([seed, i]), agent=agent)
+        run.episodes(cfg.achievability_episodes,
+                     max_primitives=cfg.achievability_max_primitives)
+        run.close()
         priors.achievability = agent.achievability.copy()
     return priors.achievability.normalized(cfg.achievability_mass)
 
