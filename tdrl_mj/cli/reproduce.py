@@ -17,7 +17,6 @@ from pathlib import Path
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
-from tdrl_mj.experiments.executor import EXECUTORS
 from tdrl_mj.experiments.reproduce import DEFAULT_OUT, PROFILES, Settings, reproduce
 
 
@@ -63,7 +62,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     runs = validate.count(args.runs or profile.runs, "--runs")
     episodes = validate.count(args.episodes or profile.episodes, "--episodes")
     workers = validate.count(args.workers or (1 if args.quick else _cpus()), "--workers")
-    validate.choice(args.executor, "--executor", EXECUTORS)
+    validate.executor(args.executor)
     if args.ray_address and args.executor != "ray":
         raise CliError("--ray-address needs --executor ray")
     priors = None if args.priors in (None, "train") else str(Path(args.priors).resolve())

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
-from tdrl_mj.experiments.executor import EXECUTORS, Executor, ExecutorError, make_executor
+from tdrl_mj.experiments.executor import Executor, ExecutorError, make_executor
 from tdrl_mj.experiments.metrics import MethodSummary
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
 from tdrl_mj.experiments.store import SweepConfig
@@ -75,9 +75,9 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
     methods = validate.methods(args.method)
     families = validate.families(args.families)
     priors = getattr(args, "priors", None)
-    agent_kwargs = ({} if priors is None else
-                    {m: {"priors": validate.prior_dir(priors, methods=methods)}
-                     for m in methods if m.startswith("tdrl")})
+    path = None if priors is None else validate.prior_dir(priors, methods=methods)
+    agent_kwargs = ({} if path is None else
+                    {m: {"priors": path} for m in methods if m.startswith("tdrl")})
     return SweepConfig(methods=methods, families=families,
                        runs=validate.count(args.runs, "--runs"), agent_kwargs=agent_kwargs,
                        episodes=validate.count(args.episodes, "--episodes"),
@@ -89,7 +89,7 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
 
 def executor_from(kind: str, ray_address: str | None, workers: int) -> Executor:
     """The executor `--executor`/`--ray-address` ask for (shared with `reproduce`)."""
-    validate.choice(kind, "--executor", EXECUTORS)
+    validate.executor(kind)
     if ray_address and kind != "ray":
         raise CliError("--ray-address needs --executor ray")
     if kind == "ray" and importlib.util.find_spec("ray") is None:

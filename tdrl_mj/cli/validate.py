@@ -15,6 +15,7 @@ from tdrl_mj.agents.registry import method_spec
 from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
 from tdrl_mj.cli.errors import CliError, reported
 from tdrl_mj.envs.backends import BACKENDS
+from tdrl_mj.experiments.executor import EXECUTORS
 from tdrl_mj.experiments.tasks import Task, parse_families
 
 
@@ -43,16 +44,23 @@ def seconds(text: str, flag: str) -> float | None:
     return value or None
 
 
-def choice(value: str, flag: str, choices: tuple[str, ...]) -> str:
-    """One of a fixed set: "unknown --camera 'side' (use one of top, robot)"."""
+def choice(value: str, what: str, choices: tuple[str, ...]) -> str:
+    """One of a fixed set: "unknown --camera 'side' (use one of top, robot)"; `what` names
+    the flag, or the thing where the library says it the same way ('backend')."""
     if value not in choices:
-        raise CliError(f"unknown {flag} {value!r} (use one of {', '.join(choices)})")
+        raise CliError(f"unknown {what} {value!r} (use one of {', '.join(choices)})")
     return value
 
 
 def backend(name: str, flag: str = "--backend") -> str:
-    """A world backend: "unknown --backend 'lego' (use one of grid, physics)"."""
-    return choice(name, flag, BACKENDS)
+    """A world backend: "unknown backend 'lego' (use one of grid, physics)", the message
+    of `envs.backends.make_world` (`--train-backend` is named as such)."""
+    return choice(name, "backend" if flag == "--backend" else flag, BACKENDS)
+
+
+def executor(kind: str) -> str:
+    """An executor: "unknown executor 'dask' (use one of local, ray)", as `make_executor`."""
+    return choice(kind, "executor", EXECUTORS)
 
 
 def size(text: str, flag: str) -> tuple[int, int]:
