@@ -3,23 +3,19 @@
 A method is a name, a factory taking keyword hyperparameters, and the world options it needs
 (`split_corners` for `tdrl_split_corners`). `ql` is registered here; the TDRL methods of
 TDRL_SPEC §11 (`tdrl`, `tdrl_no_decomposition`, `tdrl_no_shaping`, `tdrl_split_corners`)
-register themselves when `tdrl_mj.agents.tdrl` is imported, which the first lookup does
-(`PLUGIN_MODULES`: the registry sits below the package that fills it, so it imports it by
-name).
+register themselves when `tdrl_mj.agents.tdrl` is imported, which `tdrl_mj/agents/__init__.py`
+does: any import of this module runs that first, so every method is known by the first
+lookup. The registry itself imports nothing above `base` and `qlearning`.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
 
 from tdrl_mj.agents.base import Agent
 from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig
-
-PLUGIN_MODULES: tuple[str, ...] = ("tdrl_mj.agents.tdrl",)
-"""Modules imported on first lookup; each registers its methods."""
 
 
 @dataclass(frozen=True)
@@ -35,7 +31,6 @@ class MethodSpec:
 
 
 _METHODS: dict[str, MethodSpec] = {}
-_plugins_loaded = False
 
 
 def register_method(name: str, factory: Callable[..., Agent], *, split_corners: bool = False,
@@ -46,24 +41,13 @@ def register_method(name: str, factory: Callable[..., Agent], *, split_corners: 
     _METHODS[name] = MethodSpec(name, factory, split_corners, description)
 
 
-def _load_plugins() -> None:
-    global _plugins_loaded
-    if _plugins_loaded:
-        return
-    _plugins_loaded = True
-    for module in PLUGIN_MODULES:
-        importlib.import_module(module)
-
-
 def known_methods() -> tuple[str, ...]:
     """Registered method names, sorted."""
-    _load_plugins()
     return tuple(sorted(_METHODS))
 
 
 def method_spec(method: str) -> MethodSpec:
     """The spec of `method`; ValueError listing the known methods otherwise."""
-    _load_plugins()
     spec = _METHODS.get(method)
     if spec is None:
         raise ValueError(f"unknown method {method!r} (known: {', '.join(known_methods())})")

@@ -12,7 +12,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from tdrl_mj.sim.world import PhysicsWorld
 from tdrl_mj.world.features import FeatureLayout
+from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.subgoals import Subgoal
 
@@ -61,11 +63,7 @@ def make_world(layout: Layout, backend: str = "grid", *, split_corners: bool = F
                **backend_options) -> World:
     """A `World` for `layout` on the named backend ('grid' or 'physics')."""
     if backend == "grid":
-        from tdrl_mj.world.grid import GridWorld
-
         return GridWorld(layout, split_corners=split_corners, **backend_options)
     if backend == "physics":
-        from tdrl_mj.sim.world import PhysicsWorld
-
         return PhysicsWorld(layout, split_corners=split_corners, **backend_options)
     raise ValueError(f"unknown backend {backend!r} (use one of {', '.join(BACKENDS)})")

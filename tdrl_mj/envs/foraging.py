@@ -33,8 +33,10 @@ from gymnasium import spaces
 
 from tdrl_mj.envs.backends import BACKENDS, World, make_world
 from tdrl_mj.envs.reward import reward_terms
+from tdrl_mj.render.renderer import SceneRenderer
 from tdrl_mj.world.actions import NUM_ACTIONS
 from tdrl_mj.world.features import FeatureLayout, max_distance
+from tdrl_mj.world.generate import DEFAULT_SIZE, generate, named_layout
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS
 from tdrl_mj.world.layout import Layout, parse_layout
 
@@ -48,7 +50,7 @@ class ForagingEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, backend: str = "physics", *, layout: Layout | str | None = None,
-                 family: str = DEFAULT_FAMILY, size: int = 17, max_primitives: int = 2000,
+                 family: str = DEFAULT_FAMILY, size: int = DEFAULT_SIZE, max_primitives: int = 2000,
                  split_corners: bool = False, render_mode: str | None = None,
                  render_size: tuple[int, int] = (240, 320),
                  backend_options: dict[str, Any] | None = None) -> None:
@@ -114,8 +116,6 @@ class ForagingEnv(gym.Env):
         if self.world is not None and "task" in options and "family" not in options:
             return self.world.layout
         if "family" in options or self._fixed_layout is None:
-            from tdrl_mj.world.generate import generate
-
             family = options.get("family", self.family)
             seed = int(self.np_random.integers(2**31 - 1))
             return generate(family, seed, size=self.shape[0])
@@ -176,8 +176,6 @@ class ForagingEnv(gym.Env):
         if self.world is None:
             raise RuntimeError("render() before reset()")
         if self._renderer is None:
-            from tdrl_mj.render.renderer import SceneRenderer
-
             height, width = self.render_size
             self._renderer = SceneRenderer(self.world.layout, width=width, height=height)
         return self._renderer.render_world(self.world)
@@ -193,8 +191,6 @@ def _as_layout(value: Layout | str) -> Layout:
     if isinstance(value, Layout):
         return value
     if isinstance(value, str) and "\n" not in value:
-        from tdrl_mj.world.generate import named_layout
-
         return named_layout(value)
     return parse_layout(value)
 

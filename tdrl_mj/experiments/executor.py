@@ -21,6 +21,8 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
+import tdrl_mj
+
 T = TypeVar("T")
 R = TypeVar("R")
 EXECUTORS = ("local", "ray")
@@ -110,8 +112,6 @@ class RayExecutor:
                                    if p)
             runtime_env: dict[str, Any] = {"env_vars": {"PYTHONPATH": path}}
         else:
-            import tdrl_mj
-
             runtime_env = ({"py_modules": [str(Path(tdrl_mj.__file__).parent)]}
                            if self.ship_code else {})
         try:

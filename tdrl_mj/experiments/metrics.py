@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from tdrl_mj.experiments.runner import RunRecord
+
 NEAR_OPTIMAL_RATIO = 1.1
 NEAR_OPTIMAL_WINDOW = 5
 DEFAULT_REPS = 2_000
@@ -42,14 +44,18 @@ Statistic = Callable[..., np.ndarray]
 
 
 # --------------------------------------------------------------------------- per run
-def _episodes(run: Any) -> list[Mapping[str, Any]]:
+RunLike = Mapping[str, Any] | RunRecord
+"""A `RunRecord` or its JSON dict (both carry the episodes)."""
+
+
+def _episodes(run: RunLike) -> list[Mapping[str, Any]]:
     """Episode dicts of a `RunRecord` or of its JSON dict."""
     if isinstance(run, Mapping):
         return list(run["episodes"])
     return [e.to_dict() for e in run.episodes]
 
 
-def first_episode_ratio(run: Any) -> float:
+def first_episode_ratio(run: RunLike) -> float:
     """Primitives of the first episode ÷ the optimal primitive count."""
     return float(_episodes(run)[0]["ratio"])
 
@@ -67,7 +73,7 @@ def near_optimal_index(ratios: Sequence[float], successes: Sequence[bool], *,
     return None
 
 
-def episodes_to_near_optimal(run: Any, *, threshold: float = NEAR_OPTIMAL_RATIO,
+def episodes_to_near_optimal(run: RunLike, *, threshold: float = NEAR_OPTIMAL_RATIO,
                              window: int = NEAR_OPTIMAL_WINDOW) -> int | None:
     """1-based episode at which the near-optimal streak begins (None: never)."""
     eps = _episodes(run)
@@ -76,7 +82,7 @@ def episodes_to_near_optimal(run: Any, *, threshold: float = NEAR_OPTIMAL_RATIO,
     return None if k is None else k + 1
 
 
-def primitives_to_near_optimal(run: Any, *, threshold: float = NEAR_OPTIMAL_RATIO,
+def primitives_to_near_optimal(run: RunLike, *, threshold: float = NEAR_OPTIMAL_RATIO,
                                window: int = NEAR_OPTIMAL_WINDOW) -> int | None:
     """Primitives spent in episodes 1..k, k = `episodes_to_near_optimal` (None: never)."""
     eps = _episodes(run)
@@ -97,7 +103,7 @@ class RunScores:
     total_primitives: int
 
 
-def run_scores(run: Any, *, threshold: float = NEAR_OPTIMAL_RATIO,
+def run_scores(run: RunLike, *, threshold: float = NEAR_OPTIMAL_RATIO,
                window: int = NEAR_OPTIMAL_WINDOW) -> RunScores:
     eps = _episodes(run)
     return RunScores(
@@ -233,7 +239,7 @@ class MethodSummary:
     success_rate: float
 
 
-def summarize(runs: Sequence[Any], *, method: str, strata: Sequence[Any] | None = None,
+def summarize(runs: Sequence[RunLike], *, method: str, strata: Sequence[Any] | None = None,
               reps: int = DEFAULT_REPS, rng: np.random.Generator) -> MethodSummary:
     """IQM first-episode ratio with its stratified CI, median primitives to near-optimal,
     the fraction of runs that got there, and the episode success rate."""

@@ -23,8 +23,12 @@ import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
 
 from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO
+from tdrl_mj.experiments.repro_maps import PriorMaps
 from tdrl_mj.experiments.repro_stats import LABELS, curve_bands
 from tdrl_mj.world.layout import Layout
+
+Record = Mapping[str, Any]
+"""One run's JSON record."""
 
 COLORS = {"ql": "tab:red", "tdrl": "tab:blue", "tdrl_no_decomposition": "tab:green",
           "tdrl_no_shaping": "tab:orange", "tdrl_split_corners": "tab:purple"}
@@ -60,7 +64,7 @@ def _finish(fig: plt.Figure, path: Path, footer: str) -> Path:
     return path
 
 
-def _runs_text(records: Mapping[str, Sequence[Any]], methods: Sequence[str]) -> str:
+def _runs_text(records: Mapping[str, Sequence[Record]], methods: Sequence[str]) -> str:
     counts = {len(records.get(m, [])) for m in methods}
     n = counts.pop() if len(counts) == 1 else "/".join(str(len(records.get(m, [])))
                                                        for m in methods)
@@ -68,7 +72,7 @@ def _runs_text(records: Mapping[str, Sequence[Any]], methods: Sequence[str]) -> 
 
 
 # --------------------------------------------------------------------------- curves
-def _mean_band(ax: plt.Axes, records: Sequence[Any], method: str) -> None:
+def _mean_band(ax: plt.Axes, records: Sequence[Record], method: str) -> None:
     b = curve_bands(records)
     low = np.maximum(b["mean"] - b["std"], 1.0)  # a log axis cannot show ≤ 0; 1 = optimum
     ax.fill_between(b["episode"], low, b["mean"] + b["std"], color=COLORS[method], alpha=0.15)
@@ -76,7 +80,7 @@ def _mean_band(ax: plt.Axes, records: Sequence[Any], method: str) -> None:
             markersize=4, markevery=max(1, len(b["episode"]) // 12), label=LABELS[method])
 
 
-def _median_band(ax: plt.Axes, records: Sequence[Any], method: str, start: int = 1) -> None:
+def _median_band(ax: plt.Axes, records: Sequence[Record], method: str, start: int = 1) -> None:
     b = curve_bands(records)
     keep = b["episode"] >= start
     ax.fill_between(b["episode"][keep], b["q25"][keep], b["q75"][keep], color=COLORS[method],
@@ -97,7 +101,7 @@ def _curve_axes(ax: plt.Axes, *, log: bool = True) -> None:
     ax.legend(fontsize=7)
 
 
-def fig14(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path:
+def fig14(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
     methods = [m for m in FIG14_METHODS if records.get(m)]
     fig, ax = plt.subplots(figsize=(7, 4.6))
     for m in methods:
@@ -108,7 +112,7 @@ def fig14(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path
     return _finish(fig, path, footer)
 
 
-def fig15(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path:
+def fig15(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
     methods = [m for m in FIG14_METHODS if records.get(m)]
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.6))
     episodes = min(len(records[m][0]["episodes"]) for m in methods)
@@ -123,7 +127,7 @@ def fig15(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path
     return _finish(fig, path, footer)
 
 
-def fig16(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path:
+def fig16(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
     methods = [m for m in ("ql", "tdrl") if records.get(m)]
     firsts = {m: np.array([r["episodes"][0]["ratio"] for r in records[m]]) for m in methods}
     every = np.concatenate(list(firsts.values()))
@@ -144,7 +148,7 @@ def fig16(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path
     return _finish(fig, path, footer)
 
 
-def fig17(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path:
+def fig17(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
     methods = [m for m in ("tdrl", "tdrl_split_corners") if records.get(m)]
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.6))
     for m in methods:
@@ -157,14 +161,14 @@ def fig17(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path
     return _finish(fig, path, footer)
 
 
-def representative_run(records: Sequence[Any]) -> Any:
+def representative_run(records: Sequence[Record]) -> Record:
     """The run with the median total primitives (lower middle for an even count)."""
     ordered = sorted(records, key=lambda r: (sum(e["primitives"] for e in r["episodes"]),
                                              r["run_index"]))
     return ordered[(len(ordered) - 1) // 2]
 
 
-def fig18(records: Mapping[str, Sequence[Any]], path: Path, footer: str) -> Path | None:
+def fig18(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path | None:
     if not records.get("tdrl"):
         return None
     run = representative_run(records["tdrl"])
@@ -232,7 +236,7 @@ def heatmap(grid: np.ndarray, layout: Layout, path: Path, *, title: str, label: 
 
 
 def map_figures(out: Path, layout: Layout, learned: Mapping[str, np.ndarray | None],
-                priors: Any, footers: Mapping[str, str]) -> list[Path]:
+                priors: PriorMaps, footers: Mapping[str, str]) -> list[Path]:
     """Figs. 19–24; `learned` holds the run-mean maps 'V', 'V_G', 'grab_adv_G'."""
     paths = []
     nothing = np.full(layout.shape, np.nan)
@@ -255,7 +259,7 @@ def map_figures(out: Path, layout: Layout, learned: Mapping[str, np.ndarray | No
     return paths
 
 
-def fig21(path: Path, layout: Layout, priors: Any, footer: str) -> Path:
+def fig21(path: Path, layout: Layout, priors: PriorMaps, footer: str) -> Path:
     """Two panels: H⁻ of the best visible door; 1 / max(1, best visible H⁻)."""
     walls = np.asarray(layout.walls)
     fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.2))
@@ -280,7 +284,7 @@ def fig21(path: Path, layout: Layout, priors: Any, footer: str) -> Path:
     return _finish(fig, path, footer)
 
 
-def curve_figures(out: Path, records: Mapping[str, Sequence[Any]], footer: str
+def curve_figures(out: Path, records: Mapping[str, Sequence[Record]], footer: str
                   ) -> list[Path]:
     """Figs. 14–18 from the sweep's records."""
     made = [fig14(records, out / "fig14_learning_curves.png", footer),

@@ -29,11 +29,16 @@ from typing import Any
 
 import numpy as np
 
+from tdrl_mj.agents.base import Agent
+from tdrl_mj.agents.tdrl.priors import Priors, encode_instance, encode_state
 from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.runner import start_run
 from tdrl_mj.experiments.store import ResultsStore
 from tdrl_mj.experiments.tasks import Task, agent_seed
 from tdrl_mj.world.actions import Action
+from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
+from tdrl_mj.world.geometry import cell_center
+from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
 
 MAP_LAYOUT = "thesis_table1"
@@ -97,7 +102,7 @@ def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
             "wall_time": time.perf_counter() - began}
 
 
-def learned_maps(agent: Any) -> dict[str, np.ndarray]:
+def learned_maps(agent: Agent) -> dict[str, np.ndarray]:
     """The maps an agent's tables hold: 'V' (flat Q), or 'V_G' and 'grab_adv_G' (TDRL).
 
     Reads only the agents' public inspection API (`values`, `table_values`, `state_dict`).
@@ -176,13 +181,8 @@ class PriorMaps:
     """Table 2: the label of the argmax-H⁻ visible instance (27 on the gold's cell)."""
 
 
-def prior_maps(priors: Any, layout: Layout) -> PriorMaps:
+def prior_maps(priors: Priors, layout: Layout) -> PriorMaps:
     """Evaluate the priors at every free cell of `layout` (grid sensors, cell centres)."""
-    from tdrl_mj.agents.tdrl.priors import encode_instance, encode_state
-    from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
-    from tdrl_mj.world.geometry import cell_center
-    from tdrl_mj.world.grid import GridWorld
-
     world = GridWorld(layout, split_corners=priors.split_corners,
                       feature_layout=FeatureLayout.for_corners(priors.split_corners))
     priors.check_layout(world.feature_layout.describe(), priors.split_corners)

@@ -29,6 +29,7 @@ from tdrl_mj.experiments.repro_stats import (
     Comparison,
     MethodStats,
     PursuitStats,
+    part_verdict,
     poi_verdict,
     pursuit_stats,
     ratio_verdict,
@@ -108,8 +109,6 @@ def supporting_section(analysis: Analysis) -> list[str]:
     out = ["## Every claim pair on every score", "",
            "The same comparisons on all three scores (the verdict column applies the "
            "below-1 rule without a target factor).", "", COMPARISON_HEAD]
-    from tdrl_mj.experiments.repro_stats import part_verdict
-
     for comp in analysis.supporting:
         poi = comp.poi if comp.metric == "near" else None
         out.append(comparison_row("–", comp, part_verdict(comp.ratio, None, poi)))

@@ -38,6 +38,7 @@ from tdrl_mj.experiments.metrics import (
     iqm,
     near_optimal_index,
     probability_of_improvement_ci,
+    stratified_bootstrap_ci,
     stratified_resamples,
 )
 
@@ -293,8 +294,6 @@ class MethodStats:
 def method_stats(method: str, records: Sequence[Mapping[str, Any]],
                  scores: Sequence[RunScore], *, seed: int = 0, reps: int = REPS
                  ) -> MethodStats:
-    from tdrl_mj.experiments.metrics import stratified_bootstrap_ci
-
     strata = [s.family for s in scores]
     rng = comparison_rng(seed, method, method, "summary")
     first = np.array([s.first for s in scores])

@@ -16,6 +16,7 @@ import numpy as np
 
 from tdrl_mj.render.gl import make_renderer
 from tdrl_mj.render.recorder import GridPose
+from tdrl_mj.sim.physics import Physics
 
 OVERLAY_STACKS = 2
 """`vis.quality.numstacks` of a renderer's own model (see `SceneRenderer`)."""
@@ -56,8 +57,6 @@ class SceneRenderer:
                  preset: str = "fast", config=None, physics=None) -> None:
         if preset not in PRESETS:
             raise ValueError(f"unknown render preset {preset!r} (use {', '.join(PRESETS)})")
-        from tdrl_mj.sim.physics import Physics
-
         self.layout = layout
         owned = physics is None
         self.physics = physics if physics is not None else Physics(layout, config)

@@ -35,7 +35,9 @@ from typing import Any
 import numpy as np
 
 from tdrl_mj.render.gl import RenderError
+from tdrl_mj.render.overlay import OverlayPainter
 from tdrl_mj.render.recorder import DEFAULT_FPS, FRAMES_PER_MOVE, FrameInfo, Recorder, Recording
+from tdrl_mj.render.renderer import PRESETS, SceneRenderer
 
 CODECS = ("auto", "mp4v", "h264")
 CAMERAS = ("top", "robot")
@@ -69,8 +71,6 @@ class VideoOptions:
     """Grid backend only: frames per primitive (a grab takes twice as many)."""
 
     def __post_init__(self) -> None:
-        from tdrl_mj.render.renderer import PRESETS
-
         if self.preset not in PRESETS:
             raise ValueError(f"unknown render preset {self.preset!r} (use {', '.join(PRESETS)})")
         if self.camera not in CAMERAS:
@@ -372,9 +372,6 @@ class RecordingRenderer:
     """Renders the frames of one `Recording` (one renderer, reused for every frame)."""
 
     def __init__(self, recording: Recording, options: VideoOptions | None = None) -> None:
-        from tdrl_mj.render.overlay import OverlayPainter
-        from tdrl_mj.render.renderer import SceneRenderer
-
         options = options or VideoOptions()
         self.recording, self.options = recording, options
         layout = recording.layout

@@ -24,6 +24,7 @@ import time
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim import primitives
 from tdrl_mj.sim.world import PhysicsWorld
 from tdrl_mj.world.generate import generate
 
@@ -76,8 +77,6 @@ def _replayed_step_rate(world: PhysicsWorld, actions: np.ndarray) -> tuple[float
     final state bitwise (then it would not be the same physics). `world` must run the
     Python controller (``native=False``), whose `mj_step` calls can be recorded; the
     compiled one steps bitwise the same (tests/test_native.py)."""
-    from tdrl_mj.sim import primitives
-
     if world.physics.native is not None:
         raise ValueError("the replay records the Python controller: pass a world built "
                          "with native=False")
@@ -131,9 +130,7 @@ def _reset_times(repeats: int) -> tuple[float, float]:
 
 
 def _gym_sim_seconds_per_second(seconds: float) -> float:
-    import gymnasium as gym
-
-    import tdrl_mj  # noqa: F401  (registers the ids)
+    import gymnasium as gym  # the ids are registered by importing tdrl_mj, our parent
 
     env = gym.make("tdrl_mj/Foraging-v0", family="M6", max_primitives=10**9)
     env.reset(seed=0)

@@ -20,18 +20,16 @@ The controllers here are the reference. Without a recorder and without actuator 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import NamedTuple, Protocol
 
 import mujoco
 import numpy as np
 
 from tdrl_mj.sim.errors import mujoco_failure
+from tdrl_mj.sim.native import NativeController
 from tdrl_mj.sim.physics import Physics
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
-
-if TYPE_CHECKING:
-    from tdrl_mj.sim.native import NativeController
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, feature_vec
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS as NUM_RAYS
 from tdrl_mj.world.geometry import bearing
 from tdrl_mj.world.layout import Cell, Layout
+from tdrl_mj.world.paths import optimal_primitives
 from tdrl_mj.world.subgoals import Subgoal, extract_subgoals
 
 _ACTIONS = tuple(Action)
@@ -223,7 +224,6 @@ class PhysicsWorld:
 
     @property
     def optimal_primitives(self) -> int:
-        from tdrl_mj.world.paths import optimal_primitives
 
         return optimal_primitives(self.layout)
 

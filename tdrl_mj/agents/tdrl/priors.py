@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+import tdrl_mj
 from tdrl_mj.agents.tdrl.achievability import Achievability
 
 FORMAT = "tdrl_mj.priors"
@@ -189,8 +190,6 @@ class Priors:
 
     # ----------------------------------------------------------------- persistence
     def manifest(self) -> dict[str, Any]:
-        import tdrl_mj
-
         return {"format": FORMAT, "format_version": FORMAT_VERSION,
                 "package_version": tdrl_mj.__version__, "numpy_version": np.__version__,
                 "torch_version": self.meta.get("torch_version"),
