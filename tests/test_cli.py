@@ -33,3 +33,23 @@ def test_demo_runs_on_a_tiny_grid_profile(tmp_path: Path, capsys):
     out = capsys.readouterr().out
     assert "median first-episode primitives" in out
     assert (tmp_path / "learning_curve.png").stat().st_size > 1000
+
+
+def test_every_command_module_registers_its_command():
+    """`main` imports only the subcommand asked for: each module in `COMMANDS` is of the
+    command layer and registers exactly that name; with no command, all are registered."""
+    from tdrl_mj.cli import COMMANDS, build_parser
+
+    for name, module in COMMANDS.items():
+        assert module.startswith("tdrl_mj.cli.")
+        choices = build_parser([name])._subparsers._group_actions[0].choices
+        assert list(choices) == [name]
+    assert list(build_parser()._subparsers._group_actions[0].choices) == list(COMMANDS)
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in ("map", "run", "train-priors", "reproduce", "video"))

@@ -3,34 +3,48 @@ with a `register(subparsers)` function; this module wires them up and turns expe
 failures (`errors.USER_ERRORS`: bad input, bad maps, priors or results directories) into one
 line on stderr and exit status 2. Library code below raises ordinary exceptions and never
 knows it is being run from here.
+
+Only the subcommand asked for is imported (all of them for ``--help``): `reproduce` pulls in
+scipy and matplotlib, `run` scipy, and `tdrl-mj map show` should not wait seconds for them.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
-from tdrl_mj.cli import bench, demo, maps, reproduce, run, train_priors, video
 from tdrl_mj.cli.errors import USER_ERRORS, CliError, first_line
 
-COMMANDS = (maps, bench, run, train_priors, video, demo, reproduce)
-"""The subcommands, in the order `tdrl-mj --help` lists them."""
+COMMANDS: dict[str, str] = {
+    "map": "tdrl_mj.cli.maps",
+    "bench": "tdrl_mj.cli.bench",
+    "run": "tdrl_mj.cli.run",
+    "train-priors": "tdrl_mj.cli.train_priors",
+    "video": "tdrl_mj.cli.video",
+    "demo": "tdrl_mj.cli.demo",
+    "reproduce": "tdrl_mj.cli.reproduce",
+}
+"""Subcommand → the module of this package that registers and runs it, in `--help` order."""
 
 __all__ = ["COMMANDS", "CliError", "build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser with `commands` (default: every subcommand) registered."""
     parser = argparse.ArgumentParser(
         prog="tdrl-mj", description="MuJoCo foraging testbed for hierarchical RL (TDRL).")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in COMMANDS:
-        command.register(subparsers)
+    for name in commands or COMMANDS:
+        importlib.import_module(COMMANDS[name]).register(subparsers)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser([chosen] if chosen in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         result = args.func(args)

@@ -24,10 +24,11 @@ from tqdm import tqdm
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
 from tdrl_mj.experiments.executor import Executor, ExecutorError, make_executor
+from tdrl_mj.experiments.filming import FilmingExecutor
 from tdrl_mj.experiments.metrics import MethodSummary
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
 from tdrl_mj.experiments.store import SweepConfig
-from tdrl_mj.experiments.sweep import FilmingExecutor, check_tasks, run_sweep, summaries
+from tdrl_mj.experiments.sweep import check_tasks, run_sweep, summaries
 from tdrl_mj.render.video import SweepVideos
 from tdrl_mj.world.generate import DEFAULT_SIZE
 

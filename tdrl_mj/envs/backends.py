@@ -12,7 +12,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from tdrl_mj.sim.world import PhysicsWorld
 from tdrl_mj.world.features import FeatureLayout
 from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
@@ -65,5 +64,7 @@ def make_world(layout: Layout, backend: str = "grid", *, split_corners: bool = F
     if backend == "grid":
         return GridWorld(layout, split_corners=split_corners, **backend_options)
     if backend == "physics":
+        from tdrl_mj.sim.world import PhysicsWorld  # heavy (MuJoCo): only when asked for
+
         return PhysicsWorld(layout, split_corners=split_corners, **backend_options)
     raise ValueError(f"unknown backend {backend!r} (use one of {', '.join(BACKENDS)})")
