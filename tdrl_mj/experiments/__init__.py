@@ -12,7 +12,7 @@ imports nothing itself.
     metrics       first-episode ratio, near-optimal, IQM, stratified bootstrap, P(X < Y)
     store         ResultsStore: manifest.json + runs/<method>/<task_id>.json
     executor      LocalExecutor (spawned processes), RayExecutor
-    sweep         plan / run_sweep / summaries (and filmed runs)
+    sweep         plan / run_sweep / summaries; filming: the same runs, some episodes filmed
     reproduce     the thesis's experiments end to end (repro_stats, _figures, _maps, _report)
     video         train, then film one episode (`tdrl-mj video`)
     bench_agent   harness overhead; bench_render: one filmed episode, then render timings
