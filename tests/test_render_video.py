@@ -227,8 +227,9 @@ def test_recording_keeps_the_physics_bitwise():
 
 @pytest.mark.parametrize("backend", ["grid", "physics"])
 def test_filmed_runs_give_the_same_records(tmp_path, backend):
+    from tdrl_mj.experiments.filming import execute_run_filmed
     from tdrl_mj.experiments.runner import strip_timing
-    from tdrl_mj.experiments.sweep import RunSpec, execute_run, execute_run_filmed
+    from tdrl_mj.experiments.sweep import RunSpec, execute_run
     from tdrl_mj.experiments.tasks import Task
 
     spec = RunSpec(method="tdrl", task=Task.parse(TASK_ID), agent_seed=3, run_index=0,
