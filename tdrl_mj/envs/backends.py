@@ -12,6 +12,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from tdrl_mj.world.features import FeatureLayout
+from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.subgoals import Subgoal
 
@@ -30,6 +32,10 @@ class World(Protocol):
 
     layout: Layout
     subgoals: tuple[Subgoal, ...]
+    split_corners: bool
+    """Convex and concave corners as separate subgoal types."""
+    feature_layout: FeatureLayout
+    """The slots of f(s) (`features`)."""
 
     @property
     def cell(self) -> Cell: ...
@@ -48,16 +54,17 @@ class World(Protocol):
     def scan(self) -> np.ndarray:
         """The rangefinder ring: cells to the nearest wall, counter-clockwise from east."""
 
+    def close(self) -> None:
+        """Release what the backend holds (callers close every world they make)."""
+
 
 def make_world(layout: Layout, backend: str = "grid", *, split_corners: bool = False,
                **backend_options) -> World:
     """A `World` for `layout` on the named backend ('grid' or 'physics')."""
     if backend == "grid":
-        from tdrl_mj.world.grid import GridWorld
-
         return GridWorld(layout, split_corners=split_corners, **backend_options)
     if backend == "physics":
-        from tdrl_mj.sim.world import PhysicsWorld
+        from tdrl_mj.sim.world import PhysicsWorld  # heavy (MuJoCo): only when asked for
 
         return PhysicsWorld(layout, split_corners=split_corners, **backend_options)
     raise ValueError(f"unknown backend {backend!r} (use one of {', '.join(BACKENDS)})")

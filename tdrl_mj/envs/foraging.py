@@ -54,9 +54,10 @@ from gymnasium import spaces
 
 from tdrl_mj.envs.backends import BACKENDS, World, make_world
 from tdrl_mj.envs.reward import reward_terms
+from tdrl_mj.render.renderer import SceneRenderer
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, max_distance
-from tdrl_mj.world.generate import FAMILIES
+from tdrl_mj.world.generate import DEFAULT_SIZE, FAMILIES, generate, named_layout
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS
 from tdrl_mj.world.layout import Layout, parse_layout
 
@@ -84,7 +85,7 @@ class ForagingEnv(gym.Env):
                                           "render_fps": 1.0 / TYPICAL_PRIMITIVE_SECONDS}
 
     def __init__(self, backend: str = "physics", *, layout: Layout | str | None = None,
-                 family: str = DEFAULT_FAMILY, size: int = 17,
+                 family: str = DEFAULT_FAMILY, size: int = DEFAULT_SIZE,
                  max_primitives: int | None = DEFAULT_MAX_PRIMITIVES,
                  split_corners: bool = False, render_mode: str | None = None,
                  render_size: tuple[int, int] = (240, 320),
@@ -150,8 +151,6 @@ class ForagingEnv(gym.Env):
         if self.world is not None and "task" in options and "family" not in options:
             return self.world.layout
         if "family" in options or self._fixed_layout is None:
-            from tdrl_mj.world.generate import generate
-
             family = options.get("family", self.family)
             seed = int(self.np_random.integers(2**31 - 1))
             return generate(family, seed, size=self.shape[0])
@@ -225,8 +224,6 @@ class ForagingEnv(gym.Env):
         if self.world is None:
             raise RuntimeError("render() before reset()")
         if self._renderer is None:
-            from tdrl_mj.render.renderer import SceneRenderer
-
             height, width = self.render_size
             self._renderer = SceneRenderer(self.world.layout, width=width, height=height)
         return self._renderer.render_world(self.world)
@@ -295,8 +292,6 @@ def _as_layout(value: Layout | str) -> Layout:
     if isinstance(value, Layout):
         return value
     if isinstance(value, str) and "\n" not in value:
-        from tdrl_mj.world.generate import named_layout
-
         return named_layout(value)
     return parse_layout(value)
 

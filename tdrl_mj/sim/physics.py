@@ -21,25 +21,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim import native as compiled
+from tdrl_mj.sim.errors import SimulationError
 from tdrl_mj.sim.health import StateBounds
 from tdrl_mj.sim.mjcf import WALL_GROUP, SimConfig, build_model, cell_center_xy, cell_of_xy
 from tdrl_mj.world.layout import Cell, Layout
 
 ROBOT_ACTUATORS = ("base_x", "base_y", "lift", "finger_left", "finger_right")
-
-
-class SimulationError(RuntimeError):
-    """The simulation became invalid (non-finite state, a MuJoCo warning such as
-    mjWARN_BADQACC, after which MuJoCo silently resets the data, or a finite but impossible
-    state: `tdrl_mj.sim.health`), or MuJoCo raised an error inside a step or a sensor
-    (`mujoco_failure`)."""
-
-
-def mujoco_failure(message: str) -> SimulationError:
-    """The `SimulationError` for an error MuJoCo raised (its message on one line): the same
-    on the Python path (`mujoco.FatalError`) and the compiled one."""
-    return SimulationError(f"MuJoCo error: {' '.join(str(message).split())} (the data is no "
-                           "longer valid: reset the task or build a new world)")
 
 
 @dataclass(frozen=True)
@@ -316,9 +304,7 @@ these as if all awake): copied by hand, or the next `mj_step` fails ("found slee
 or steps differently."""
 
 
-def _bind_native(physics: Physics, native: bool | None):
-    from tdrl_mj.sim import native as compiled
-
+def _bind_native(physics: Physics, native: bool | None) -> compiled.NativeController | None:
     return None if native is False else compiled.bind(physics, required=native is True)
 
 

@@ -21,17 +21,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import NamedTuple, Protocol
 
 import mujoco
 import numpy as np
 
-from tdrl_mj.sim.physics import Physics, SimulationError, mujoco_failure
+from tdrl_mj.sim.errors import SimulationError, mujoco_failure
+from tdrl_mj.sim.native import NativeController
+from tdrl_mj.sim.physics import Physics
 from tdrl_mj.world.actions import MOVES, Action
 from tdrl_mj.world.layout import Cell
-
-if TYPE_CHECKING:
-    from tdrl_mj.sim.native import NativeController
 
 
 @dataclass(frozen=True)

@@ -21,9 +21,10 @@ import math
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim.errors import SimulationError, mujoco_failure
 from tdrl_mj.sim.mjcf import SimConfig
 from tdrl_mj.sim.native import NativeSensor
-from tdrl_mj.sim.physics import Physics, SimulationError, mujoco_failure
+from tdrl_mj.sim.physics import Physics
 from tdrl_mj.sim.primitives import PrimitiveOutcome, StepRecorder, execute
 from tdrl_mj.sim.sensors import SubgoalSensor, range_ring
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
@@ -31,6 +32,7 @@ from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, feature_vec
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS as NUM_RAYS
 from tdrl_mj.world.geometry import bearing
 from tdrl_mj.world.layout import Cell, Layout
+from tdrl_mj.world.paths import optimal_primitives
 from tdrl_mj.world.subgoals import Subgoal, extract_subgoals
 
 _ACTIONS = tuple(Action)
@@ -196,6 +198,10 @@ class PhysicsWorld:
         out[1::2] = (out[1::2] + math.pi) % (2 * math.pi) - math.pi
         return out.astype(np.float32)
 
+    def close(self) -> None:
+        """Nothing to release: the model and data are freed with the object (the renderer
+        that draws a world is its caller's and closed there); the `World` protocol's hook."""
+
     def scan(self) -> np.ndarray:
         """Rangefinder ring in cells from the base centre, counter-clockwise from east.
 
@@ -235,7 +241,6 @@ class PhysicsWorld:
 
     @property
     def optimal_primitives(self) -> int:
-        from tdrl_mj.world.paths import optimal_primitives
 
         return optimal_primitives(self.layout)
 

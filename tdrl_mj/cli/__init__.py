@@ -1,0 +1,57 @@
+"""`tdrl-mj`: the command line, the top layer. Each subcommand is a module of this package
+with a `register(subparsers)` function; this module wires them up and turns expected
+failures (`errors.USER_ERRORS`: bad input, bad maps, priors or results directories) into one
+line on stderr and exit status 2. Library code below raises ordinary exceptions and never
+knows it is being run from here.
+
+Only the subcommand asked for is imported (all of them for ``--help``): `reproduce` pulls in
+scipy and matplotlib, `run` scipy, and `tdrl-mj map show` should not wait seconds for them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from tdrl_mj.cli.errors import USER_ERRORS, CliError, first_line
+
+COMMANDS: dict[str, str] = {
+    "map": "tdrl_mj.cli.maps",
+    "bench": "tdrl_mj.cli.bench",
+    "run": "tdrl_mj.cli.run",
+    "train-priors": "tdrl_mj.cli.train_priors",
+    "video": "tdrl_mj.cli.video",
+    "demo": "tdrl_mj.cli.demo",
+    "reproduce": "tdrl_mj.cli.reproduce",
+}
+"""Subcommand → the module of this package that registers and runs it, in `--help` order."""
+
+__all__ = ["COMMANDS", "CliError", "build_parser", "main"]
+
+
+def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser with `commands` (default: every subcommand) registered."""
+    parser = argparse.ArgumentParser(
+        prog="tdrl-mj", description="MuJoCo foraging testbed for hierarchical RL (TDRL).")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in commands or COMMANDS:
+        importlib.import_module(COMMANDS[name]).register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser([chosen] if chosen in COMMANDS else None)
+    args = parser.parse_args(argv)
+    try:
+        result = args.func(args)
+    except USER_ERRORS as exc:
+        print(f"tdrl-mj: error: {first_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("tdrl-mj: interrupted", file=sys.stderr)
+        return 130
+    return int(result or 0)
