@@ -3,7 +3,7 @@
 import hashlib
 import re
 
-from tdrl_mj.versions import LOCK_FILE, REPO_ROOT, lock_hash, lock_path
+from tdrl_mj.experiments.versions import LOCK_FILE, REPO_ROOT, lock_hash, lock_path
 
 
 def test_lock_hash_is_the_short_sha256_of_the_root_lock_file():

@@ -15,7 +15,7 @@ import hashlib
 from pathlib import Path
 
 LOCK_FILE = "requirements.lock"
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def lock_path(root: Path = REPO_ROOT) -> Path | None:
