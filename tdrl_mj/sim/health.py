@@ -30,16 +30,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
+from tdrl_mj.sim.ids import PhysicsIds
 from tdrl_mj.sim.mjcf import SimConfig, cell_of_xy
 from tdrl_mj.world.layout import Layout
-
-if TYPE_CHECKING:
-    from tdrl_mj.sim.physics import PhysicsIds
 
 SPEED_MARGIN = 2.0
 """Factor on the actuators' slew limits that no healthy joint speed reaches (see above)."""
