@@ -25,9 +25,8 @@ from tdrl_mj.experiments.repro_stats import (
     paired_ratio_ci,
     part_verdict,
 )
-from tdrl_mj.experiments.reproduce import compact_record
+from tdrl_mj.experiments.reproduce import SWEEP_METHODS, TABLE1_METHODS, compact_record
 
-METHODS = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping", "tdrl_split_corners")
 
 
 def _args(out: Path, *extra: str) -> list[str]:
@@ -41,9 +40,9 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _records(out: Path) -> dict[str, list[dict]]:
+def _records(out: Path, name: str = "sweep") -> dict[str, list[dict]]:
     found: dict[str, list[dict]] = {}
-    for path in sorted((out / "sweep" / "runs").glob("*/*.json")):
+    for path in sorted((out / name / "runs").glob("*/*.json")):
         record = json.loads(path.read_text())
         found.setdefault(record["method"], []).append(record)
     return {m: sorted(v, key=lambda r: r["run_index"]) for m, v in found.items()}
@@ -64,10 +63,19 @@ def test_quick_profile_writes_every_output(quick: Path) -> None:
     assert "## What did not hold" in report and "## Wall time" in report
     table2 = (quick / "table2.md").read_text()
     assert "Agreement:" in table2 and "tdrl-mj reproduce --quick" in table2
-    assert json.loads((quick / "claims.json").read_text())["claims"][0]["id"] == "C1"
+    claims = json.loads((quick / "claims.json").read_text())
+    assert sorted(claims["claims"]) == ["faithful/executed", "faithful/thesis",
+                                        "plus/executed", "plus/thesis"]
+    assert all(c[0]["id"] == "C1" and len(c) == 6 for c in claims["claims"].values())
+    assert claims["thesis_table1"]["claims"]["faithful/executed"][0]["id"] == "C1"
+    assert len(claims["departures"]) == 3 * 4
     records = _records(quick)
-    assert sorted(records) == sorted(METHODS)
+    assert sorted(records) == sorted(SWEEP_METHODS)
     assert all(len(v) == 2 for v in records.values())
+    table1 = _records(quick, "table1")
+    assert sorted(table1) == sorted(TABLE1_METHODS)
+    assert {r["task"]["family"] for v in table1.values() for r in v} == {"thesis_table1"}
+    assert "## The thesis's own world" in report and "## What each departure buys" in report
     for method in ("ql", "tdrl"):
         assert len(list((quick / "maps" / "runs" / method).glob("*.json"))) == 1
 
@@ -96,21 +104,31 @@ def test_report_numbers_equal_numbers_recomputed_from_records(quick: Path) -> No
         row = _row(report, claim, pair)
         assert f"{point:.3f} [{ci.low:.3f}, {ci.high:.3f}]" in row
         assert f"| {stats.trim_mean(x, 0.25):.2f} | {stats.trim_mean(y, 0.25):.2f} |" in row
+    # the thesis's score of the first episode: the DP path for TDRL, the episode for Q(λ)
+    x = np.array([(r["episodes"][0]["log"]["dp_path"] or r["episodes"][0]["primitives"])
+                  / r["optimal"] for r in records["tdrl"]])
+    y = score("ql", "first")
+    point = stats.trim_mean(x, 0.25) / stats.trim_mean(y, 0.25)
+    rows = [ln for ln in report.splitlines()
+            if ln.startswith("| C1 | TDRL vs Q(λ) (flat) | first_t |")]
+    assert rows and f"| {point:.3f} [" in rows[0]
     stored = json.loads((quick / "claims.json").read_text())
-    c1 = stored["claims"][0]["parts"][0]
+    c1 = stored["claims"]["faithful/executed"][0]["parts"][0]
     assert c1["ratio"]["point"] == pytest.approx(stats.trim_mean(score("tdrl", "first"), 0.25)
                                                  / stats.trim_mean(score("ql", "first"), 0.25))
 
 
 def test_rerun_resumes_without_new_runs(quick: Path, capsys: pytest.CaptureFixture) -> None:
     paths = sorted((quick / "sweep" / "runs").glob("*/*.json"))
+    paths += sorted((quick / "table1" / "runs").glob("*/*.json"))
     paths += sorted((quick / "maps" / "runs").glob("*/*.json"))
     before = {p: p.stat().st_mtime_ns for p in paths}
     capsys.readouterr()
     assert main(_args(quick)) == 0
     printed = capsys.readouterr().out
     assert "cached" in printed
-    assert "0 runs done now, 10 kept from before" in printed
+    assert f"0 runs done now, {2 * len(SWEEP_METHODS)} kept from before" in printed
+    assert f"0 runs on thesis_table1 done now, {2 * len(TABLE1_METHODS)} kept" in printed
     assert "0 value-map runs done now, 2 kept from before" in printed
     assert {p: p.stat().st_mtime_ns for p in paths} == before
 

@@ -31,13 +31,17 @@ Record = Mapping[str, Any]
 """One run's JSON record."""
 
 COLORS = {"ql": "tab:red", "tdrl": "tab:blue", "tdrl_no_decomposition": "tab:green",
-          "tdrl_no_shaping": "tab:orange", "tdrl_split_corners": "tab:purple"}
+          "tdrl_no_shaping": "tab:orange", "tdrl_split_corners": "tab:purple",
+          "tdrl_plus": "tab:cyan"}
 MARKERS = {"ql": "x", "tdrl": "+", "tdrl_no_decomposition": "v", "tdrl_no_shaping": "^",
-           "tdrl_split_corners": "s"}
-FIG14_METHODS = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping")
+           "tdrl_split_corners": "s", "tdrl_plus": "*"}
+FIG14_METHODS = ("ql", "tdrl", "tdrl_no_decomposition", "tdrl_no_shaping", "tdrl_plus")
 FIGURES: dict[str, str] = {
-    "fig14_learning_curves.png": "Fig. 14: relative path length per episode, mean ± 1 STD, "
-                                 "Q(λ), TDRL and both ablations",
+    "fig14_learning_curves.png": "Fig. 14: relative path length per episode (executed "
+                                 "primitives), mean ± 1 STD, Q(λ), TDRL, both ablations "
+                                 "and TDRL+",
+    "fig14_thesis_score.png": "Fig. 14 as the thesis scores it: best path so far for Q(λ), "
+                              "the DP over the best executed sub-paths for the TDRL methods",
     "fig15_median_iqr.png": "Fig. 15: the same data as median and interquartile range, and "
                             "the later episodes zoomed",
     "fig16_first_episode_hist.png": "Fig. 16: histograms of the first episode's relative "
@@ -72,8 +76,9 @@ def _runs_text(records: Mapping[str, Sequence[Record]], methods: Sequence[str]) 
 
 
 # --------------------------------------------------------------------------- curves
-def _mean_band(ax: plt.Axes, records: Sequence[Record], method: str) -> None:
-    b = curve_bands(records)
+def _mean_band(ax: plt.Axes, records: Sequence[Record], method: str, *,
+               thesis: bool = False) -> None:
+    b = curve_bands(records, thesis=thesis)
     low = np.maximum(b["mean"] - b["std"], 1.0)  # a log axis cannot show ≤ 0; 1 = optimum
     ax.fill_between(b["episode"], low, b["mean"] + b["std"], color=COLORS[method], alpha=0.15)
     ax.plot(b["episode"], b["mean"], color=COLORS[method], marker=MARKERS[method],
@@ -101,14 +106,18 @@ def _curve_axes(ax: plt.Axes, *, log: bool = True) -> None:
     ax.legend(fontsize=7)
 
 
-def fig14(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
+def fig14(records: Mapping[str, Sequence[Record]], path: Path, footer: str, *,
+          thesis: bool = False) -> Path:
     methods = [m for m in FIG14_METHODS if records.get(m)]
     fig, ax = plt.subplots(figsize=(7, 4.6))
     for m in methods:
-        _mean_band(ax, records[m], m)
+        _mean_band(ax, records[m], m, thesis=thesis)
     _curve_axes(ax)
+    if thesis:
+        ax.set_ylabel("thesis's score ÷ optimal (best path so far; DP for TDRL)")
     ax.set_title(f"Fig. 14 — mean ± 1 STD over runs ({_runs_text(records, methods)}; "
-                 "band clipped at 1 on the log axis)", fontsize=9)
+                 "band clipped at 1 on the log axis)" + (
+                     "\nscored as the thesis does (§4.3.1)" if thesis else ""), fontsize=9)
     return _finish(fig, path, footer)
 
 
@@ -288,6 +297,7 @@ def curve_figures(out: Path, records: Mapping[str, Sequence[Record]], footer: st
                   ) -> list[Path]:
     """Figs. 14–18 from the sweep's records."""
     made = [fig14(records, out / "fig14_learning_curves.png", footer),
+            fig14(records, out / "fig14_thesis_score.png", footer, thesis=True),
             fig15(records, out / "fig15_median_iqr.png", footer),
             fig16(records, out / "fig16_first_episode_hist.png", footer),
             fig17(records, out / "fig17_split_corners.png", footer),

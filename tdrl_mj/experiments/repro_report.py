@@ -60,6 +60,10 @@ class Provenance:
     history: list[dict[str, Any]] = field(default_factory=list)
     """Earlier invocations on this directory (from timing.json): the one that computed the
     records is usually not this one, which may only have redrawn the outputs."""
+    lock: str | None = None
+    """Short sha256 of `requirements.lock`, the exact package versions (None: no lock)."""
+    table1: dict[str, Any] = field(default_factory=dict)
+    """The Table 1 world sweep's config."""
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -152,8 +156,8 @@ def supporting_section(analysis: Analysis) -> list[str]:
     return out
 
 
-def method_section(analysis: Analysis) -> list[str]:
-    out = ["## Per method", "",
+def method_section(analysis: Analysis, title: str = "## Per method") -> list[str]:
+    out = [title, "",
            f"Late = median over runs of each run's median relative path length in its last "
            f"{LAST_EPISODES} episodes. Near-optimal = {NEAR_OPTIMAL_WINDOW} successive "
            f"successful episodes at ≤ {NEAR_OPTIMAL_RATIO:g} × optimal. Capped = episodes "
@@ -371,10 +375,52 @@ def provenance_section(p: Provenance, analysis: Analysis) -> list[str]:
             f"**{cfg.get('backend')}**, cap {cfg.get('max_primitives')} primitives per "
             f"episode, base seed {cfg.get('seed')}. {p.episodes_note}",
             f"- priors: {p.priors.get('status')} — `{p.priors.get('dir')}`",
-            f"- versions: {json.dumps(p.sweep_manifest.get('versions', {}), sort_keys=True)}",
-            "", "<details><summary>full configuration (JSON)</summary>", "", "```json",
-            json.dumps({"sweep": cfg, "priors": p.priors, "maps": p.maps_config}, indent=1,
-                       sort_keys=True), "```", "", "</details>"]
+            f"- versions: {json.dumps(p.sweep_manifest.get('versions', {}), sort_keys=True)}; "
+            f"lock file `requirements.lock` sha256 `{p.lock or 'none (not a checkout)'}`",
+            "", "<details><summary>the evaluated agents' configurations (from the records): "
+            "`tdrl` in full, every other method as the fields in which it differs</summary>",
+            "", "```json", json.dumps(agent_configs(analysis), indent=1, sort_keys=True), "```",
+            "", "</details>", "",
+            "<details><summary>sweep, Table 1 world, priors and value-map settings "
+            "(JSON)</summary>", "", "```json",
+            json.dumps({"sweep": cfg, "table1": p.table1, "priors": p.priors,
+                        "maps": p.maps_config}, indent=1, sort_keys=True), "```", "",
+            "</details>"]
+
+
+def agent_configs(analysis: Analysis) -> dict[str, Any]:
+    """`tdrl`'s agent config in full and every other method's difference from it, as the
+    records store them (what actually ran)."""
+    configs = {m: recs[0]["agent_config"] for m, recs in analysis.records.items() if recs}
+    base = configs.get("tdrl", {})
+    out: dict[str, Any] = {"tdrl": base}
+    for method, config in configs.items():
+        if method != "tdrl":
+            out[method] = ({k: v for k, v in config.items() if base.get(k) != v}
+                           if method.startswith("tdrl") else config)
+    return out
+
+
+def table1_section(table1: Analysis, cfg: Mapping[str, Any]) -> list[str]:
+    if not table1.records:
+        return []
+    out = [f"## The thesis's own world ({cfg.get('families', ['?'])[0]})", "",
+           f"{cfg.get('runs')} paired runs per method of {', '.join(cfg.get('methods', []))} "
+           f"on the Table 1 world (start placed by seed, half transposed), "
+           f"{cfg.get('episodes')} episodes each, backend **{cfg.get('backend')}** (the exact "
+           "grid model the physics agrees with). The claims that need only these methods:", "",
+           "| claim | " + " | ".join(f"{f} · {sc}" for f in FAMILIES for sc in SCORINGS) + " |",
+           "|---|" + "---|" * (len(FAMILIES) * len(SCORINGS))]
+    for k, spec in enumerate(CLAIMS[:2]):
+        cells = [CLAIM_MARK[r.verdict] + _bar(r)
+                 for r in (table1.claims[f, sc][k] for f in FAMILIES for sc in SCORINGS)]
+        out.append(f"| {spec.id} | {' | '.join(cells)} |")
+    out += ["", COMPARISON_HEAD]
+    for (_, _), results in table1.claims.items():
+        for result in results[:2]:
+            for comp, verdict in zip(result.parts, result.part_verdicts, strict=True):
+                out.append(comparison_row(result.spec.id, comp, verdict))
+    return [*out, "", *method_section(table1, "### Per method on the Table 1 world")]
 
 
 def timing_section(p: Provenance, analysis: Analysis, map_seconds: float) -> list[str]:
@@ -407,8 +453,9 @@ def figures_section(runs_text: str, analysis: Analysis) -> list[str]:
     return out
 
 
-def write_report(path: Path, analysis: Analysis, p: Provenance, *, table2: tuple[int, int],
-                 map_runs: Mapping[str, int], map_seconds: float) -> Path:
+def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analysis,
+                 table2: tuple[int, int], map_runs: Mapping[str, int],
+                 map_seconds: float) -> Path:
     same, total = table2
     runs = "; ".join(f"{LABELS[m]} {s.runs} runs" for m, s in analysis.stats.items())
     maps = ", ".join(f"{LABELS[m]} {n}" for m, n in map_runs.items())
@@ -418,6 +465,7 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table2: tuple
              "records. Re-running the command below regenerates this file.", "",
              *provenance_section(p, analysis), "", *timing_section(p, analysis, map_seconds),
              "", *claims_section(analysis), "", *method_section(analysis), "",
+             *departures_section(analysis), "", *table1_section(table1, p.table1), "",
              *supporting_section(analysis), "", *failures_section(analysis), "",
              *mechanisms_section(analysis), "",
              *figures_section(f"curves: {runs}; value maps: runs on thesis_table1 of {maps}",
@@ -434,9 +482,11 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table2: tuple
              f"{p.sweep_manifest.get('config', {}).get('max_primitives')} primitives, a lower "
              "bound on what it would have cost; a first-episode maximum equal to the cap ÷ "
              "the optimum is such an episode.",
-             "- Note: the thesis's own curves for TDRL use a DP over the best executed "
-             "sub-paths as 'optimal path' (§4.3.1); here every method is scored by the "
-             "primitives it actually executed, which is the stricter reading.",
+             "- Note: the thesis's own curves score TDRL by a DP over the best executed "
+             "sub-paths and flat RL by its best path so far (§4.3.1); every claim above is "
+             "judged both that way and by the primitives each method actually executed, the "
+             "stricter reading. `docs/ALGORITHM.md` gives the algorithm with the thesis "
+             "passage behind each rule, and `tdrl_plus`'s departures.",
              "- Note: value maps (Figs. 19, 20, 22) are means over the map runs; the prior maps "
              "(Figs. 21, 23, 24, Table 2) are evaluated on the exact grid sensors at cell "
              "centres."]

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from tdrl_mj.agents.tdrl import DEPARTURES, plus_ablation
 from tdrl_mj.experiments.metrics import (
     Interval,
     as_scores,
@@ -57,7 +58,8 @@ LABELS: dict[str, str] = {"ql": "Q(λ) (flat)", "tdrl": "TDRL",
                           "tdrl_plus": "TDRL+ (our departures)",
                           "tdrl_plus_no_decomposition": "TDRL+ without decomposition (∇+)",
                           "tdrl_plus_no_shaping": "TDRL+ without shaping (Δ+)",
-                          "tdrl_plus_split_corners": "TDRL+, split corners"}
+                          "tdrl_plus_split_corners": "TDRL+, split corners",
+                          **{plus_ablation(d): f"TDRL+ without {d}" for d in DEPARTURES}}
 METRICS: dict[str, str] = {
     "first": "first-episode primitives ÷ optimal",
     "near": "primitives to near-optimal ÷ optimal (never: the budget's total)",
@@ -449,7 +451,7 @@ def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0
             reps: int = REPS, departures: Sequence[str] = ()) -> Analysis:
     """Scores, per-method statistics, claims under both scorings for both families, the
     supporting comparisons, and (for the `departures` given) what each departure buys."""
-    ablations = {d: f"tdrl_plus_without_{d}" for d in departures}
+    ablations = {d: plus_ablation(d) for d in departures}
     wanted = (*METHODS, *ablations.values())
     recs = {m: sorted(records.get(m, []), key=lambda r: r["run_index"]) for m in wanted
             if records.get(m)}
@@ -473,9 +475,11 @@ def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0
                     [c for c in bought if c is not None])
 
 
-def curve_bands(records: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
-    """Per-episode mean, STD, median and quartiles of the relative path length."""
-    mat = ratio_matrix(records)
+def curve_bands(records: Sequence[Mapping[str, Any]], *, thesis: bool = False
+                ) -> dict[str, np.ndarray]:
+    """Per-episode mean, STD, median and quartiles of the relative path length (or with
+    `thesis` of the thesis's score)."""
+    mat = curve_matrix(records, thesis=thesis)
     q25, med, q75 = np.percentile(mat, [25, 50, 75], axis=0)
     return {"episode": np.arange(1, mat.shape[1] + 1), "mean": mat.mean(axis=0),
             "std": mat.std(axis=0), "median": med, "q25": q25, "q75": q75}

@@ -5,17 +5,20 @@ whose options `tdrl_mj.cli.reproduce` turns into `Settings`).
     tdrl-mj reproduce --backend grid        # the same on the exact grid model
     tdrl-mj reproduce --quick --out /tmp/r  # grid, 2 runs, 6 episodes, tiny priors (< 60 s)
 
-Four steps, each timed and printed:
+Five steps, each timed and printed:
 
 a. **priors** — `train_priors` on the training families M1–M8 (seeded, small), both corner
    variants, into ``<out>/priors`` (skipped when that directory holds priors of the same
    training spec; refused when it holds others), or ``--priors DIR`` to reuse a set;
-b. **sweep** — `ql`, `tdrl`, `tdrl_no_decomposition`, `tdrl_no_shaping`,
-   `tdrl_split_corners`, 30 paired runs each on the held-out families M9, M10 (half
-   transposed) through `run_sweep` into ``<out>/sweep`` (resumable, any executor);
-c. **maps** — a few runs of `ql` and `tdrl` on the thesis's Table 1 world, their value maps
+b. **sweep** — `SWEEP_METHODS`: `ql`, the thesis's `tdrl` and its three ablations,
+   `tdrl_plus` and its versions of them, and `tdrl_plus` less each departure; 30 paired
+   runs each on the held-out families M9, M10 (half transposed) through `run_sweep` into
+   ``<out>/sweep`` (resumable, any executor);
+c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own Table 1 world
+   (half transposed, the grid model) into ``<out>/table1``;
+d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
-d. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
+e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
    ``claims.json``, all computed from the records (`repro_stats`).
 
 Re-running the same command does no finished run again; it redraws the outputs.
@@ -48,7 +51,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from tdrl_mj.agents.tdrl.config import TDRLConfig
+from tdrl_mj.agents.tdrl import plus_ablation
+from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
 from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
 from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
 from tdrl_mj.experiments.executor import Executor, make_executor
@@ -64,9 +68,19 @@ from tdrl_mj.experiments.store import (
 from tdrl_mj.experiments.sweep import check_tasks, run_sweep
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, TRAIN_FAMILIES, make_tasks
 from tdrl_mj.experiments.training import TrainConfig, train_priors
+from tdrl_mj.experiments.versions import lock_hash
 from tdrl_mj.world.generate import DEFAULT_SIZE
 
 DEFAULT_OUT = "results"
+SWEEP_METHODS: tuple[str, ...] = (*METHODS, *(plus_ablation(d) for d in DEPARTURES))
+"""Step b's methods: the thesis's five, `tdrl_plus` and its versions of the ablations, and
+`tdrl_plus` less each departure (what each departure buys)."""
+TABLE1_LAYOUT = "thesis_table1"
+TABLE1_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
+"""Step c's methods on the thesis's own world (C1 and C2 there, for both families)."""
+TABLE1_BACKEND = "grid"
+"""Step c runs on the exact grid model, which agrees with the physics cell for cell (tested),
+to keep the whole reproduction within its time budget."""
 PRIORS_SPEC = "reproduce_priors.json"
 DROPPED_LOG_KEYS = ("subgoals", "abandonments")
 """Per-decision lists of TDRL's episode log (up to 400 entries each): dropped from the
@@ -85,13 +99,14 @@ class Profile:
     max_primitives: int
     map_runs: int
     prior_tasks: int
+    table1_runs: int
     train: dict[str, Any] = field(default_factory=dict)
     """`TrainConfig` overrides."""
 
 
 PROFILES = {
-    "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, {"achievability_tasks": 8}),
-    "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8,
+    "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, {"achievability_tasks": 8}),
+    "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2,
                      {"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
                       "achievability_tasks": 2, "achievability_episodes": 1,
                       "achievability_max_primitives": 2_000}),
@@ -220,12 +235,24 @@ def portable_path(path: Path) -> str:
 
 
 def sweep_config(settings: Settings, priors_dir: Path) -> SweepConfig:
-    """The sweep of step b: the five methods on the held-out families."""
-    return SweepConfig(methods=METHODS, families=HELD_OUT_FAMILIES, runs=settings.runs,
+    """The sweep of step b: `SWEEP_METHODS` on the held-out families."""
+    return SweepConfig(methods=SWEEP_METHODS, families=HELD_OUT_FAMILIES, runs=settings.runs,
                        episodes=settings.episodes, backend=settings.backend,
                        max_primitives=settings.profile.max_primitives, seed=settings.seed,
-                       agent_kwargs={m: {"priors": portable_path(priors_dir)} for m in METHODS
-                                     if m.startswith("tdrl")})
+                       agent_kwargs=_priors_kwargs(SWEEP_METHODS, priors_dir))
+
+
+def table1_config(settings: Settings, priors_dir: Path) -> SweepConfig:
+    """Step c: `TABLE1_METHODS` on the thesis's Table 1 world, paired, half transposed."""
+    return SweepConfig(methods=TABLE1_METHODS, families=(TABLE1_LAYOUT,),
+                       runs=settings.profile.table1_runs, episodes=settings.episodes,
+                       backend=TABLE1_BACKEND, max_primitives=settings.profile.max_primitives,
+                       seed=settings.seed,
+                       agent_kwargs=_priors_kwargs(TABLE1_METHODS, priors_dir))
+
+
+def _priors_kwargs(methods: tuple[str, ...], priors_dir: Path) -> dict[str, dict[str, Any]]:
+    return {m: {"priors": portable_path(priors_dir)} for m in methods if m.startswith("tdrl")}
 
 
 def compact_record(record: dict[str, Any]) -> dict[str, Any]:
@@ -240,18 +267,18 @@ def _bar(settings: Settings, desc: str) -> tqdm:
                 disable=True if not settings.progress else None)
 
 
-def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Executor
-                           ) -> tuple[int, int]:
-    """Step b; returns (runs done now, runs kept from before). Each record is stored
-    once, compacted."""
-    bar = _bar(settings, "sweep")
+def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Executor,
+                           name: str = "sweep") -> tuple[int, int]:
+    """Step b (or c, `name` = its directory); returns (runs done now, runs kept from
+    before). Each record is stored once, compacted."""
+    bar = _bar(settings, name)
 
     def on_plan(todo: int, done: int) -> None:
         bar.reset(total=todo + done)
         bar.update(done)
 
     try:
-        result = run_sweep(config, settings.out / "sweep", executor=executor, on_plan=on_plan,
+        result = run_sweep(config, settings.out / name, executor=executor, on_plan=on_plan,
                            on_record=lambda _record: bar.update(1), transform=compact_record)
     finally:
         bar.close()
@@ -276,9 +303,10 @@ def run_maps(settings: Settings, config: dict[str, Any], executor: Executor
 
 
 # --------------------------------------------------------------------------- d. outputs
-def load_records(settings: Settings, config: SweepConfig) -> dict[str, list[dict[str, Any]]]:
+def load_records(settings: Settings, config: SweepConfig, name: str = "sweep"
+                 ) -> dict[str, list[dict[str, Any]]]:
     """The sweep's records of this config's run slots, per method (compacted)."""
-    store = SweepStore(settings.out / "sweep", config)
+    store = SweepStore(settings.out / name, config)
     wanted = {s.task.id for s in config.slots()}
     return {m: [compact_record(r) for r in store.records(m) if r["task_id"] in wanted]
             for m in config.methods}
@@ -324,27 +352,31 @@ def provenance(settings: Settings, config: SweepConfig, priors: PriorsInfo,
         git_dirty=git_dirty(),
         sweep_manifest=SweepStore(settings.out / "sweep", config).manifest(),
         priors={"dir": str(priors.dir), "status": priors.status, "spec": priors.spec},
-        maps_config=map_config, timings={}, step_notes=steps.notes,
+        maps_config=map_config, timings={}, step_notes=steps.notes, lock=lock_hash(),
         episodes_note=("E and the cap are chosen and measured in "
                        "tdrl_mj/experiments/reproduce.py (module docstring)."))
 
 
-def write_outputs(settings: Settings, config: SweepConfig, priors: PriorsInfo,
-                  map_config: dict[str, Any], steps: Steps) -> str:
-    """Step d: figures, table2.md, claims.json and REPORT.md from the records on disk;
+def write_outputs(settings: Settings, config: SweepConfig, table1: SweepConfig,
+                  priors: PriorsInfo, map_config: dict[str, Any], steps: Steps) -> str:
+    """Step e: figures, table2.md, claims.json and REPORT.md from the records on disk;
     returns the step's one-line summary."""
     began = time.perf_counter()
     (settings.out / "figures").mkdir(parents=True, exist_ok=True)
     records = load_records(settings, config)
-    analysis = analyse(records, seed=settings.seed)
+    analysis = analyse(records, seed=settings.seed, departures=tuple(DEPARTURES))
+    table1_analysis = analyse(load_records(settings, table1, "table1"), seed=settings.seed)
     curve_outputs(settings, records)
     table2, map_recs = map_outputs(settings, priors, map_config)
-    atomic_write_json(settings.out / "claims.json", claims_json(analysis))
+    atomic_write_json(settings.out / "claims.json",
+                      {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)})
     prov = provenance(settings, config, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
                     "total so far": steps.elapsed()}
     prov.history = timing_history(settings.out)
-    write_report(settings.out / "REPORT.md", analysis, prov, table2=table2,
+    prov.table1 = table1.to_dict()
+    write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
+                 table2=table2,
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
@@ -371,27 +403,33 @@ def reproduce(settings: Settings) -> ReproResult:
     Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
-    steps = Steps(4)
+    steps = Steps(5)
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)
         note["text"] = f"{priors.status}: {priors.dir}"
     config = sweep_config(settings, priors.dir)
+    table1 = table1_config(settings, priors.dir)
     map_config = maps_config(settings, priors.dir)
     check_tasks(config)
+    check_tasks(table1)
     executor = make_executor(settings.executor, workers=settings.workers,
                              address=settings.ray_address)
     try:
         with steps.step("sweep") as note:
             done, kept = run_reproduction_sweep(settings, config, executor)
             note["text"] = f"{done} runs done now, {kept} kept from before"
+        with steps.step("table1") as note:
+            tdone, tkept = run_reproduction_sweep(settings, table1, executor, "table1")
+            note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
+                            "before")
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
     finally:
         executor.close()
     with steps.step("outputs") as note:
-        note["text"] = write_outputs(settings, config, priors, map_config, steps)
+        note["text"] = write_outputs(settings, config, table1, priors, map_config, steps)
     total = steps.elapsed()
     entry = {"command": settings.command, "seconds": steps.seconds, "total": total,
              "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
