@@ -1,4 +1,4 @@
-"""TDRL's utility, InvFreq, confidence and achievability: the properties TDRL_SPEC §§4–8
+"""TDRL's utility, InvFreq, confidence and achievability: the properties docs/ALGORITHM.md
 states, and every fast routine against its slow reference."""
 
 from __future__ import annotations

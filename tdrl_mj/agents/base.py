@@ -37,7 +37,7 @@ class Observation:
     cell: Cell
     """The robot's grid cell (row, col): the flat baseline's whole state."""
     features: np.ndarray | None = None
-    """f(s), the egocentric feature vector (TDRL_SPEC §2); None unless `needs_features`."""
+    """f(s), the egocentric feature vector (thesis §3.4.1, §4.1); None unless `needs_features`."""
     visible: tuple[Subgoal, ...] | None = None
     """FindSubgoals(s): instances in line of sight; None unless `needs_features`."""
     subgoal_features: tuple[tuple[float, float], ...] | None = None

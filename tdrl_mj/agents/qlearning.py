@@ -5,7 +5,7 @@ Three layers, each reusable on its own:
 - `boltzmann_choice`: softmax exploration that subtracts the maximum before exponentiating,
   so Q values of any magnitude (even ±1e300) give finite probabilities;
 - `QLambdaTable`: one Q table with Watkins's eligibility traces — replacing traces, a cut on
-  every non-greedy action, where a tie for the maximum counts as greedy (TDRL_SPEC §9). TDRL
+  every non-greedy action, where a tie for the maximum counts as greedy (docs/ALGORITHM.md, the action level). TDRL
   keeps one per subgoal instance;
 - `QLambdaAgent`: the `Agent` that drives one table over the cells of a world.
 
@@ -76,7 +76,7 @@ class QLambdaConfig:
     """Trace decay λ. Short traces spread the reward over the last few steps without
     crediting the whole wandering first path (λ ≥ 0.8 locked runs into detours)."""
     gamma: float = 1.0
-    """Discount; the thesis's task is undiscounted (TDRL_SPEC §1) — the step penalty alone
+    """Discount; the thesis's task is undiscounted (thesis §4.1) — the step penalty alone
     makes shorter paths better."""
     temperature0: float = 0.01
     """Boltzmann temperature of episode 0. A one-step detour costs 0.02 in Q, so T0 = 0.01
@@ -248,7 +248,7 @@ class QLambdaTable:
     def one_step_update(self, state: int, action: int, reward: float, next_state: int,
                         terminated: bool) -> float:
         """Plain one-step Q-learning, traces untouched: TDRL's off-policy update of the
-        other subgoals' tables with the same transition (TDRL_SPEC §9)."""
+        other subgoals' tables with the same transition (docs/ALGORITHM.md, the action level)."""
         flat, delta = self._td_error(state, action, reward, next_state, terminated)
         self._flat[flat] += self.alpha * delta
         return delta

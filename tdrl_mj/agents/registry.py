@@ -2,7 +2,7 @@
 
 A method is a name, a factory taking keyword hyperparameters, and the world options it needs
 (`split_corners` for `tdrl_split_corners`). `ql` is registered here; the TDRL methods of
-TDRL_SPEC §11 (`tdrl`, `tdrl_no_decomposition`, `tdrl_no_shaping`, `tdrl_split_corners`)
+thesis §4.11 (`tdrl`, `tdrl_no_decomposition`, `tdrl_no_shaping`, `tdrl_split_corners`)
 register themselves when `tdrl_mj.agents.tdrl` is imported, which `tdrl_mj/agents/__init__.py`
 does: any import of this module runs that first, so every method is known by the first
 lookup. The registry itself imports nothing above `base` and `qlearning`.
@@ -68,4 +68,4 @@ def _make_ql(**kwargs: Any) -> QLambdaAgent:
     return QLambdaAgent(QLambdaConfig(**kwargs))
 
 
-register_method("ql", _make_ql, description="flat Watkins Q(λ) on cells (TDRL_SPEC §11)")
+register_method("ql", _make_ql, description="flat Watkins Q(λ) on cells (thesis §4.11)")

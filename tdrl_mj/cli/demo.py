@@ -1,9 +1,10 @@
 """`tdrl-mj demo`: the main job on an embedded default, as `make demo` runs it.
 
 On worlds of the held-out families (M9, M10 — maps the shipped priors never saw), on real
-MuJoCo physics, TDRL with the shipped default priors against flat Q(λ), a few episodes
-each on the same paired tasks. It prints both methods' first-episode primitives and their
-ratio, writes a learning-curve PNG and one recorded episode video, and says where they are.
+MuJoCo physics, the thesis's TDRL and TDRL+ (with our departures, `docs/ALGORITHM.md`),
+both with the shipped default priors, against flat Q(λ), a few episodes each on the same
+paired tasks. It prints each method's first-episode primitives and their ratio to Q(λ)'s,
+writes a learning-curve PNG and one recorded episode video of TDRL, and says where.
 """
 
 from __future__ import annotations
@@ -22,11 +23,13 @@ from tdrl_mj.experiments.video import record_task_video
 from tdrl_mj.world.describe import describe
 
 DEFAULT_OUT = "demo_out"
+METHODS = ("ql", "tdrl", "tdrl_plus")
+LABELS = {"ql": "flat Q(λ)", "tdrl": "TDRL (the thesis's)", "tdrl_plus": "TDRL+ (ours)"}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "demo", help="TDRL vs flat Q(λ) on held-out worlds, on physics (the make demo job)")
+        "demo", help="TDRL and TDRL+ vs flat Q(λ) on held-out worlds, on physics (make demo)")
     parser.add_argument("--runs", default="4", help="paired tasks (default 4)")
     parser.add_argument("--episodes", default="8", help="episodes per run (default 8)")
     parser.add_argument("--backend", default="physics", help="physics (default) | grid")
@@ -46,15 +49,15 @@ def run_demo(args: argparse.Namespace) -> int:
     slots = make_tasks(("M9", "M10"), runs, base_seed=0)
     print(f"First task, {slots[0].task.id} (held-out family; the priors never saw it):")
     print(describe(slots[0].task.layout()))
-    curves: dict[str, list[list[float]]] = {"ql": [], "tdrl": []}
-    firsts: dict[str, list[int]] = {"ql": [], "tdrl": []}
+    curves: dict[str, list[list[float]]] = {m: [] for m in METHODS}
+    firsts: dict[str, list[int]] = {m: [] for m in METHODS}
     for slot in slots:
         for method in curves:
             record = run_task(slot.task, method, episodes=episodes, backend=backend,
                               seed=slot.agent_seed, run_index=slot.index)
             curves[method].append([e.ratio for e in record.episodes])
             firsts[method].append(record.episodes[0].primitives)
-            print(f"  {slot.task.id:<12} {method:<5} first episode "
+            print(f"  {slot.task.id:<12} {method:<9} first episode "
                   f"{record.episodes[0].primitives:>6} primitives "
                   f"(optimal {record.optimal}), last {record.episodes[-1].primitives}")
     _print_summary(firsts)
@@ -67,9 +70,12 @@ def run_demo(args: argparse.Namespace) -> int:
 
 
 def _print_summary(firsts: dict[str, list[int]]) -> None:
-    ql, tdrl = statistics.median(firsts["ql"]), statistics.median(firsts["tdrl"])
-    print(f"median first-episode primitives: flat Q(λ) {ql:.0f}, TDRL {tdrl:.0f}  "
-          f"(TDRL / Q(λ) = {tdrl / ql:.2f}; over {len(firsts['ql'])} paired tasks)")
+    medians = {m: statistics.median(v) for m, v in firsts.items()}
+    ratios = ", ".join(f"{LABELS[m]} / Q(λ) = {medians[m] / medians['ql']:.2f}"
+                       for m in METHODS[1:])
+    print("median first-episode primitives: "
+          + ", ".join(f"{LABELS[m]} {medians[m]:.0f}" for m in METHODS)
+          + f"  ({ratios}; over {len(firsts['ql'])} paired tasks)")
 
 
 def _plot(curves: dict[str, list[list[float]]], path: Path, backend: str) -> Path:
@@ -79,12 +85,11 @@ def _plot(curves: dict[str, list[list[float]]], path: Path, backend: str) -> Pat
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    labels = {"ql": "flat Q(λ)", "tdrl": "TDRL (shipped priors)"}
     for method, runs in curves.items():
         data = np.array(runs)
         episodes = np.arange(1, data.shape[1] + 1)
         median = np.median(data, axis=0)
-        ax.plot(episodes, median, marker="o", label=labels[method])
+        ax.plot(episodes, median, marker="o", label=LABELS[method])
         ax.fill_between(episodes, data.min(axis=0), data.max(axis=0), alpha=0.2)
     ax.set_yscale("log")
     ax.set_xlabel("episode")

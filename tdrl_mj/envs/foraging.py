@@ -5,7 +5,7 @@ The full reference, with the reasons, is ``docs/ENVIRONMENT.md``; in short:
 Observation (a `Dict`):
 
 - ``cell``: the (row, col) the robot is in (for the physics: the cell its base settled in);
-- ``features``: f(s) of TDRL_SPEC §2, (distance in cells, bearing in radians counter-
+- ``features``: f(s) of thesis §3.4.1, §4.1, (distance in cells, bearing in radians counter-
   clockwise from east) per slot: gold 1, doors 3, corners 5 (18 floats; ``split_corners``:
   gold 1, doors 3, convex 3, concave 3: 20 floats). A slot no visible instance fills holds the
   placeholder (the map's diagonal, π): 24.04 cells on a 17×17 map;

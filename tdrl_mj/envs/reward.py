@@ -1,4 +1,4 @@
-"""The task's reward, named term by term (TDRL_SPEC §1): one definition for every backend.
+"""The task's reward, named term by term (thesis §4.1): one definition for every backend.
 
 Gymnasium envs return the terms in `info["reward_terms"]`; a test checks they sum to the
 reward exactly (they are chosen as binary-exact sums: 1.0 + (-0.01) is what both paths add).

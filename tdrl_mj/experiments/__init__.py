@@ -1,4 +1,4 @@
-"""Orchestration above the agents (TDRL_SPEC §11): tasks and splits, the one runner, prior
+"""Orchestration above the agents (thesis §4.11): tasks and splits, the one runner, prior
 training, metrics, the results store, executors (local processes or Ray), sweeps, the
 reproduction, video jobs and the end-to-end benches. The command layer (`tdrl_mj.cli`) sits on
 top of it.

@@ -3,7 +3,7 @@
 A `Task` is pure data with a stable id such as ``M9-s0012-T`` (family, map seed, T for
 transposed / N for not), so a results directory can be read without the code that wrote it.
 
-Pairing (TDRL_SPEC §11: "pair seeds across methods"): `make_tasks` returns one `RunSlot` per
+Pairing (thesis §4.11: "pair seeds across methods"): `make_tasks` returns one `RunSlot` per
 run index i; every method's run i uses the same task and the same agent seed, derived from
 (base_seed, i) by `numpy.random.SeedSequence`, so differences between methods are not
 differences of luck in the map or in the random stream's origin.

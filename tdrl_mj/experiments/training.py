@@ -1,4 +1,4 @@
-"""Learning the priors from solved tasks (TDRL_SPEC §4, §10; thesis §3.5).
+"""Learning the priors from solved tasks (thesis §3.5; docs/ALGORITHM.md).
 
 For every training task:
 

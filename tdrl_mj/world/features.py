@@ -1,4 +1,4 @@
-"""The egocentric feature vector f(s) of TDRL_SPEC §2, shared by the grid and the physics.
+"""The egocentric feature vector f(s) of thesis §3.4.1, §4.1, shared by the grid and the physics.
 
 For each subgoal type, a fixed number of slots hold (distance, bearing) of the nearest
 *visible* instances of that type, nearest first (ties by instance id). Empty slots hold the

@@ -1,4 +1,4 @@
-"""Subgoal types and instances (TDRL_SPEC §2), found by local structural rules on the grid.
+"""Subgoal types and instances (thesis §3.4.1, §4.1), found by local structural rules on the grid.
 
 Rules, applied to every free cell (N, E, S, W are its four neighbours):
 

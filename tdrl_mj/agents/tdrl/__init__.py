@@ -49,7 +49,7 @@ METHOD_FLAGS: dict[str, dict[str, Any]] = {
 `tdrl_plus` with its one-departure-less ablations."""
 
 _DESCRIPTIONS = {
-    "tdrl": "TDRL: task decomposition + exploration shaping (TDRL_SPEC §§4-9)",
+    "tdrl": "TDRL: task decomposition + exploration shaping (docs/ALGORITHM.md)",
     "tdrl_no_decomposition": "TDRL with the final goal as the only subgoal (shaping alone)",
     "tdrl_no_shaping": "TDRL with Q_g initialised to 0 (decomposition alone)",
     "tdrl_split_corners": "TDRL with convex/concave corner types (thesis §4.3.2)",

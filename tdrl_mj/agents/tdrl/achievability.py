@@ -1,4 +1,4 @@
-"""Achievability of subgoals, TDRL_SPEC §8 and thesis §3.7 (Figures 10 and 11).
+"""Achievability of subgoals, thesis §3.7 (docs/ALGORITHM.md) (Figures 10 and 11).
 
 Dynamic form, per subgoal kind (a type, and separately a type's "search" entries): a
 histogram over the normalised pursuit length r = l / (1 + D0), with l the primitives spent

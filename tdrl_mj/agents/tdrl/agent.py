@@ -178,7 +178,7 @@ class Target:
 
 
 class TDRLAgent:
-    """TDRL on any `World` that reports features (TDRL_SPEC §§4–9); see the module doc."""
+    """TDRL on any `World` that reports features (docs/ALGORITHM.md); see the module doc."""
 
     needs_features = True
 
@@ -493,7 +493,7 @@ class TDRLAgent:
 
     # ----------------------------------------------------------------- subgoal level
     def candidates(self, view: CellView) -> list[Candidate]:
-        """The decision's candidates at `view` (TDRL_SPEC §7)."""
+        """The decision's candidates at `view` (pick_next_subgoal, docs/ALGORITHM.md)."""
         out: list[Candidate] = []
         if self.config.decomposition:
             for key, kind, cell, dist in view.instances:

@@ -1,4 +1,4 @@
-"""Inverse visitation frequency, equation (3) as TDRL_SPEC §5 reconstructs it.
+"""Inverse visitation frequency, equation (3) as reconstructed in docs/ALGORITHM.md.
 
 Per subgoal candidate, InvFreq ∈ (0, 1], starting at 1:
 

@@ -1,4 +1,4 @@
-"""The prior functions TDRL transfers between tasks (TDRL_SPEC §3, §10), as small nets.
+"""The prior functions TDRL transfers between tasks (thesis §3.4.1, §3.5), as small nets.
 
 Per subgoal type i, one MLP each (thesis: one hidden layer, 1–18 units, back-propagation):
 
@@ -79,7 +79,7 @@ def encode_instance(pair: tuple[float, float] | None, scale: float, *,
 
     `in_sight=False` encodes a *remembered* instance: one seen earlier, out of sight from s,
     whose (distance, bearing) the agent works out from its own cell and the instance's
-    (instances carry their cells, TDRL_SPEC §2). Flag 0 with a unit (sin, cos) cannot be
+    (instances carry their cells, thesis §3.4.1, §4.1). Flag 0 with a unit (sin, cos) cannot be
     mistaken for the empty code, whose (sin, cos) is (0, 0).
     """
     if pair is None:

@@ -1,4 +1,4 @@
-"""Subgoal utility, equation (1) of the thesis as TDRL_SPEC §4 reconstructs it.
+"""Subgoal utility, equation (1) of the thesis as reconstructed in docs/ALGORITHM.md.
 
     h_g(s) = ( D(s,g)^p + D*(g,G)^p ) / D(s,G)^p          H_g(s) = 1 / h_g(s)
 
@@ -55,7 +55,7 @@ def dstar_powers(dist: np.ndarray, goal: int, p: float = 2.0) -> np.ndarray:
 
     `dist[i, j]` is the distance from instance i to instance j (inf when unknown), `goal`
     the index of G. Dijkstra from G over reversed edges with costs D^p, O(n²) for the dense
-    graph — the DP "from G backwards" of TDRL_SPEC §4.
+    graph — the DP "from G backwards" (docs/ALGORITHM.md, eq. 1).
     """
     n = dist.shape[0]
     cost = np.power(np.asarray(dist, dtype=np.float64), p)
