@@ -28,7 +28,6 @@ from tdrl_mj.experiments.repro_stats import (
 from tdrl_mj.experiments.reproduce import SWEEP_METHODS, TABLE1_METHODS, compact_record
 
 
-
 def _args(out: Path, *extra: str) -> list[str]:
     return ["reproduce", "--quick", "--out", str(out), "--no-progress", *extra]
 
