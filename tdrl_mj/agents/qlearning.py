@@ -5,8 +5,8 @@ Three layers, each reusable on its own:
 - `boltzmann_choice`: softmax exploration that subtracts the maximum before exponentiating,
   so Q values of any magnitude (even ±1e300) give finite probabilities;
 - `QLambdaTable`: one Q table with Watkins's eligibility traces — replacing traces, a cut on
-  every non-greedy action, where a tie for the maximum counts as greedy (docs/ALGORITHM.md, the action level). TDRL
-  keeps one per subgoal instance;
+  every non-greedy action, where a tie for the maximum counts as greedy (docs/ALGORITHM.md,
+  the action level). TDRL keeps one per subgoal instance;
 - `QLambdaAgent`: the `Agent` that drives one table over the cells of a world.
 
 The order of operations per primitive follows Sutton & Barto (1998, Fig. 7.14) with one
