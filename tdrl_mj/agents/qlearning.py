@@ -247,8 +247,8 @@ class QLambdaTable:
 
     def one_step_update(self, state: int, action: int, reward: float, next_state: int,
                         terminated: bool) -> float:
-        """Plain one-step Q-learning, traces untouched: TDRL's off-policy update of the
-        other subgoals' tables with the same transition (docs/ALGORITHM.md, the action level)."""
+        """Plain one-step Q-learning, traces untouched: `tdrl_plus`'s off-policy update of
+        the other subgoals' tables with the same transition (its `offpolicy` departure)."""
         flat, delta = self._td_error(state, action, reward, next_state, terminated)
         self._flat[flat] += self.alpha * delta
         return delta
