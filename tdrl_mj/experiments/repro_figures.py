@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
 
-from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO
+from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO, thesis_ratios
 from tdrl_mj.experiments.repro_maps import PriorMaps
 from tdrl_mj.experiments.repro_stats import LABELS, curve_bands
 from tdrl_mj.world.layout import Layout
@@ -47,8 +47,8 @@ FIGURES: dict[str, str] = {
     "fig16_first_episode_hist.png": "Fig. 16: histograms of the first episode's relative "
                                     "path length, Q(λ) and TDRL",
     "fig17_split_corners.png": "Fig. 17: TDRL against TDRL with convex/concave corners",
-    "fig18_single_run.png": "Fig. 18: one TDRL run — executed and best-so-far path length; "
-                            "Conf and RelDiscr",
+    "fig18_single_run.png": "Fig. 18: one TDRL run — executed, best-so-far and DP path "
+                            "length; Conf and RelDiscr",
     "fig19_V_flat_Q.png": "Fig. 19: V = max_a Q of flat Q(λ) on the Table 1 world",
     "fig20_V_QG.png": "Fig. 20: V_G = max_a Q_G of TDRL's final-goal table",
     "fig21_H_final_goal.png": "Fig. 21: prior H⁻ — best visible door, and the gold's "
@@ -190,7 +190,9 @@ def fig18(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> P
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True)
     a.plot(x, ratio, color="tab:blue", marker="+", label="executed")
     a.plot(x, np.where(np.isfinite(best), best, np.nan), color="k", ls="--",
-           label="best so far")
+           label="best executed episode so far")
+    a.plot(x, thesis_ratios(run), color="tab:red", ls="-", lw=1.0,
+           label="DP over the best executed sub-paths (the thesis's 'optimal path')")
     a.axhline(1.0, color="k", lw=0.8, ls=":")
     a.set_yscale("log")
     a.set_ylabel("relative path length\n(primitives ÷ optimal)")
