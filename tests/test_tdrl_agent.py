@@ -15,6 +15,7 @@ import pytest
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.registry import known_methods, make_agent, method_spec
 from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
+from tdrl_mj.agents.tdrl.agent import GOLD_KEY, TableKey
 from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
 from tdrl_mj.experiments.tasks import Task, make_tasks
@@ -78,12 +79,12 @@ def test_first_decision_in_two_rooms_picks_the_door(m1_priors) -> None:
     ranked = agent.ranked_candidates(obs)
     assert ranked[0][0].startswith("door:"), ranked
     agent.begin_episode(obs)
-    assert agent._pursuit.key.startswith("door:")
+    assert str(agent._ep.pursuit.key).startswith("door:")
 
 
 def test_without_decomposition_only_the_goal_is_pursued(m1_priors) -> None:
     agent, obs = _agent_at_start(TWO_ROOMS, m1_priors, decomposition=False)
-    assert [c.key for c in agent.candidates(agent.view(obs))] == ["gold"]
+    assert [str(c.key) for c in agent.candidates(agent.view(obs))] == ["gold"]
 
 
 def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
@@ -91,16 +92,16 @@ def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
     agent = TDRLAgent(TDRLConfig(shaping=False), priors=m1_priors)
     agent.begin_task(task_info(world), np.random.default_rng(1))
     agent.begin_episode(observer(world, agent)(world.reset()))
-    start = world.layout.start[0] * agent._cols + world.layout.start[1]
-    assert np.all(agent._cur_table.q[start] == 0.0)   # no prior: the row starts at 0
+    start = world.layout.start[0] * agent._shape.cols + world.layout.start[1]
+    assert np.all(agent._ep.table.q[start] == 0.0)   # no prior: the row starts at 0
     run_episode(world, agent, max_primitives=300)
-    for table in agent._tables.values():
+    for table in agent._task.tables.values():
         assert np.all(table.q <= 1.0)
     shaped = TDRLAgent(TDRLConfig(), priors=m1_priors)
     shaped.begin_task(task_info(world), np.random.default_rng(1))
     shaped.begin_episode(observer(world, shaped)(world.reset()))
-    table = shaped._cur_table
-    start = world.layout.start[0] * shaped._cols + world.layout.start[1]
+    table = shaped._ep.table
+    start = world.layout.start[0] * shaped._shape.cols + world.layout.start[1]
     assert np.any(table.q[start] != 0.0)          # primed from Q⁻ (exploration shaping)
 
 
@@ -216,7 +217,7 @@ def _agent_after_a_success(priors, **options) -> tuple[TDRLAgent, Observation]:
 
 
 def _gold(agent: TDRLAgent, obs: Observation):
-    return next(c for c in agent.candidates(agent.view(obs)) if c.key == "gold")
+    return next(c for c in agent.candidates(agent.view(obs)) if c.key == GOLD_KEY)
 
 
 @pytest.mark.parametrize("exempt", [True, False])
@@ -227,10 +228,10 @@ def test_invfreq_fades_with_confidence_and_the_known_path_is_exempt(m1_priors,
     agent, obs = _agent_after_a_success(m1_priors, known_path_exempt=exempt)
     gold = _gold(agent, obs)
     for _ in range(3):
-        agent._invfreq.chosen("gold")     # picked again and again: InvFreq ≤ 1/8
-    inv = agent._invfreq.value("gold")
+        agent._task.invfreq.chosen(GOLD_KEY)     # picked again and again: InvFreq ≤ 1/8
+    inv = agent._task.invfreq.value(GOLD_KEY)
     for conf in (0.0, 0.5, 0.9):
-        agent._conf.conf = conf
+        agent._task.conf.conf = conf
         score = agent.score(agent.view(obs), gold).total
         # H⁺ = 1 on a known path and H⁻ = 1 for the goal: H* = 1
         assert score == pytest.approx(1.0 if exempt else inv ** (1.0 - conf))
@@ -246,14 +247,14 @@ def test_eq5_compares_h_plus_so_a_known_goal_is_not_switched(m1_priors, exempt: 
     gold = _gold(agent, obs)
     agent.candidates = lambda view: [gold]            # the decision can only pick the goal
     agent.begin_episode(obs)
-    assert agent._pursuit.key == "gold"
-    assert agent._pursuit.value0 == pytest.approx(1.0)
+    assert agent._ep.pursuit.key == GOLD_KEY
+    assert agent._ep.pursuit.value0 == pytest.approx(1.0)
     assert agent.current_target.h_star == pytest.approx(1.0)   # H⁻ = H⁺ = 1 for the goal
     others = [c for c in TDRLAgent.candidates(agent, view)
-              if c.key != "gold" and not c.search]
+              if c.key != GOLD_KEY and not c.search]
     assert all(agent.score(view, c).value <= 1.0 + 1e-12 for c in others)
     agent._best_switch = lambda view, pursuit: 1e9   # an irresistible encountered subgoal
-    reason = agent._abandon_reason(view, agent._pursuit)
+    reason = agent._abandon_reason(view, agent._ep.pursuit)
     assert reason == (None if exempt else "switch")
 
 
@@ -263,11 +264,11 @@ def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> No
     agent, obs = _agent_after_a_success(m1_priors)
     view = agent.view(obs)
     assert agent._h_plus(view.index, _gold(agent, obs)) == 1.0
-    cands = [c for c in agent.candidates(view) if c.key != "gold"]
+    cands = [c for c in agent.candidates(view) if c.key != GOLD_KEY]
     values = [agent._h_plus(view.index, c) for c in cands]
     assert all(v is not None and 0.0 <= v <= 1.0 for v in values)
     assert all(v == 0.0 for c, v in zip(cands, values, strict=True) if c.search)
-    agent._conf.conf = 0.75
+    agent._task.conf.conf = 0.75
     for cand, hp in zip(cands, values, strict=True):
         assert agent.score(view, cand).h_star == pytest.approx(
             0.75 * hp + 0.25 * cand.h_minus)
@@ -278,12 +279,12 @@ def test_only_the_pursued_table_learns_unless_offpolicy(m1_priors) -> None:
     `offpolicy_updates` (a departure) also updates every other existing table."""
     for offpolicy in (False, True):
         agent, _ = _agent_after_a_success(m1_priors, offpolicy_updates=offpolicy)
-        before = {k: t.q.copy() for k, t in agent._tables.items()}
+        before = {k: t.q.copy() for k, t in agent._task.tables.items()}
         assert len(before) > 1
         world = make_world(parse_layout(TWO_ROOMS))
         run_episode(world, agent, max_primitives=5)
-        pursued = {row[1] for row in agent._decisions}
-        changed = {k for k, t in agent._tables.items()
+        pursued = {row[1] for row in agent._ep.decisions}
+        changed = {str(k) for k, t in agent._task.tables.items()
                    if k in before and not np.array_equal(t.q, before[k])}
         if offpolicy:
             assert changed - pursued
@@ -335,13 +336,22 @@ def test_a_detour_is_not_on_the_known_path_whatever_p_online(m1_priors) -> None:
         graph.add(u, v)
 
     def candidate(cell: int) -> Candidate:
-        return Candidate("door:1", "door", "door", cell, 1.0, 1.0, False)
+        return Candidate(TableKey("door", 1), "door", "door", cell, 1.0, 1.0, False)
 
     for p, detour_hp in ((1.0, 7 / 8), (2.0, 49 / 34)):
-        agent = TDRLAgent(TDRLConfig(p_online=p), priors=m1_priors)
-        agent._graph, agent._gold_cell = graph, 7
+        agent, _ = _agent_at_start(TWO_ROOMS, m1_priors, p_online=p)
+        agent._task.graph, agent._task.gold_cell = graph, 7
         hp = h_plus(graph, 0, 3, 7, p)
         assert hp == pytest.approx(detour_hp)
         assert not agent._on_known_path(0, candidate(3), hp), p
         on_path = h_plus(graph, 0, 9, 7, p)  # g = 9 lies on s → G's shortest path
         assert agent._on_known_path(0, candidate(9), on_path), p
+
+
+def test_table_keys_print_as_the_logs_show_them_and_parse_back() -> None:
+    from tdrl_mj.agents.tdrl.agent import instance_key, search_key
+
+    for key, text in ((GOLD_KEY, "gold"), (instance_key("door", 5), "door:5"),
+                      (search_key("corner"), "search:corner"),
+                      (search_key("gold"), "search:gold")):
+        assert str(key) == text and TableKey.parse(text) == key

@@ -84,12 +84,39 @@ MAX_LOG_ENTRIES = 400
 """Per-episode cap on logged decisions and abandonments (the count is always exact)."""
 
 
-def search_key(kind: str) -> str:
-    return f"search:{kind}"
+class TableKey(NamedTuple):
+    """What a Q table (and InvFreq, STD, a pursuit) belongs to: an instance of a type, the
+    type-level "search for type i" entry, or the final goal. Printed as the logs show it:
+    ``door:5``, ``search:corner``, ``gold``."""
+
+    kind: str
+    ident: int | None = None
+    """The instance's id; None for the gold and for a search."""
+    search: bool = False
+
+    def __str__(self) -> str:
+        if self.search:
+            return f"search:{self.kind}"
+        return self.kind if self.ident is None else f"{self.kind}:{self.ident}"
+
+    @classmethod
+    def parse(cls, text: str) -> TableKey:
+        """The key `str(key)` printed (state_dict keys, `table_values`' argument)."""
+        head, _, tail = text.partition(":")
+        if head == "search":
+            return cls(tail, None, True)
+        return cls(head, int(tail)) if tail else cls(head)
 
 
-def instance_key(kind: str, ident: int) -> str:
-    return f"{kind}:{ident}"
+GOLD_KEY = TableKey(GOLD)
+
+
+def search_key(kind: str) -> TableKey:
+    return TableKey(kind, None, True)
+
+
+def instance_key(kind: str, ident: int) -> TableKey:
+    return TableKey(kind, ident)
 
 
 # --------------------------------------------------------------------------- per-cell view
@@ -99,28 +126,31 @@ class CellView:
 
     index: int
     state_enc: np.ndarray
-    instances: list[tuple[str, str, int, float]]
+    instances: list[tuple[TableKey, str, int, float]]
     """Visible non-gold instances not at this cell: (key, type, cell index, distance)."""
     visible_types: frozenset[str]
     """Types with a visible instance other than one at this cell (no search entry then)."""
     here_types: frozenset[str]
     """Types of the instance(s) at this cell (a search for such a type succeeds here)."""
-    here_keys: frozenset[str]
+    here_keys: frozenset[TableKey]
     gold: tuple[int, float] | None
     """(cell index, distance) of the gold when visible."""
-    h_inst: dict[str, float] = field(default_factory=dict)
+    h_inst: dict[TableKey, float] = field(default_factory=dict)
     h_search: dict[str, float] = field(default_factory=dict)
-    q_rows: dict[str, np.ndarray] = field(default_factory=dict)
+    """Type-level H⁻ by type (the "search for type i" entries)."""
+    q_rows: dict[TableKey, np.ndarray] = field(default_factory=dict)
     """Q⁻ rows by table key for visible instances and the gold; `q_type` otherwise."""
     q_type: dict[str, np.ndarray] = field(default_factory=dict)
+    """Type-level Q⁻ rows by type (empty f_g)."""
     h_action: list[float] = field(default_factory=list)
-    switch: tuple[int, list[tuple[float, str]]] | None = None
-    """(generation, [(H*·A, key)] best first) for the switch rule, cached."""
+    switch: tuple[Any, list[tuple[float, str, TableKey]]] | None = None
+    """(generation, [(eq. 5 value, printed key, key)] best first) for the switch rule,
+    cached; ties fall by the printed key."""
 
 
 @dataclass
 class Candidate:
-    key: str
+    key: TableKey
     kind: str
     ach_kind: str
     cell: int | None
@@ -144,14 +174,14 @@ class Score(NamedTuple):
 
 @dataclass
 class Pursuit:
-    key: str
+    key: TableKey
     ach_kind: str
     target: int | None
     search_kind: str | None
     value0: float
     std: float
     d0: float
-    seen0: frozenset[str] = frozenset()
+    seen0: frozenset[TableKey] = frozenset()
     """Instances visible when the pursuit was chosen: they were weighed then, so only
     newly encountered ones may trigger a switch."""
     length: int = 0
@@ -177,6 +207,72 @@ class Target:
     """H* of the subgoal at the decision that chose it."""
 
 
+@dataclass(frozen=True)
+class TaskShape:
+    """Sizes and vocabularies of the task, fixed at `begin_task`."""
+
+    rows: int
+    cols: int
+    actions: int
+    placeholder: float
+    """The empty slots' distance (the map diagonal)."""
+    scale: float
+    """The priors' distance scale."""
+    types: tuple[str, ...]
+    """Subgoal types other than the gold."""
+
+    @property
+    def num_cells(self) -> int:
+        return self.rows * self.cols
+
+
+@dataclass
+class TaskState:
+    """What the agent learns about one task (created by `begin_task`)."""
+
+    rng: np.random.Generator
+    graph: ExperiencedGraph
+    gold_cell: int | None
+    invfreq: InvFreq
+    conf: Confidence
+    ach: Achievability
+    tables: dict[TableKey, QLambdaTable] = field(default_factory=dict)
+    rows: dict[TableKey, bytearray] = field(default_factory=dict)
+    """Per table, the cells whose row has been initialised (from Q⁻ or to 0)."""
+    views: dict[int, CellView] = field(default_factory=dict)
+    known: dict[TableKey, int] = field(default_factory=dict)
+    """Cells of the instances (and the gold) seen so far."""
+    std: RunningStd = field(default_factory=RunningStd)
+    rel: RelDiscr = field(default_factory=RelDiscr)
+    subpaths: SubPaths = field(default_factory=SubPaths)
+    gen: int = 0
+    """Bumped at every pursuit end and episode end: cached switch rankings go stale."""
+    cached_cells: int = 0
+
+
+@dataclass
+class EpisodeState:
+    """One episode's progress (created by `begin_episode`)."""
+
+    temperature: float
+    sub_temperature: float
+    start_cell: int
+    view: CellView
+    """The current cell's view (`observe` moves it along)."""
+    table: QLambdaTable | None = None
+    """The pursued subgoal's table."""
+    pursuit: Pursuit | None = None
+    steps: int = 0
+    exploratory: int = 0
+    goal_steps: int = 0
+    decisions: list[list[Any]] = field(default_factory=list)
+    abandons: list[list[Any]] = field(default_factory=list)
+    n_decisions: int = 0
+    n_abandons: int = 0
+    reached: set[TableKey] = field(default_factory=set)
+    success: bool = False
+
+
 class TDRLAgent:
     """TDRL on any `World` that reports features (docs/ALGORITHM.md); see the module doc."""
 
@@ -189,8 +285,10 @@ class TDRLAgent:
         self._priors_override = priors
         self.priors: Priors | None = priors
         self._oracle: Layout | None = None
-        self._ready = False
         self.episode = 0
+        self._shape: TaskShape | None = None
+        self._task: TaskState | None = None
+        self._ep: EpisodeState | None = None
 
     @classmethod
     def from_kwargs(cls, name: str = "tdrl", **kwargs: Any) -> TDRLAgent:
@@ -221,36 +319,23 @@ class TDRLAgent:
         priors.check_layout(info.feature_layout, info.split_corners)
         self.priors = priors
         rows, cols = info.shape
-        self._cols, self._num_cells, self._actions = cols, rows * cols, info.num_actions
-        self._placeholder = max_distance(info.shape)
-        self._scale = priors.distance_scale
-        self._types = tuple(t for t in priors.types if t != GOLD)
-        self._rng = rng
-        self._tables: dict[str, QLambdaTable] = {}
-        self._rows: dict[str, bytearray] = {}
-        self._views: dict[int, CellView] = {}
-        self._graph = self._oracle_graph() if cfg.oracle_distances else ExperiencedGraph(
-            self._num_cells)
-        self._gold_cell: int | None = self._oracle_gold()
-        self._invfreq = InvFreq(cfg.f1, cfg.f2)
-        self._conf = Confidence(cfg.beta, cfg.window_factor)
-        self._ach = priors.achievability.copy()
-        self._std = RunningStd()
-        self._rel = RelDiscr()
-        self._gen = 0
-        self._cached_cells = 0
-        self._known: dict[str, int] = {}
-        self._subpaths = SubPaths()
-        self._map_rows = rows
+        self._shape = shape = TaskShape(rows, cols, info.num_actions, max_distance(info.shape),
+                                        priors.distance_scale,
+                                        tuple(t for t in priors.types if t != GOLD))
+        graph = (self._oracle_graph() if cfg.oracle_distances
+                 else ExperiencedGraph(shape.num_cells))
+        self._task = TaskState(rng, graph, self._oracle_gold(), InvFreq(cfg.f1, cfg.f2),
+                               Confidence(cfg.beta, cfg.window_factor),
+                               priors.achievability.copy())
+        self._ep = None
         self.episode = 0
-        self._ready = True
 
     def _oracle_graph(self) -> ExperiencedGraph:
         if self._oracle is None:
             raise ValueError("oracle_distances=True needs agent.set_oracle(layout) first "
                              "(analysis only)")
-        graph = ExperiencedGraph(self._num_cells)
-        cols = self._cols
+        graph = ExperiencedGraph(self._shape.num_cells)
+        cols = self._shape.cols
         for cell in self._oracle.free_cells:
             for nxt in self._oracle.neighbours(cell):
                 graph.add(cell[0] * cols + cell[1], nxt[0] * cols + nxt[1])
@@ -259,40 +344,41 @@ class TDRLAgent:
     def _oracle_gold(self) -> int | None:
         if self._oracle is None or not self.config.oracle_distances:
             return None
-        return self._oracle.gold[0] * self._cols + self._oracle.gold[1]
+        return self._oracle.gold[0] * self._shape.cols + self._oracle.gold[1]
 
     # ----------------------------------------------------------------- cell views
     def _view(self, obs: Observation) -> CellView:
         r, c = obs.cell
-        index = r * self._cols + c
-        view = self._views.get(index)
+        index = r * self._shape.cols + c
+        view = self._task.views.get(index)
         if view is None:
             view = self._build_view(obs, index)
-            if self._cached_cells < self.config.max_cached_cells:
-                self._views[index] = view
-                self._cached_cells += 1 + len(view.instances)
+            if self._task.cached_cells < self.config.max_cached_cells:
+                self._task.views[index] = view
+                self._task.cached_cells += 1 + len(view.instances)
         return view
 
     def _build_view(self, obs: Observation, index: int) -> CellView:
         if obs.features is None or obs.visible is None or obs.subgoal_features is None:
             raise ValueError("TDRL needs feature observations (the runner provides them for "
                              "agents with needs_features=True)")
-        cols = self._cols
-        state_enc = encode_state(obs.features, self._placeholder, self._scale)
+        cols = self._shape.cols
+        state_enc = encode_state(obs.features, self._shape.placeholder, self._shape.scale)
         instances, gold = [], None
         here_types, here_keys, visible_types = set(), set(), set()
-        by_type: dict[str, list[tuple[str, tuple[float, float]]]] = {t: [] for t in self._types}
+        by_type: dict[str, list[tuple[TableKey, tuple[float, float]]]] = {
+            t: [] for t in self._shape.types}
         for sg, pair in zip(obs.visible, obs.subgoal_features, strict=True):
             kind = sg.kind.value
             cell = sg.cell[0] * cols + sg.cell[1]
             if kind == GOLD:
                 gold = (cell, float(pair[0]))
-                self._known.setdefault(GOLD, cell)
+                self._task.known.setdefault(GOLD_KEY, cell)
                 continue
             if kind not in by_type:
                 continue
             key = instance_key(kind, sg.id)
-            self._known[key] = cell
+            self._task.known[key] = cell
             if cell == index:
                 here_types.add(kind)
                 here_keys.add(key)
@@ -306,8 +392,8 @@ class TDRLAgent:
         return view
 
     def _fill_priors(self, view: CellView, obs: Observation,
-                     by_type: dict[str, list[tuple[str, tuple[float, float]]]]) -> None:
-        priors, scale = self.priors, self._scale
+                     by_type: dict[str, list[tuple[TableKey, tuple[float, float]]]]) -> None:
+        priors, scale = self.priors, self._shape.scale
         empty = encode_instance(None, scale)
         for kind, items in by_type.items():
             enc = np.vstack([encode_instance(p, scale) for _, p in items] + [empty])
@@ -330,46 +416,45 @@ class TDRLAgent:
             if gold_pair is None:
                 view.q_type[GOLD] = row     # the gold out of sight: the empty-slot prior
             else:
-                view.q_rows[GOLD] = row
+                view.q_rows[GOLD_KEY] = row
             view.h_action = priors.h_action(view.state_enc).tolist()
         else:
-            view.h_action = [0.0] * self._actions
+            view.h_action = [0.0] * self._shape.actions
 
     # ----------------------------------------------------------------- tables
-    def _table(self, key: str) -> QLambdaTable:
-        table = self._tables.get(key)
+    def _table(self, key: TableKey) -> QLambdaTable:
+        table = self._task.tables.get(key)
         if table is None:
             q = self.config.q
-            table = QLambdaTable(self._num_cells, self._actions, alpha=q.alpha, lam=q.lam,
-                                 gamma=q.gamma)
-            self._tables[key] = table
-            self._rows[key] = bytearray(self._num_cells)
+            table = QLambdaTable(self._shape.num_cells, self._shape.actions, alpha=q.alpha,
+                                 lam=q.lam, gamma=q.gamma)
+            self._task.tables[key] = table
+            self._task.rows[key] = bytearray(self._shape.num_cells)
         return table
 
-    def _prior_row(self, key: str, view: CellView) -> np.ndarray | None:
+    def _prior_row(self, key: TableKey, view: CellView) -> np.ndarray | None:
         """Q⁻ for table `key` at a cell: with f_g in sight, remembered (the instance's cell
         is known but it is out of sight from here), or the type-level empty f_g."""
         row = view.q_rows.get(key)
         if row is not None:
             return row
-        if key.startswith("search:"):
-            return view.q_type.get(key[7:])
-        kind = key.split(":", 1)[0]
-        cell = self._known.get(key)
-        if cell is None or key == GOLD:  # the gold out of sight: its empty-slot prior
-            return view.q_type.get(kind)
-        return self._remembered_row(kind, view, cell)
+        if key.search:
+            return view.q_type.get(key.kind)
+        cell = self._task.known.get(key)
+        if cell is None or key == GOLD_KEY:  # the gold out of sight: its empty-slot prior
+            return view.q_type.get(key.kind)
+        return self._remembered_row(key.kind, view, cell)
 
     def _remembered_row(self, kind: str, view: CellView, cell: int) -> np.ndarray:
         """Q⁻ at `view` for an instance of `kind` out of sight at a known `cell`."""
-        cols, rows = self._cols, self._map_rows
+        cols, rows = self._shape.cols, self._shape.rows
         here = cell_center((view.index // cols, view.index % cols), rows)
         pair = instance_feature(here, cell_center((cell // cols, cell % cols), rows))
-        enc = encode_instance(pair, self._scale, in_sight=False)[None, :]
+        enc = encode_instance(pair, self._shape.scale, in_sight=False)[None, :]
         return self.priors.q_minus(kind, view.state_enc, enc)[0]
 
-    def _ensure_row(self, key: str, table: QLambdaTable, view: CellView) -> None:
-        mask = self._rows[key]
+    def _ensure_row(self, key: TableKey, table: QLambdaTable, view: CellView) -> None:
+        mask = self._task.rows[key]
         if mask[view.index]:
             return
         mask[view.index] = 1
@@ -378,70 +463,63 @@ class TDRLAgent:
             if row is not None:
                 table.q[view.index] = row
 
-    def _reaches(self, key: str, view: CellView, terminated: bool) -> bool:
+    def _reaches(self, key: TableKey, view: CellView, terminated: bool) -> bool:
         """Whether arriving at `view` completes the pursuit of `key`."""
-        if key == GOLD:
+        if key == GOLD_KEY:
             return terminated
-        if key.startswith("search:"):
-            return key[7:] in view.here_types
+        if key.search:
+            return key.kind in view.here_types
         return key in view.here_keys
 
     # ----------------------------------------------------------------- episode
     def begin_episode(self, obs: Observation) -> None:
-        if not self._ready:
+        if self._task is None:
             raise RuntimeError("call begin_task(info, rng) before begin_episode")
-        self._temperature = (self.config.q.temperature(self.episode)
-                             * self.config.action_temperature_factor)
-        self._sub_temperature = self.config.subgoal_temperature(self._conf.conf)
-        self._steps = self._exploratory = self._goal_steps = 0
-        self._decisions: list[list[Any]] = []
-        self._abandons: list[list[Any]] = []
-        self._n_decisions = self._n_abandons = 0
-        self._reached: set[str] = set()
-        self._rel.reset()
-        self._success = False
-        self._pursuit: Pursuit | None = None
+        self._task.rel.reset()
         view = self._view(obs)
-        self._cur_view = view
-        self._start_cell = view.index
+        self._ep = EpisodeState(
+            temperature=(self.config.q.temperature(self.episode)
+                         * self.config.action_temperature_factor),
+            sub_temperature=self.config.subgoal_temperature(self._task.conf.conf),
+            start_cell=view.index, view=view)
         self._decide(view)
 
     def act(self, obs: Observation) -> int:
-        view = self._cur_view  # the observation's cell: `observe` moved it there
-        table = self._cur_table
-        s = view.index
-        row = table.row(s)
-        temp = self._temperature
+        ep = self._ep
+        view, table = ep.view, ep.table  # the observation's cell: `observe` moved it there
+        row = table.row(view.index)
+        temp = ep.temperature
         if temp > 0.0:
             w_a = self.config.w_a  # without shaping, h_action is all zeros
             prefs = [q / temp + w_a * h for q, h in zip(row, view.h_action, strict=True)]
-            action = boltzmann_choice(prefs, 1.0, self._rng)
+            action = boltzmann_choice(prefs, 1.0, self._task.rng)
         else:
-            action = boltzmann_choice(row, 0.0, self._rng)
+            action = boltzmann_choice(row, 0.0, self._task.rng)
         greedy = row[action] >= max(row)
         table.continue_traces(greedy)
         if not greedy:
-            self._exploratory += 1
+            ep.exploratory += 1
         return action
 
     def observe(self, action: int, reward: float, next_obs: Observation,
                 terminated: bool) -> None:
-        prev, view = self._cur_view, self._view(next_obs)
+        ep, task = self._ep, self._task
+        prev, view = ep.view, self._view(next_obs)
         s, s2 = prev.index, view.index
-        self._graph.add(s, s2)
-        self._conf.step(s, action)
-        self._steps += 1
-        pursuit = self._pursuit
+        task.graph.add(s, s2)
+        task.conf.step(s, action)
+        ep.steps += 1
+        pursuit = ep.pursuit
         pursuit.length += 1
-        if pursuit.key == GOLD:
-            self._goal_steps += 1
+        if pursuit.key == GOLD_KEY:
+            ep.goal_steps += 1
         if terminated:
-            self._gold_cell = s2
-            self._success = True
-        self._reached |= view.here_keys
+            task.gold_cell = s2
+            ep.success = True
+        ep.reached |= view.here_keys
         reached = self._reaches(pursuit.key, view, terminated)
         self._learn(pursuit.key, prev, view, action, reached, terminated)
-        self._cur_view = view
+        ep.view = view
         if terminated:
             self._end_pursuit(reached, "episode_end")
             return
@@ -455,15 +533,15 @@ class TDRLAgent:
             self._end_pursuit(False, reason)
             self._decide(view)
 
-    def _learn(self, key: str, prev: CellView, view: CellView, action: int, reached: bool,
+    def _learn(self, key: TableKey, prev: CellView, view: CellView, action: int, reached: bool,
                terminated: bool) -> None:
         s, s2 = prev.index, view.index
-        current = self._cur_table
+        current = self._ep.table
         self._ensure_row(key, current, view)
         current.update(s, action, REACH_REWARD if reached else STEP_REWARD, s2, reached)
         if not self.config.offpolicy_updates:
             return  # the thesis: only "the Q value function for the selected subgoal" learns
-        for other, table in self._tables.items():
+        for other, table in self._task.tables.items():
             if other == key:
                 continue
             self._ensure_row(other, table, prev)
@@ -472,22 +550,23 @@ class TDRLAgent:
             table.one_step_update(s, action, REACH_REWARD if done else STEP_REWARD, s2, done)
 
     def end_episode(self) -> dict[str, Any]:
-        if self._pursuit is not None:
+        ep, task = self._ep, self._task
+        if ep.pursuit is not None:
             self._end_pursuit(False, "episode_end")
-        conf = self._conf.end_episode(self._success, self._steps)
-        self._gen += 1
-        steps = self._steps
-        rel = self._rel.value()
-        log = {"subgoals": self._decisions, "decisions": self._n_decisions,
-               "abandonments": self._abandons, "abandon_count": self._n_abandons,
-               "conf": round(conf, 6), "conf_raw": round(self._conf.raw, 6),
+        conf = task.conf.end_episode(ep.success, ep.steps)
+        task.gen += 1
+        steps = ep.steps
+        rel = task.rel.value()
+        log = {"subgoals": ep.decisions, "decisions": ep.n_decisions,
+               "abandonments": ep.abandons, "abandon_count": ep.n_abandons,
+               "conf": round(conf, 6), "conf_raw": round(task.conf.raw, 6),
                "rel_discr": None if rel is None else round(rel, 6),
-               "trace_cut_fraction": self._exploratory / steps if steps else 0.0,
-               "goal_primitives": self._goal_steps,
-               "temperature": self._temperature,
-               "subgoal_temperature": round(self._sub_temperature, 6),
-               "tables": len(self._tables),
-               "dp_path": self._subpaths.shortest(self._start_cell)}
+               "trace_cut_fraction": ep.exploratory / steps if steps else 0.0,
+               "goal_primitives": ep.goal_steps,
+               "temperature": ep.temperature,
+               "subgoal_temperature": round(ep.sub_temperature, 6),
+               "tables": len(task.tables),
+               "dp_path": task.subpaths.shortest(ep.start_cell)}
         self.episode += 1
         return log
 
@@ -498,14 +577,14 @@ class TDRLAgent:
         if self.config.decomposition:
             for key, kind, cell, dist in view.instances:
                 out.append(Candidate(key, kind, kind, cell, view.h_inst[key], dist, False))
-            for kind in self._types:
+            for kind in self._shape.types:
                 if kind not in view.visible_types:
-                    out.append(Candidate(search_key(kind), kind, search_key(kind), None,
+                    out.append(Candidate(search_key(kind), kind, str(search_key(kind)), None,
                                          view.h_search[kind], 0.0, True))
         if view.gold is not None:
-            out.append(Candidate(GOLD, GOLD, GOLD, view.gold[0], 1.0, view.gold[1], False))
+            out.append(Candidate(GOLD_KEY, GOLD, GOLD, view.gold[0], 1.0, view.gold[1], False))
         else:
-            out.append(Candidate(GOLD, GOLD, search_key(GOLD), None, 1.0, 0.0, True))
+            out.append(Candidate(GOLD_KEY, GOLD, str(search_key(GOLD)), None, 1.0, 0.0, True))
         return out
 
     def _h_plus(self, s: int, cand: Candidate) -> float | None:
@@ -514,30 +593,30 @@ class TDRLAgent:
         on a way s → g → G has an infinite D1 or D2, so eq. (1) gives 0 (so does a search
         entry, which has no instance to go through); None while G is not yet known
         reachable from s (then H* is H⁻)."""
-        if self._gold_cell is None or not (
-                self._conf.goal_reached or self.config.oracle_distances):
+        if self._task.gold_cell is None or not (
+                self._task.conf.goal_reached or self.config.oracle_distances):
             return None
-        if cand.key == GOLD:
-            return h_plus(self._graph, s, cand.cell, self._gold_cell, g_is_goal=True)
-        if not math.isfinite(self._graph.distances_to(self._gold_cell)[s]):
+        if cand.key == GOLD_KEY:
+            return h_plus(self._task.graph, s, cand.cell, self._task.gold_cell, g_is_goal=True)
+        if not math.isfinite(self._task.graph.distances_to(self._task.gold_cell)[s]):
             return None
         if cand.search:
             return 0.0
-        hp = h_plus(self._graph, s, cand.cell, self._gold_cell, self.config.p_online)
+        hp = h_plus(self._task.graph, s, cand.cell, self._task.gold_cell, self.config.p_online)
         return 0.0 if hp is None else hp
 
     def score(self, view: CellView, cand: Candidate, *, record: bool = False) -> Score:
         """A candidate's score at `view` (see `Score`)."""
         hp = self._h_plus(view.index, cand)
-        conf = self._conf.conf
+        conf = self._task.conf.conf
         hs = h_star(cand.h_minus, hp, conf)
         if record and not cand.search:
-            self._rel.add(cand.h_minus, hp)
+            self._task.rel.add(cand.h_minus, hp)
             if hp is not None:
-                self._std.add(cand.key, hp)
+                self._task.std.add(cand.key, hp)
         # InvFreq is "the dominant factor" while "the confidence ... is still low" and
         # H⁺ "becomes most powerful during the later stages" (§3.6): its weight is 1 − Conf.
-        inv = self._invfreq.value(cand.key) ** (1.0 - conf)
+        inv = self._task.invfreq.value(cand.key) ** (1.0 - conf)
         on_path = self.config.known_path_exempt and self._on_known_path(view.index, cand, hp)
         if on_path:
             inv = 1.0  # departure: the known way is followed
@@ -547,32 +626,30 @@ class TDRLAgent:
 
     def _decide(self, view: CellView) -> None:
         """pick_next_subgoal: score the candidates, sample one, start its pursuit."""
-        self._invfreq.decision()
+        ep, task = self._ep, self._task
+        task.invfreq.decision()
         cands = self.candidates(view)
         scored = [self.score(view, c, record=True) for c in cands]
         logs = [math.log(max(s.total, 1e-300)) for s in scored]
-        if self.config.greedy_subgoals or self._sub_temperature <= 0.0:
+        if self.config.greedy_subgoals or ep.sub_temperature <= 0.0:
             choice = logs.index(max(logs))
         else:
-            choice = boltzmann_choice(logs, self._sub_temperature, self._rng)
-        cand = cands[choice]
-        self._invfreq.chosen(cand.key)
-        self._n_decisions += 1
-        if len(self._decisions) < MAX_LOG_ENTRIES:
-            self._decisions.append([self._steps, cand.key, round(scored[choice].total, 5)])
-        std = self._std.std(cand.key, self.config.std_default)
-        seen0 = frozenset(c.key for c in cands if not c.search)
-        best = scored[choice]
-        self._pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
-                                cand.kind if cand.search else None, best.value, std,
-                                cand.d0, seen0,
-                                start_cell=view.index,
-                                known_goal=best.on_path,
-                                h_star=best.h_star)
+            choice = boltzmann_choice(logs, ep.sub_temperature, task.rng)
+        cand, best = cands[choice], scored[choice]
+        task.invfreq.chosen(cand.key)
+        ep.n_decisions += 1
+        if len(ep.decisions) < MAX_LOG_ENTRIES:
+            ep.decisions.append([ep.steps, str(cand.key), round(best.total, 5)])
+        ep.pursuit = Pursuit(cand.key, cand.ach_kind, cand.cell,
+                             cand.kind if cand.search else None, best.value,
+                             task.std.std(cand.key, self.config.std_default), cand.d0,
+                             frozenset(c.key for c in cands if not c.search),
+                             start_cell=view.index, known_goal=best.on_path,
+                             h_star=best.h_star)
         table = self._table(cand.key)
         self._ensure_row(cand.key, table, view)
         table.reset_traces()
-        self._cur_table = table
+        ep.table = table
 
     def _on_known_path(self, s: int, cand: Candidate, hp: float | None) -> bool:
         """The final goal with an executed path s → G, or an instance on a shortest executed
@@ -581,10 +658,10 @@ class TDRLAgent:
         then.)"""
         if hp is None or hp <= 0.0:
             return False
-        if cand.key == GOLD:
+        if cand.key == GOLD_KEY:
             return True
         if self.config.p_online != 1.0:
-            hp = h_plus(self._graph, s, cand.cell, self._gold_cell, 1.0)
+            hp = h_plus(self._task.graph, s, cand.cell, self._task.gold_cell, 1.0)
         return hp is not None and hp >= 1.0 - 1e-9
 
     def _abandon_reason(self, view: CellView, pursuit: Pursuit) -> str | None:
@@ -592,7 +669,7 @@ class TDRLAgent:
         if not cfg.decomposition:
             return None  # the final goal is the only subgoal: nothing to switch to
         r = r_value(pursuit.length, pursuit.d0)
-        if self._ach.p_beyond(pursuit.ach_kind, r) < cfg.theta:
+        if self._task.ach.p_beyond(pursuit.ach_kind, r) < cfg.theta:
             return "achievability"
         if pursuit.known_goal:
             return None
@@ -604,56 +681,58 @@ class TDRLAgent:
     def _best_switch(self, view: CellView, pursuit: Pursuit) -> float | None:
         """The best eq. (5) value (`Score.value`) among newly encountered visible instances
         (gold included) not yet stood on in this episode."""
-        gen = self._gen if not self._conf.goal_reached else (self._gen, self._graph.version)
+        task = self._task
+        gen = task.gen if not task.conf.goal_reached else (task.gen, task.graph.version)
         if view.switch is None or view.switch[0] != gen:
             ranked = []
             for cand in self.candidates(view):
                 if not cand.search:
-                    ranked.append((self.score(view, cand).value, cand.key))
+                    ranked.append((self.score(view, cand).value, str(cand.key), cand.key))
             ranked.sort(reverse=True)
             view.switch = (gen, ranked)
-        for value, key in view.switch[1]:
-            if key != pursuit.key and key not in pursuit.seen0 and key not in self._reached:
+        for value, _, key in view.switch[1]:
+            if key != pursuit.key and key not in pursuit.seen0 and key not in self._ep.reached:
                 return value
         return None
 
     def _end_pursuit(self, success: bool, reason: str) -> None:
-        p = self._pursuit
+        ep, task = self._ep, self._task
+        p = ep.pursuit
         if p is None:
             return
-        end = GOAL_NODE if reason == "episode_end" and self._success else self._cur_view.index
-        self._subpaths.add(p.start_cell, end, p.length)
+        end = GOAL_NODE if reason == "episode_end" and ep.success else ep.view.index
+        task.subpaths.add(p.start_cell, end, p.length)
         r = r_value(p.length, p.d0)
         if success:
-            self._ach.success(p.ach_kind, r)
+            task.ach.success(p.ach_kind, r)
         else:
-            self._ach.failure(p.ach_kind, r)
-        self._gen += 1
-        self._pursuit = None
+            task.ach.failure(p.ach_kind, r)
+        task.gen += 1
+        ep.pursuit = None
 
-    def _log_abandon(self, key: str, reason: str) -> None:
-        self._n_abandons += 1
-        if len(self._abandons) < MAX_LOG_ENTRIES:
-            self._abandons.append([self._steps, key, reason])
+    def _log_abandon(self, key: TableKey, reason: str) -> None:
+        self._ep.n_abandons += 1
+        if len(self._ep.abandons) < MAX_LOG_ENTRIES:
+            self._ep.abandons.append([self._ep.steps, str(key), reason])
 
     # ----------------------------------------------------------------- inspection
     @property
     def confidence(self) -> float:
-        return self._conf.conf
+        return self._task.conf.conf
 
     @property
     def achievability(self) -> Achievability:
-        return self._ach
+        return self._task.ach
 
     @property
     def current_target(self) -> Target | None:
         """The subgoal being pursued and its H* when it was chosen (for video overlays);
         None outside a pursuit."""
-        p = getattr(self, "_pursuit", None)
+        p = None if self._ep is None else self._ep.pursuit
         if p is None:
             return None
-        cell = None if p.target is None else (p.target // self._cols, p.target % self._cols)
-        return Target(p.key, cell, p.h_star)
+        cell = None if p.target is None else divmod(p.target, self._shape.cols)
+        return Target(str(p.key), cell, p.h_star)
 
     def view(self, obs: Observation) -> CellView:
         """The agent's derived view of a cell (priors evaluated; for analysis and figures)."""
@@ -663,42 +742,46 @@ class TDRLAgent:
         """[(key, score, H⁻)] best first at `obs` (the score a decision samples by, see
         `Score.total`), without side effects (Table 2)."""
         view = self._view(obs)
-        out = [(c.key, self.score(view, c).total, c.h_minus) for c in self.candidates(view)]
+        out = [(str(c.key), self.score(view, c).total, c.h_minus)
+               for c in self.candidates(view)]
         return sorted(out, key=lambda t: (-t[1], t[0]))
 
-    def table_values(self, key: str = GOLD) -> np.ndarray | None:
+    def table_values(self, key: str | TableKey = GOLD) -> np.ndarray | None:
         """V(s) = max_a Q_key(s, a) over the rows the table has seen (NaN elsewhere)."""
-        table = self._tables.get(key)
+        if not isinstance(key, TableKey):
+            key = TableKey.parse(key)
+        table = self._task.tables.get(key)
         if table is None:
             return None
         values = table.q.max(axis=1)
-        seen = np.frombuffer(bytes(self._rows[key]), dtype=np.uint8).astype(bool)
+        seen = np.frombuffer(bytes(self._task.rows[key]), dtype=np.uint8).astype(bool)
         if self.config.shaping:
             values = np.where(seen, values, np.nan)
-        return values.reshape(-1, self._cols)
+        return values.reshape(-1, self._shape.cols)
 
     def state_dict(self) -> dict[str, Any]:
         """Tables, masks and the learned online statistics (enough to inspect or resume)."""
         return {"config": asdict(self.config), "episode": self.episode,
-                "tables": {k: t.q.copy() for k, t in self._tables.items()},
-                "rows": {k: bytes(v) for k, v in self._rows.items()},
-                "achievability": self._ach.to_dict(), "conf": self._conf.conf,
-                "best_length": self._conf.best_length, "gold_cell": self._gold_cell,
-                "edges": sorted(self._graph.edges), "invfreq": self._invfreq.snapshot()}
+                "tables": {str(k): t.q.copy() for k, t in self._task.tables.items()},
+                "rows": {str(k): bytes(v) for k, v in self._task.rows.items()},
+                "achievability": self._task.ach.to_dict(), "conf": self._task.conf.conf,
+                "best_length": self._task.conf.best_length, "gold_cell": self._task.gold_cell,
+                "edges": sorted(self._task.graph.edges), "invfreq": self._task.invfreq.snapshot()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore tables and statistics saved by `state_dict` (after `begin_task`)."""
-        if not self._ready:
+        if self._task is None:
             raise RuntimeError("call begin_task(info, rng) before load_state_dict")
         if state["config"] != asdict(self.config):
             raise ValueError("state_dict was saved with another TDRLConfig")
-        for key, q in state["tables"].items():
+        for text, q in state["tables"].items():
+            key = TableKey.parse(text)
             self._table(key).q[:] = q
-            self._rows[key][:] = state["rows"][key]
-        self._ach = Achievability.from_dict(state["achievability"])
-        self._conf.conf = float(state["conf"])
-        self._conf.best_length = state["best_length"]
-        self._gold_cell = state["gold_cell"]
+            self._task.rows[key][:] = state["rows"][text]
+        self._task.ach = Achievability.from_dict(state["achievability"])
+        self._task.conf.conf = float(state["conf"])
+        self._task.conf.best_length = state["best_length"]
+        self._task.gold_cell = state["gold_cell"]
         for u, v in state["edges"]:
-            self._graph.add(int(u), int(v))
+            self._task.graph.add(int(u), int(v))
         self.episode = int(state["episode"])
