@@ -340,7 +340,8 @@ def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, An
     repro_figures.map_figures(settings.out / "figures", layout, learned, pmaps, footers)
     table2 = repro_report.write_table2(settings.out / "table2.md", layout, pmaps.choice,
                                        repro_maps.thesis_table2(layout),
-                                       command=settings.command, priors_dir=str(priors.dir))
+                                       command=settings.command,
+                                       priors_dir=portable_path(priors.dir))
     return table2, recs
 
 
@@ -351,7 +352,7 @@ def provenance(settings: Settings, config: SweepConfig, priors: PriorsInfo,
         command=settings.command, profile=settings.profile.name, git_commit=git_commit(),
         git_dirty=git_dirty(),
         sweep_manifest=SweepStore(settings.out / "sweep", config).manifest(),
-        priors={"dir": str(priors.dir), "status": priors.status, "spec": priors.spec},
+        priors={"dir": portable_path(priors.dir), "status": priors.status, "spec": priors.spec},
         maps_config=map_config, timings={}, step_notes=steps.notes, lock=lock_hash(),
         episodes_note=("E and the cap are chosen and measured in "
                        "tdrl_mj/experiments/reproduce.py (module docstring)."))
@@ -407,7 +408,7 @@ def reproduce(settings: Settings) -> ReproResult:
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)
-        note["text"] = f"{priors.status}: {priors.dir}"
+        note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
     config = sweep_config(settings, priors.dir)
     table1 = table1_config(settings, priors.dir)
     map_config = maps_config(settings, priors.dir)
