@@ -21,9 +21,9 @@ from tdrl_mj.experiments.repro_maps import table2_agreement
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
     EARLY_EPISODES,
-    FAMILIES,
     LABELS,
     LAST_EPISODES,
+    METHOD_FAMILIES,
     METRICS,
     SCORINGS,
     VERDICT_TEXT,
@@ -121,13 +121,13 @@ def claims_section(analysis: Analysis) -> list[str]:
            "under the curve; C6's \"lower STD\" compares the across-run STD of the curve, "
            "averaged over episodes.", "",
            "| claim | thesis | source | " + " | ".join(
-               f"{f} · {sc}" for f in FAMILIES for sc in SCORINGS) + " |",
-           "|---|---|---|" + "---|" * (len(FAMILIES) * len(SCORINGS))]
+               f"{f} · {sc}" for f in METHOD_FAMILIES for sc in SCORINGS) + " |",
+           "|---|---|---|" + "---|" * (len(METHOD_FAMILIES) * len(SCORINGS))]
     for k, spec in enumerate(CLAIMS):
         cells = [CLAIM_MARK[r.verdict] + _bar(r)
-                 for r in (analysis.claims[f, sc][k] for f in FAMILIES for sc in SCORINGS)]
+                 for r in (analysis.claims[f, sc][k] for f in METHOD_FAMILIES for sc in SCORINGS)]
         out.append(f"| {spec.id} | {spec.text} | {spec.source} | {' | '.join(cells)} |")
-    for family in FAMILIES:
+    for family in METHOD_FAMILIES:
         for scoring in SCORINGS:
             out += ["", f"### {FAMILY_TEXT[family]}, scored by {SCORING_TEXT[scoring]}", "",
                     COMPARISON_HEAD]
@@ -409,11 +409,11 @@ def table1_section(table1: Analysis, cfg: Mapping[str, Any]) -> list[str]:
            f"on the Table 1 world (start placed by seed, half transposed), "
            f"{cfg.get('episodes')} episodes each, backend **{cfg.get('backend')}** (the exact "
            "grid model the physics agrees with). The claims that need only these methods:", "",
-           "| claim | " + " | ".join(f"{f} · {sc}" for f in FAMILIES for sc in SCORINGS) + " |",
-           "|---|" + "---|" * (len(FAMILIES) * len(SCORINGS))]
+           "| claim | " + " | ".join(f"{f} · {sc}" for f in METHOD_FAMILIES for sc in SCORINGS) + " |",
+           "|---|" + "---|" * (len(METHOD_FAMILIES) * len(SCORINGS))]
     for k, spec in enumerate(CLAIMS[:2]):
         cells = [CLAIM_MARK[r.verdict] + _bar(r)
-                 for r in (table1.claims[f, sc][k] for f in FAMILIES for sc in SCORINGS)]
+                 for r in (table1.claims[f, sc][k] for f in METHOD_FAMILIES for sc in SCORINGS)]
         out.append(f"| {spec.id} | {' | '.join(cells)} |")
     out += ["", COMPARISON_HEAD]
     for (_, _), results in table1.claims.items():

@@ -259,7 +259,7 @@ CLAIMS: tuple[ClaimSpec, ...] = (
               "improvement and lower STD\"", "§4.3.2, Fig. 17",
               (("tdrl_split_corners", "tdrl", "total"), ("tdrl_split_corners", "tdrl", "std"))),
 )
-FAMILIES: dict[str, dict[str, str]] = {
+METHOD_FAMILIES: dict[str, dict[str, str]] = {
     "faithful": {},
     "plus": {"tdrl": "tdrl_plus", "tdrl_no_decomposition": "tdrl_plus_no_decomposition",
              "tdrl_no_shaping": "tdrl_plus_no_shaping",
@@ -270,8 +270,8 @@ of `tdrl` (and its ablations in the place of theirs); Q(λ) is the same baseline
 
 
 def family_claim(spec: ClaimSpec, family: str, scoring: str) -> ClaimSpec:
-    """`spec` for a method family (`FAMILIES`) under a scoring (`SCORINGS`)."""
-    rename, suffix = FAMILIES[family], SCORINGS[scoring]
+    """`spec` for a method family (`METHOD_FAMILIES`) under a scoring (`SCORINGS`)."""
+    rename, suffix = METHOD_FAMILIES[family], SCORINGS[scoring]
     parts = tuple((rename.get(a, a), rename.get(b, b), m + suffix) for a, b, m in spec.parts)
     return replace(spec, parts=parts)
 
@@ -439,7 +439,7 @@ class Analysis:
     scores: dict[str, list[RunScore]]
     stats: dict[str, MethodStats]
     claims: dict[tuple[str, str], list[ClaimResult]]
-    """(family, scoring) → C1–C6 (`FAMILIES`, `SCORINGS`)."""
+    """(family, scoring) → C1–C6 (`METHOD_FAMILIES`, `SCORINGS`)."""
     supporting: list[Comparison] = field(default_factory=list)
     """Every claim pair on every metric (the report's detail table)."""
     departures: list[Comparison] = field(default_factory=list)
@@ -461,8 +461,8 @@ def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0
     claims = {(family, scoring): [evaluate_claim(family_claim(c, family, scoring), recs,
                                                  scores, seed=seed, reps=reps,
                                                  computed=computed) for c in CLAIMS]
-              for family in FAMILIES for scoring in SCORINGS}
-    pairs = list(dict.fromkeys((a, b) for c in CLAIMS for f in FAMILIES
+              for family in METHOD_FAMILIES for scoring in SCORINGS}
+    pairs = list(dict.fromkeys((a, b) for c in CLAIMS for f in METHOD_FAMILIES
                                for a, b, _ in family_claim(c, f, "executed").parts))
     for a, b in pairs:
         for m in METRICS:
