@@ -409,7 +409,8 @@ def table1_section(table1: Analysis, cfg: Mapping[str, Any]) -> list[str]:
            f"on the Table 1 world (start placed by seed, half transposed), "
            f"{cfg.get('episodes')} episodes each, backend **{cfg.get('backend')}** (the exact "
            "grid model the physics agrees with). The claims that need only these methods:", "",
-           "| claim | " + " | ".join(f"{f} · {sc}" for f in METHOD_FAMILIES for sc in SCORINGS) + " |",
+           "| claim | " + " | ".join(f"{f} · {sc}" for f in METHOD_FAMILIES
+                                    for sc in SCORINGS) + " |",
            "|---|" + "---|" * (len(METHOD_FAMILIES) * len(SCORINGS))]
     for k, spec in enumerate(CLAIMS[:2]):
         cells = [CLAIM_MARK[r.verdict] + _bar(r)
