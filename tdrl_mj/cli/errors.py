@@ -13,6 +13,7 @@ import contextlib
 from collections.abc import Iterator
 
 from tdrl_mj.agents.tdrl.priors import PriorsError
+from tdrl_mj.experiments.executor import ExecutorStartError
 from tdrl_mj.experiments.store import StoreError
 from tdrl_mj.experiments.tasks import TaskError
 from tdrl_mj.world.layout import LayoutError
@@ -23,7 +24,7 @@ class CliError(Exception):
 
 
 USER_ERRORS: tuple[type[Exception], ...] = (CliError, LayoutError, PriorsError, StoreError,
-                                            TaskError, FileNotFoundError)
+                                            TaskError, ExecutorStartError, FileNotFoundError)
 """Printed by `main` as ``tdrl-mj: error: <first line>``, exit status 2."""
 
 

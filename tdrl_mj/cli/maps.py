@@ -8,7 +8,7 @@ from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
 from tdrl_mj.world.describe import describe
 from tdrl_mj.world.generate import DEFAULT_SIZE, FAMILIES, NAMED_LAYOUTS, generate, named_layout
-from tdrl_mj.world.layout import Layout, load_layout
+from tdrl_mj.world.layout import Layout
 from tdrl_mj.world.subgoals import extract_subgoals
 
 
@@ -40,15 +40,15 @@ def resolve_layout(name: str, *, seed: int, size: int = DEFAULT_SIZE,
 
 
 def _show(args: argparse.Namespace) -> int:
-    layout = resolve_layout(args.family, seed=validate.count(args.seed, "--seed", minimum=0),
-                            size=validate.count(args.size, "--size", minimum=5),
+    layout = resolve_layout(args.family, seed=validate.seed(args.seed),
+                            size=validate.map_size(args.size),
                             transposed=args.transposed)
     print(describe(layout, split=args.split))
     return 0
 
 
 def _check(args: argparse.Namespace) -> int:
-    layout = load_layout(args.file)
+    layout = validate.map_file(args.file)
     print(f"{args.file}: ok ({layout.shape[0]}x{layout.shape[1]}, gold {layout.gold}, "
           f"start {layout.start}, {len(extract_subgoals(layout))} subgoals)")
     return 0

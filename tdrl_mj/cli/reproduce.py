@@ -59,14 +59,17 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     """Validate the options (CliError, one line) and resolve the profile's defaults."""
     profile = PROFILES["quick" if args.quick else "full"]
     backend = validate.backend(args.backend or profile.backend)
-    runs = validate.count(args.runs or profile.runs, "--runs")
-    episodes = validate.count(args.episodes or profile.episodes, "--episodes")
-    workers = validate.count(args.workers or (1 if args.quick else _cpus()), "--workers")
+    runs = validate.runs(args.runs or profile.runs)
+    episodes = validate.episodes(args.episodes or profile.episodes)
+    workers = validate.workers(args.workers or (1 if args.quick else _cpus()))
     validate.executor(args.executor)
     if args.ray_address and args.executor != "ray":
         raise CliError("--ray-address needs --executor ray")
-    priors = None if args.priors in (None, "train") else str(Path(args.priors).resolve())
-    seed = validate.count(args.seed, "--seed", minimum=0)
+    validate.ray_address(args.ray_address)
+    priors = (None if args.priors in (None, "train") else
+              validate.prior_dir(args.priors, methods=("tdrl", "tdrl_split_corners")))
+    seed = validate.seed(args.seed)
+    reproduction_dir(args.out)
     words = ["tdrl-mj", "reproduce", *(["--quick"] if args.quick else []), "--out", args.out,
              "--backend", backend, "--runs", runs, "--episodes", episodes,
              "--priors", args.priors or "train", "--seed", seed, "--workers", workers,
@@ -80,7 +83,29 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
                     progress=not args.no_progress)
 
 
+REPRODUCTION_ENTRIES = frozenset({"REPORT.md", "claims.json", "figures", "maps", "priors",
+                                  "sweep", "table1", "table2.md", "timing.json"})
+"""What `reproduce` writes at the top of --out: a folder holding only these (and hidden
+temporaries) is an earlier reproduction, which a rerun resumes and redraws."""
+
+
+def reproduction_dir(path: str) -> Path:
+    """`--out`: a directory that can be made, empty, or an earlier reproduction; any other
+    non-empty folder is refused, since the tree would overwrite same-named files in it."""
+    out = validate.out_dir(path)
+    if out.is_dir():
+        strangers = sorted(e.name for e in out.iterdir()
+                           if e.name not in REPRODUCTION_ENTRIES and not e.name.startswith("."))
+        if strangers:
+            raise CliError(f"--out {path} holds other files ({', '.join(strangers[:3])}"
+                           f"{', ...' if len(strangers) > 3 else ''}), not a reproduction; "
+                           "give an empty or new directory")
+    return out
+
+
 def reproduce_command(args: argparse.Namespace) -> int:
     """Run the reproduction (library errors are printed by `tdrl_mj.cli.main`)."""
-    reproduce(settings_from_args(args))
+    settings = settings_from_args(args)
+    with validate.no_debris(settings.out):
+        reproduce(settings)
     return 0

@@ -23,7 +23,12 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
-from tdrl_mj.experiments.executor import Executor, ExecutorError, make_executor
+from tdrl_mj.experiments.executor import (
+    Executor,
+    ExecutorError,
+    ExecutorStartError,
+    make_executor,
+)
 from tdrl_mj.experiments.filming import FilmingExecutor
 from tdrl_mj.experiments.metrics import MethodSummary
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
@@ -80,12 +85,14 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
     agent_kwargs = ({} if path is None else
                     {m: {"priors": path} for m in methods if m.startswith("tdrl")})
     return SweepConfig(methods=methods, families=families,
-                       runs=validate.count(args.runs, "--runs"), agent_kwargs=agent_kwargs,
-                       episodes=validate.count(args.episodes, "--episodes"),
+                       runs=validate.runs(args.runs), agent_kwargs=agent_kwargs,
+                       episodes=validate.episodes(args.episodes),
                        backend=validate.backend(args.backend),
-                       max_primitives=validate.count(args.max_primitives, "--max-primitives"),
-                       seed=validate.count(args.seed, "--seed", minimum=0),
-                       size=validate.count(args.size, "--size", minimum=5))
+                       max_primitives=validate.count(
+                           args.max_primitives, "--max-primitives",
+                           maximum=validate.MAX_PRIMITIVES, reason="one episode would run "
+                           "for hours"),
+                       seed=validate.seed(args.seed), size=validate.map_size(args.size))
 
 
 def executor_from(kind: str, ray_address: str | None, workers: int) -> Executor:
@@ -95,6 +102,7 @@ def executor_from(kind: str, ray_address: str | None, workers: int) -> Executor:
         raise CliError("--ray-address needs --executor ray")
     if kind == "ray" and importlib.util.find_spec("ray") is None:
         raise CliError("--executor ray needs Ray: pip install 'tdrl_mj[ray]'")
+    validate.ray_address(ray_address)
     return make_executor(kind, workers=workers, address=ray_address)
 
 
@@ -102,7 +110,7 @@ def _videos(args: argparse.Namespace, out: Path) -> SweepVideos | None:
     """`SweepVideos` for ``--video-every`` (None without it)."""
     if getattr(args, "video_every", None) is None:
         return None
-    return SweepVideos(str(out / "videos"), validate.count(args.video_every, "--video-every"))
+    return SweepVideos(str(out / "videos"), validate.episodes(args.video_every, "--video-every"))
 
 
 def default_out(config: SweepConfig) -> Path:
@@ -115,8 +123,8 @@ def default_out(config: SweepConfig) -> Path:
 def run_command(args: argparse.Namespace) -> int:
     """Run (or resume) the sweep, then print its summary table."""
     config = build_config(args)
-    workers = validate.count(args.workers, "--workers")
-    out = Path(args.out) if args.out else default_out(config)
+    workers = validate.workers(args.workers)
+    out = validate.out_dir(args.out or default_out(config))
     videos = _videos(args, out)
     executor = executor_from(args.executor, args.ray_address, workers)
     if videos is not None:
@@ -132,8 +140,11 @@ def run_command(args: argparse.Namespace) -> int:
             print(f"resuming {out}: {done} finished runs kept, {todo} to do", file=sys.stderr)
 
     try:
-        result = run_sweep(config, out, executor=executor, on_plan=on_plan,
-                           on_record=lambda _record: bar[0].update(1))
+        with validate.no_debris(out):
+            result = run_sweep(config, out, executor=executor, on_plan=on_plan,
+                               on_record=lambda _record: bar[0].update(1))
+    except ExecutorStartError:
+        raise  # the user's --ray-address: one line, exit 2 (`tdrl_mj.cli.main`)
     except ExecutorError as exc:
         print(f"tdrl-mj: error: {exc}", file=sys.stderr)
         return 1

@@ -15,16 +15,17 @@ import shlex
 import sys
 from collections.abc import Iterable
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from tdrl_mj.cli import validate
-from tdrl_mj.cli.errors import reported
+from tdrl_mj.cli.errors import CliError, reported
 from tdrl_mj.experiments.tasks import make_tasks
 from tdrl_mj.experiments.training import TrainConfig, format_fit, train_priors
 from tdrl_mj.world.generate import DEFAULT_SIZE
+from tdrl_mj.world.layout import Layout
+from tdrl_mj.world.subgoals import SubgoalType, extract_subgoals, subgoal_types
 
 VARIANT_CHOICES = ("both", "unsplit", "split")
 
@@ -51,30 +52,32 @@ def train_command(args: argparse.Namespace) -> int:
     """Train the prior set(s), save them under --out and print their fit quality."""
     validate.choice(args.variant, "--variant", VARIANT_CHOICES)
     families = validate.families(args.families)
-    tasks = validate.count(args.tasks, "--tasks")
-    seed = validate.count(args.seed, "--seed", minimum=0)
-    size = validate.count(args.size, "--size", minimum=5)
+    tasks = validate.runs(args.tasks, "--tasks")
+    seed = validate.seed(args.seed)
+    size = validate.map_size(args.size)
     cfg = TrainConfig()
     if args.hidden is not None:
         cfg = replace(cfg, hidden=validate.count(args.hidden, "--hidden", maximum=18))
     if args.epochs is not None:
-        cfg = replace(cfg, epochs=validate.count(args.epochs, "--epochs"))
-    variants = ("unsplit", "split") if args.variant == "both" else (args.variant,)
+        cfg = replace(cfg, epochs=validate.count(args.epochs, "--epochs", maximum=100_000,
+                                                 reason="more would train for days"))
+    out = validate.out_dir(args.out)
     slots = make_tasks(families, tasks, seed)
     with reported(ValueError):
         layouts = [slot.task.layout(size=size) for slot in slots]
+    variants = trainable_variants(args.variant, layouts, families)
 
     def bar(items: Iterable[Any], **kwargs: Any) -> tqdm:
         return tqdm(items, file=sys.stderr, disable=True if args.no_progress else None,
                     dynamic_ncols=True, **kwargs)
 
     command = command_line(args)
-    result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
-                          meta={"command": command, "families": list(families),
-                                "task_ids": [s.task.id for s in slots], "size": size})
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "COMMAND.txt").write_text(command + "\n")
+    with validate.no_debris(out):
+        result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
+                              meta={"command": command, "families": list(families),
+                                    "task_ids": [s.task.id for s in slots], "size": size})
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "COMMAND.txt").write_text(command + "\n")
     learned = result.learned
     near = sum(t.final_ratio <= cfg.near_optimal_ratio for t in learned)
     print(f"{len(learned)} training tasks learned by flat Q(λ) "
@@ -85,6 +88,36 @@ def train_command(args: argparse.Namespace) -> int:
         print(f"\n{variant}: {where}")
         print(format_fit(priors))
     return 0
+
+
+def trainable_variants(variant: str, layouts: list[Layout], families: tuple[str, ...]
+                       ) -> tuple[str, ...]:
+    """The variants `--variant` asks for that these training maps can train: a variant needs
+    an instance of each of its subgoal types (else its net of that type has no samples).
+    With 'both' a variant that cannot be trained is skipped with a note on stderr; a
+    variant asked for by name that cannot be trained is refused before any training."""
+    asked = ("unsplit", "split") if variant == "both" else (variant,)
+    ok: list[str] = []
+    for name in asked:
+        missing = missing_types(layouts, split=name == "split")
+        if not missing:
+            ok.append(name)
+            continue
+        why = (f"the {name} variant needs {', '.join(missing)} subgoals and no training map "
+               f"of {','.join(families)} has one")
+        if variant != "both":
+            raise CliError(f"{why}; add families that have them (e.g. --families M1-M8)")
+        print(f"tdrl-mj: note: {why}; training only the other variant", file=sys.stderr)
+    if not ok:
+        raise CliError(f"no variant can be trained on {','.join(families)}: "
+                       "add families (e.g. --families M1-M8)")
+    return tuple(ok)
+
+
+def missing_types(layouts: list[Layout], *, split: bool) -> list[str]:
+    """The non-gold subgoal types of a variant that no layout has an instance of."""
+    seen = {sg.kind for layout in layouts for sg in extract_subgoals(layout, split_corners=split)}
+    return [t.value for t in subgoal_types(split) if t is not SubgoalType.GOLD and t not in seen]
 
 
 def command_line(args: argparse.Namespace) -> str:

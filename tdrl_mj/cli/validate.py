@@ -8,7 +8,15 @@ than by argparse so that they fail the same one-line way.
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import math
+import os
 import re
+import shutil
+import socket
+import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from tdrl_mj.agents.registry import method_spec
@@ -17,9 +25,27 @@ from tdrl_mj.cli.errors import CliError, reported
 from tdrl_mj.envs.backends import BACKENDS
 from tdrl_mj.experiments.executor import EXECUTORS
 from tdrl_mj.experiments.tasks import Task, parse_families
+from tdrl_mj.world.features import FeatureLayout
+from tdrl_mj.world.layout import Layout, parse_layout
+
+MAX_MAP_SIZE = 100
+"""Largest map side: generation grows steeply (101 cells ~2 s, 201 cells ~70 s and GBs)."""
+MAX_RUNS = 10_000
+"""Most runs or training tasks: every task is generated up front, so 10^9 would hang."""
+MAX_EPISODES = 100_000
+"""Most episodes per run (or before a filmed one): more would run for weeks."""
+MAX_WORKERS = 1024
+"""Most parallel workers: each is a process (or Ray task) with its own MuJoCo model."""
+MAX_SEED = 2**31 - 1
+"""Largest seed: seeds are offset per run and must stay in every RNG's range."""
+MAX_PRIMITIVES = 10_000_000
+"""Largest per-episode cap: beyond it one episode would run for hours."""
+MAX_FRAME = 4096
+"""Largest video width or height, in pixels (an EGL frame buffer of 4096² is ~64 MB)."""
 
 
-def count(text: object, flag: str, *, minimum: int = 1, maximum: int | None = None) -> int:
+def count(text: object, flag: str, *, minimum: int = 1, maximum: int | None = None,
+          reason: str = "") -> int:
     """An integer option: '--runs must be an integer / positive / at least N / at most M'."""
     try:
         value = int(str(text))
@@ -29,8 +55,36 @@ def count(text: object, flag: str, *, minimum: int = 1, maximum: int | None = No
         what = "positive" if minimum == 1 else f"at least {minimum}"
         raise CliError(f"{flag} must be {what}, got {value}")
     if maximum is not None and value > maximum:
-        raise CliError(f"{flag} must be at most {maximum}, got {value}")
+        why = f" ({reason})" if reason else ""
+        raise CliError(f"{flag} must be at most {maximum:,}{why}, got {value:,}")
     return value
+
+
+def map_size(text: object, flag: str = "--size") -> int:
+    """A map side in cells, 5 to `MAX_MAP_SIZE`."""
+    return count(text, flag, minimum=5, maximum=MAX_MAP_SIZE,
+                 reason="larger maps take minutes and gigabytes to generate")
+
+
+def runs(text: object, flag: str = "--runs") -> int:
+    """A number of runs or tasks, 1 to `MAX_RUNS` (all generated before the first run)."""
+    return count(text, flag, maximum=MAX_RUNS, reason="every task is generated up front")
+
+
+def episodes(text: object, flag: str = "--episodes", minimum: int = 1) -> int:
+    """A number of episodes, `minimum` to `MAX_EPISODES`."""
+    return count(text, flag, minimum=minimum, maximum=MAX_EPISODES,
+                 reason="more would run for weeks")
+
+
+def workers(text: object, flag: str = "--workers") -> int:
+    """A number of parallel workers, 1 to `MAX_WORKERS`."""
+    return count(text, flag, maximum=MAX_WORKERS, reason="each worker is a process")
+
+
+def seed(text: object, flag: str = "--seed") -> int:
+    """A seed, 0 to `MAX_SEED`."""
+    return count(text, flag, minimum=0, maximum=MAX_SEED, reason="the range of every RNG")
 
 
 def seconds(text: str, flag: str) -> float | None:
@@ -39,6 +93,8 @@ def seconds(text: str, flag: str) -> float | None:
         value = float(text)
     except ValueError:
         raise CliError(f"{flag} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise CliError(f"{flag} must be a finite number of seconds (0: no limit), got {text!r}")
     if value < 0:
         raise CliError(f"{flag} must be at least 0, got {value:g}")
     return value or None
@@ -68,7 +124,10 @@ def size(text: str, flag: str) -> tuple[int, int]:
     match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if match is None:
         raise CliError(f"{flag} must be WIDTHxHEIGHT (e.g. 320x240), got {text!r}")
-    return int(match[1]), int(match[2])
+    width, height = int(match[1]), int(match[2])
+    if max(width, height) > MAX_FRAME:
+        raise CliError(f"{flag} must be at most {MAX_FRAME}x{MAX_FRAME} pixels, got {text!r}")
+    return width, height
 
 
 def method(name: str) -> str:
@@ -98,14 +157,143 @@ def task(text: str) -> Task:
         return Task.parse(text)
 
 
+PRIORS_DAMAGE = (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError)
+"""What a truncated, random or hand-edited prior directory raises on load (JSON and pickled
+data errors are `ValueError`s): reported as one line naming the directory."""
+
+
 def prior_dir(path: str, *, methods: tuple[str, ...]) -> str:
-    """`--priors DIR` for `methods`: its absolute path, checked to hold a prior set for
-    each corner variant those methods use (so a bad directory fails before any run)."""
+    """`--priors DIR` for `methods`: its absolute path, each corner variant those methods
+    use loaded and matched to that variant's feature layout now, so that a damaged or
+    wrong-variant set fails before any run (and before a manifest pins it)."""
     tdrl = [m for m in methods if m.startswith("tdrl")]
     if not tdrl:
         raise CliError("--priors only applies to TDRL methods (e.g. --method tdrl)")
     resolved = str(Path(path).resolve())
-    with reported(PriorsError):
-        for split in sorted({m == "tdrl_split_corners" for m in tdrl}):
-            resolve_priors(resolved, split)
+    for split in sorted({m == "tdrl_split_corners" for m in tdrl}):
+        _check_priors(resolved, split)
     return resolved
+
+
+def _check_priors(path: str, split: bool) -> None:
+    with reported(PriorsError):
+        try:
+            priors = resolve_priors(path, split)
+        except PriorsError:
+            raise
+        except PRIORS_DAMAGE as exc:
+            raise CliError(f"--priors {path}: damaged prior set ({type(exc).__name__}: "
+                           f"{_one_line(exc)}); retrain it with tdrl-mj train-priors") from None
+        priors.check_layout(FeatureLayout.for_corners(split).describe(), split)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0][:120] if text else "unreadable"
+
+
+def map_file(path: str) -> Layout:
+    """A map file, read as bytes and decoded as UTF-8 here: a directory, a binary or UTF-16
+    file is one line naming it, not a traceback from `open`."""
+    where = Path(path)
+    if where.is_dir():
+        raise CliError(f"{path} is a directory, not a map file (give a text map file)")
+    try:
+        data = where.read_bytes()
+    except FileNotFoundError:
+        raise CliError(f"{path}: no such map file") from None
+    except OSError as exc:
+        raise CliError(f"{path}: cannot read the map file ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CliError(f"{path}: not a UTF-8 text map (undecodable byte at offset {exc.start}"
+                       "); save it as plain UTF-8 text") from None
+    if "\x00" in text:
+        raise CliError(f"{path}: binary data (NUL bytes), not a text map file")
+    return parse_layout(text, source=str(path))
+
+
+def out_dir(path: str | Path, flag: str = "--out") -> Path:
+    """An output directory that can be made: not a file, under a directory (not a file),
+    writable; nothing is created here, so a refused path leaves nothing behind."""
+    where = Path(path)
+    if where.exists() and not where.is_dir():
+        raise CliError(f"{flag} {path} is a file, not a directory (choose another {flag})")
+    _writable_ancestor(where, flag, path)
+    return where
+
+
+def out_file(path: str | Path, flag: str = "--out") -> Path:
+    """An output file path: not a directory, in a directory that exists or can be made."""
+    where = Path(path)
+    if where.is_dir():
+        raise CliError(f"{flag} {path} is a directory (give a file path, e.g. {flag} "
+                       f"{where / 'episode.mp4'})")
+    _writable_ancestor(where.parent if str(where.parent) else Path("."), flag, path)
+    return where
+
+
+def _writable_ancestor(where: Path, flag: str, shown: str | Path) -> None:
+    """The nearest existing ancestor of `where` must be a writable directory."""
+    probe = where.absolute()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CliError(f"{flag} {shown}: {probe} is a file, not a directory "
+                       f"(choose another {flag})")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CliError(f"{flag} {shown}: no permission to write in {probe} "
+                       f"(choose another {flag})")
+    if _read_only(probe):
+        raise CliError(f"{flag} {shown}: {probe} is on a read-only filesystem "
+                       f"(choose another {flag})")
+
+
+def _read_only(directory: Path) -> bool:
+    try:
+        return bool(os.statvfs(directory).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        return False
+
+
+def ray_address(address: str | None, *, timeout: float = 3.0) -> str | None:
+    """`--ray-address`: 'auto', or HOST:PORT / ray://HOST:PORT that accepts a connection
+    now (checked here, so a wrong address is one line, not a minute of Ray's retry log)."""
+    if address is None or address == "auto":
+        return address
+    match = re.fullmatch(r"(?:ray://)?\[?([^\]/]+?)\]?:(\d{1,5})", address.strip())
+    if match is None or not 0 < int(match[2]) < 65536:
+        raise CliError(f"--ray-address must be 'auto', HOST:PORT or ray://HOST:PORT, "
+                       f"got {address!r}")
+    try:
+        socket.create_connection((match[1], int(match[2])), timeout=timeout).close()
+    except OSError as exc:
+        why = errno.errorcode.get(exc.errno or 0, "") or type(exc).__name__
+        raise CliError(f"--ray-address {address}: nothing answers there ({why}); start the "
+                       "cluster (ray start --head) or fix the address") from None
+    return address
+
+
+
+BOOKKEEPING = frozenset({"manifest.json", "COMMAND.txt"})
+"""Files a command writes before its first result: a new folder holding only these (and
+hidden temporaries) after a failure is the command's own debris."""
+
+
+@contextlib.contextmanager
+def no_debris(path: Path) -> Iterator[None]:
+    """Remove `path` if this block created it and fails before writing any result, so a
+    refused or failed command leaves no empty (or manifest-only) output folder."""
+    existed = path.exists()
+    try:
+        yield
+    except BaseException:
+        if not existed and path.is_dir() and not _results_in(path):
+            shutil.rmtree(path, ignore_errors=True)
+        raise
+
+
+def _results_in(path: Path) -> bool:
+    return any(f.is_file() and f.name not in BOOKKEEPING and not f.name.startswith(".")
+               for f in path.rglob("*"))

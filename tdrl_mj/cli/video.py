@@ -14,7 +14,12 @@ exit status 2, like every `tdrl-mj` command.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+from collections.abc import Iterator
+from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from tdrl_mj.cli import validate
@@ -77,6 +82,31 @@ def _agent_kwargs(method: str, priors: str | None) -> dict[str, Any]:
     return {"priors": validate.prior_dir(priors, methods=(method,))}
 
 
+def remove_stale_temporary(out: Path) -> None:
+    """Drop the ``.<name>.tmp.mp4`` a killed earlier run of this command left beside `out`
+    (the writer renders into it and renames it into place only when complete)."""
+    with contextlib.suppress(OSError):
+        out.with_name(f".{out.stem}.tmp{out.suffix or '.mp4'}").unlink()
+
+
+@contextlib.contextmanager
+def terminated_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt inside the block, so the video writer's exit path
+    deletes its temporary file (`main` prints 'interrupted'); the old handler comes back."""
+    def interrupt(_signum: int, _frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 # --------------------------------------------------------------------------- command
 def video_command(args: argparse.Namespace) -> int:
     """Train, film and write the episode; print what was written."""
@@ -86,11 +116,12 @@ def video_command(args: argparse.Namespace) -> int:
     backend = validate.backend(args.backend)
     train = (validate.backend(args.train_backend, "--train-backend") if args.train_backend
              else None)
-    episodes = validate.count(args.episodes_before, "--episodes-before", minimum=0)
-    seed = validate.count(args.seed, "--seed", minimum=0)
-    size = validate.count(args.map_size, "--map-size", minimum=5)
+    episodes = validate.episodes(args.episodes_before, "--episodes-before", minimum=0)
+    seed = validate.seed(args.seed)
+    size = validate.map_size(args.map_size, "--map-size")
     agent_kwargs = _agent_kwargs(method, args.priors)
-    with reported(RenderError, ValueError):
+    remove_stale_temporary(validate.out_file(args.out))
+    with reported(RenderError, ValueError), terminated_as_interrupt():
         resolve_codec(options.codec)
         task.layout(size=size)  # a bad family or seed fails here, in one line
         result = record_task_video_result(

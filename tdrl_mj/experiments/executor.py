@@ -9,12 +9,22 @@ Local workers are started with the 'spawn' context, never 'fork': a forked child
 inherit MuJoCo and EGL state (GL contexts do not survive a fork) and any threads of the
 parent. Each spawned worker imports the package afresh, which costs a fraction of a second
 once per worker — negligible against a run.
+
+Workers die with their parent: each watches, from a daemon thread, whether it has been
+re-parented (its parent was killed, say by the OOM killer, without a chance to stop the
+pool) and then exits at once, so no orphaned worker keeps computing or holding memory (and
+the resource tracker, whose pipe they hold, exits with them).
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import sys
+import tempfile
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -30,6 +40,29 @@ EXECUTORS = ("local", "ray")
 
 class ExecutorError(RuntimeError):
     """An executor cannot start, or a worker died; finished results are kept."""
+
+
+class ExecutorStartError(ExecutorError):
+    """The executor cannot start where the user pointed it (a Ray address): their input."""
+
+
+@contextlib.contextmanager
+def stderr_captured() -> Iterator[None]:
+    """Hold what native code writes to fd 2 inside the block (Ray's C++ client logs a line a
+    second while it retries a wrong address); it is written out only if the block succeeds,
+    so a failure is the one line the caller raises."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        sys.stderr.write(held.read().decode("utf-8", "replace"))
 
 
 class Executor(Protocol):
@@ -55,7 +88,8 @@ class LocalExecutor:
                 yield item, fn(item)
             return
         pool = ProcessPoolExecutor(self.workers,
-                                   mp_context=multiprocessing.get_context(self.context))
+                                   mp_context=multiprocessing.get_context(self.context),
+                                   initializer=exit_with_parent)
         try:
             futures: dict[Future, T] = {pool.submit(fn, item): item for item in items}
             while futures:
@@ -73,6 +107,23 @@ class LocalExecutor:
 
     def close(self) -> None:
         """Nothing to release: each `imap` owns its pool."""
+
+
+PARENT_POLL_S = 0.5
+"""How often a worker checks that its parent is alive (seconds)."""
+
+
+def exit_with_parent(poll_s: float = PARENT_POLL_S) -> None:
+    """Pool initializer: start a daemon thread that ends this worker as soon as its parent
+    process is gone (the worker is re-parented, its parent pid changes)."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _import_ray() -> Any:
@@ -115,13 +166,16 @@ class RayExecutor:
             runtime_env = ({"py_modules": [str(Path(tdrl_mj.__file__).parent)]}
                            if self.ship_code else {})
         try:
-            ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None
-                     else None, runtime_env=runtime_env, include_dashboard=False,
-                     log_to_driver=False, configure_logging=False)
+            with stderr_captured():
+                ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None
+                         else None, runtime_env=runtime_env, include_dashboard=False,
+                         log_to_driver=False, configure_logging=False)
         except Exception as exc:  # Ray raises many types; the user needs one line
             where = self.address or "a local instance"
-            raise ExecutorError(f"cannot start Ray on {where}: "
-                                f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+            fix = "; check --ray-address" if self.address else ""
+            raise ExecutorStartError(f"cannot start Ray on {where}: "
+                                     f"{str(exc).splitlines()[0] if str(exc) else exc!r}"
+                                     f"{fix}") from None
         self._started = True
         return ray
 

@@ -24,6 +24,7 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable
@@ -167,12 +168,65 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
+# --------------------------------------------------------------------------- records
+RECORD_FIELDS = ("method", "task_id", "task", "backend", "optimal", "episodes")
+"""Fields every stored record has (sweep and value-map runs alike)."""
+EPISODE_FIELDS = ("primitives", "ratio", "success")
+"""Fields every episode of a record has (what the summaries read)."""
+
+
+def record_problem(record: Any, path: Path) -> str | None:
+    """Why `record`, read from `path` (runs/<method>/<task_id>.json), is not a sound record;
+    None when it is."""
+    if not isinstance(record, dict):
+        return f"not a JSON object but {type(record).__name__}"
+    missing = [f for f in RECORD_FIELDS if f not in record]
+    if missing:
+        return f"fields missing: {', '.join(missing)}"
+    if (record["method"], record["task_id"]) != (path.parent.name, path.stem):
+        return f"holds {record['method']}/{record['task_id']}, not the run its name says"
+    episodes = record["episodes"]
+    if not isinstance(episodes, list) or not episodes:
+        return "no episodes"
+    if not all(isinstance(e, dict) and all(f in e for f in EPISODE_FIELDS) for e in episodes):
+        return f"an episode lacks {', '.join(EPISODE_FIELDS)}"
+    return None
+
+
+def load_record(path: Path) -> Record | None:
+    """The record in `path`, or None (and one warning line naming the file) when it is
+    damaged: a record that a killed writer or a hand edit broke is rerun, never summarised."""
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        problem: str | None = f"unreadable ({type(exc).__name__})"
+    else:
+        problem = record_problem(record, path)
+    if problem is None:
+        return record
+    print(f"tdrl-mj: warning: damaged record {path} ({problem}); it is rerun",
+          file=sys.stderr)
+    return None
+
+
 # --------------------------------------------------------------------------- store
+FILE_MODE = 0o644
+"""Mode of records and manifests (less the umask), as every other output file has."""
+
+
+def _umask() -> int:
+    """The process umask (read by setting it, then set back at once)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_json(path: Path, data: Any) -> None:
     """Write JSON so readers only ever see the old file or the whole new one."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, FILE_MODE & ~_umask())  # mkstemp makes 0600; outputs are 0644
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             json.dump(data, fh, indent=1, sort_keys=True, allow_nan=True)
             fh.write("\n")
@@ -219,7 +273,13 @@ class ResultsStore:
         return self.root / "runs" / method / f"{task_id}.json"
 
     def has(self, method: str, task_id: str) -> bool:
-        return self.record_path(method, task_id).is_file()
+        """Whether a sound record of this run is stored: a damaged one (truncated, not a
+        record, fields missing) is reported on stderr and counts as not done, so a resume
+        reruns it and overwrites it."""
+        path = self.record_path(method, task_id)
+        if not path.is_file():
+            return False
+        return load_record(path) is not None
 
     def write(self, record: Record) -> Path:
         path = self.record_path(record["method"], record["task_id"])
@@ -234,7 +294,8 @@ class ResultsStore:
         folder = self.root / "runs" / method
         if not folder.is_dir():
             return []
-        out = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(folder.glob("*.json"))]
+        loaded = (load_record(p) for p in sorted(folder.glob("*.json")))
+        out = [r for r in loaded if r is not None]
         return sorted(out, key=lambda r: (r.get("run_index") is None, r.get("run_index") or 0,
                                           r["task_id"]))
 
