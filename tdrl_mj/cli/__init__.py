@@ -14,6 +14,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from tdrl_mj.cli.errors import USER_ERRORS, CliError, first_line
 
@@ -31,9 +32,17 @@ COMMANDS: dict[str, str] = {
 __all__ = ["COMMANDS", "CliError", "build_parser", "main"]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's own usage errors as one line too (not the usage block), exit status 2,
+    like every other bad input; `--help` still prints the usage in full."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser with `commands` (default: every subcommand) registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="tdrl-mj", description="MuJoCo foraging testbed for hierarchical RL (TDRL).")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in commands or COMMANDS:

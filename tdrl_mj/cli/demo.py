@@ -40,11 +40,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run_demo(args: argparse.Namespace) -> int:
     """Run both methods on the paired tasks, print and plot the result, film one episode."""
-    runs = validate.count(args.runs, "--runs")
-    episodes = validate.count(args.episodes, "--episodes")
+    runs = validate.runs(args.runs)
+    episodes = validate.episodes(args.episodes)
     backend = validate.backend(args.backend)
     began = time.perf_counter()
-    out = Path(args.out)
+    out = validate.out_dir(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slots = make_tasks(("M9", "M10"), runs, base_seed=0)
     print(f"First task, {slots[0].task.id} (held-out family; the priors never saw it):")

@@ -157,7 +157,8 @@ def task(text: str) -> Task:
         return Task.parse(text)
 
 
-PRIORS_DAMAGE = (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError)
+PRIORS_DAMAGE = (OSError, ValueError, KeyError, TypeError, AttributeError, EOFError,
+                 zipfile.BadZipFile)
 """What a truncated, random or hand-edited prior directory raises on load (JSON and pickled
 data errors are `ValueError`s): reported as one line naming the directory."""
 
