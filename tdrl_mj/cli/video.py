@@ -27,7 +27,14 @@ from tdrl_mj.cli.errors import reported
 from tdrl_mj.experiments.video import record_task_video_result
 from tdrl_mj.render.gl import RenderError, loaded_backend
 from tdrl_mj.render.renderer import PRESETS
-from tdrl_mj.render.video import CAMERAS, CODECS, TRAINING_SECONDS_MAX, VideoOptions, resolve_codec
+from tdrl_mj.render.video import (
+    CAMERAS,
+    CODECS,
+    TRAINING_SECONDS_MAX,
+    VideoOptions,
+    resolve_codec,
+    temporary_path,
+)
 from tdrl_mj.world.generate import DEFAULT_SIZE
 
 DEFAULT_SECONDS_MAX = TRAINING_SECONDS_MAX
@@ -86,7 +93,7 @@ def remove_stale_temporary(out: Path) -> None:
     """Drop the ``.<name>.tmp.mp4`` a killed earlier run of this command left beside `out`
     (the writer renders into it and renames it into place only when complete)."""
     with contextlib.suppress(OSError):
-        out.with_name(f".{out.stem}.tmp{out.suffix or '.mp4'}").unlink()
+        temporary_path(out).unlink()
 
 
 @contextlib.contextmanager

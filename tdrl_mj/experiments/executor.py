@@ -89,7 +89,8 @@ class LocalExecutor:
             return
         pool = ProcessPoolExecutor(self.workers,
                                    mp_context=multiprocessing.get_context(self.context),
-                                   initializer=exit_with_parent)
+                                   initializer=exit_with_parent,
+                                   initargs=(os.getpid() if self.context == "spawn" else None,))
         try:
             futures: dict[Future, T] = {pool.submit(fn, item): item for item in items}
             while futures:
@@ -113,10 +114,12 @@ PARENT_POLL_S = 0.5
 """How often a worker checks that its parent is alive (seconds)."""
 
 
-def exit_with_parent(poll_s: float = PARENT_POLL_S) -> None:
+def exit_with_parent(parent: int | None, poll_s: float = PARENT_POLL_S) -> None:
     """Pool initializer: start a daemon thread that ends this worker as soon as its parent
-    process is gone (the worker is re-parented, its parent pid changes)."""
-    parent = os.getppid()
+    process is gone (the worker is re-parented, its parent pid changes). `parent` is the
+    pool's process, passed in because it may have died while this worker was importing;
+    None (forkserver: the server is the parent) takes the parent seen now."""
+    parent = os.getppid() if parent is None else parent
 
     def watch() -> None:
         while os.getppid() == parent:

@@ -134,7 +134,7 @@ class VideoWriter:
         self.codec = resolve_codec(codec)
         self.frames = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix or '.mp4'}")
+        self._tmp = temporary_path(self.path)
         self._cv: Any = None
         self._ffmpeg: Any = None
         if self.codec == "h264":
@@ -287,6 +287,12 @@ class VideoWriter:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self.close(keep=exc_type is None)
+
+
+def temporary_path(path: Path) -> Path:
+    """Where `VideoWriter` encodes `path` before renaming it into place: ``.<stem>.tmp.mp4``
+    beside it (a killed writer's leftover is removed by the next `tdrl-mj video`)."""
+    return path.with_name(f".{path.stem}.tmp{path.suffix or '.mp4'}")
 
 
 def bottom_up_rgba(rgb: np.ndarray) -> np.ndarray | None:
