@@ -205,3 +205,51 @@ def test_bad_input_in_a_real_process(argv: list[str], workspace: Path) -> None:
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_unwritable_and_read_only_outputs_are_refused(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    """Permission and read-only checks (the suite may run as root, which bypasses both)."""
+    from tdrl_mj.cli import validate
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(validate.os, "access", lambda *_a, **_k: False)
+    assert main([*RUN, "--out", "sub/out"]) == 2
+    assert "no permission to write" in capsys.readouterr().err
+    monkeypatch.setattr(validate.os, "access", lambda *_a, **_k: True)
+    monkeypatch.setattr(validate, "_read_only", lambda _p: True)
+    assert main(VIDEO) == 2
+    assert "read-only filesystem" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_filesystem_failure_mid_run_is_one_line(monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from tdrl_mj.cli import maps
+
+    def full(_args: object) -> int:
+        raise OSError(28, "No space left on device", "out/x.json")
+
+    monkeypatch.setattr(maps, "_show", full)
+    assert main(["map", "show", "M1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write out/x.json: No space left" in err
+
+
+def test_train_priors_trains_what_its_maps_can_train(capsys: pytest.CaptureFixture[str]
+                                                     ) -> None:
+    """M1 has no convex corners: 'both' trains the unsplit set with a note; 'split' alone is
+    refused before any training."""
+    from tdrl_mj.cli.errors import CliError
+    from tdrl_mj.cli.train_priors import trainable_variants
+    from tdrl_mj.experiments.tasks import make_tasks
+
+    layouts = [s.task.layout() for s in make_tasks(("M1",), 2, 0)]
+    assert trainable_variants("both", layouts, ("M1",)) == ("unsplit",)
+    assert "convex_corner" in capsys.readouterr().err
+    with pytest.raises(CliError, match="convex_corner"):
+        trainable_variants("split", layouts, ("M1",))
+    many = [s.task.layout() for s in make_tasks(("M1", "M5", "M8"), 6, 0)]
+    assert trainable_variants("both", many, ("M1", "M5", "M8")) == ("unsplit", "split")

@@ -11,6 +11,7 @@ scipy and matplotlib, `run` scipy, and `tdrl-mj map show` should not wait second
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 from collections.abc import Sequence
@@ -28,6 +29,11 @@ COMMANDS: dict[str, str] = {
     "reproduce": "tdrl_mj.cli.reproduce",
 }
 """Subcommand → the module of this package that registers and runs it, in `--help` order."""
+
+USER_ERRNOS = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT,
+                         errno.ENOTDIR, errno.EISDIR, errno.EEXIST})
+"""Failures of the filesystem the user chose (permissions, read-only, full, a file where a
+folder goes) that only show up mid-run despite the up-front path checks: one line, exit 2."""
 
 __all__ = ["COMMANDS", "CliError", "build_parser", "main"]
 
@@ -59,6 +65,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = args.func(args)
     except USER_ERRORS as exc:
         print(f"tdrl-mj: error: {first_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in USER_ERRNOS:
+            raise
+        print(f"tdrl-mj: error: cannot write {exc.filename or 'an output'}: {exc.strerror} "
+              "(check the path, its permissions and free space)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tdrl-mj: interrupted", file=sys.stderr)
