@@ -80,6 +80,8 @@ CASES: list[list[str]] = [
     # --- run: output paths (the default one included)
     _set(RUN, "--out", "afile"), _set(RUN, "--out", "afile/sub"),
     _set(RUN, "--out", "others"), [*RUN, "--families", "M9", "--runs", "0"],
+    *_bad(RUN, "--out", ["man_garbage", "man_list", "man_noconfig", "man_badconfig",
+                         "man_binary"]),
     # --- run: priors
     [*RUN, "--out", "out", "--priors", str(SHIPPED)],
     _set(TDRL, "--priors", "nopriors"), _set(TDRL, "--priors", "afile"),
@@ -135,6 +137,12 @@ def _workspace(root: Path) -> None:
     (root / "adir").mkdir()
     (root / "others").mkdir()
     (root / "others" / "notes.txt").write_text("someone else's\n")
+    for name, text in (("man_garbage", b'{"config": '), ("man_list", b"[]"),
+                       ("man_noconfig", b'{"config": 5}'),
+                       ("man_badconfig", b'{"config": {"methods": 5}}'),
+                       ("man_binary", b"\xff\xfe\x00")):
+        (root / name).mkdir()
+        (root / name / "manifest.json").write_bytes(text)
     (root / "binary.map").write_bytes(b"\x00\xff\xfe\x01\x02binary")
     (root / "utf16.map").write_bytes("#####\n#G S#\n#####\n".encode("utf-16"))
     (root / "latin1.map").write_bytes("#####\n#G\xe9S#\n#####\n".encode("latin-1"))

@@ -209,6 +209,21 @@ def load_record(path: Path) -> Record | None:
     return None
 
 
+def read_manifest(path: Path) -> dict[str, Any]:
+    """A results directory's manifest: `StoreError` (one line naming it) when it is not a
+    readable JSON object with a config, so a damaged one is no traceback."""
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        manifest, why = None, f"unreadable, {type(exc).__name__}"
+    else:
+        why = "no config in it"
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("config"), dict):
+        raise StoreError(f"{path} is damaged ({why}); move it away to start over, or choose "
+                         "another --out")
+    return manifest
+
+
 # --------------------------------------------------------------------------- store
 FILE_MODE = 0o644
 """Mode of records and manifests (less the umask), as every other output file has."""
@@ -252,7 +267,7 @@ class ResultsStore:
         store = cls(root)
         path = store.root / MANIFEST
         if path.is_file():
-            manifest = json.loads(path.read_text(encoding="utf-8"))
+            manifest = read_manifest(path)
             old, new = manifest["config"], json.loads(json.dumps(config))
             if _same_config_paths(old) != _same_config_paths(new):
                 differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
@@ -345,8 +360,12 @@ class SweepStore(ResultsStore):
                              "(choose another --out)")
         path = root / MANIFEST
         if path.exists():
-            manifest = json.loads(path.read_text(encoding="utf-8"))
-            old = SweepConfig.from_dict(manifest["config"])
+            manifest = read_manifest(path)
+            try:
+                old = SweepConfig.from_dict(manifest["config"])
+            except (KeyError, TypeError, ValueError) as exc:
+                raise StoreError(f"{path} is damaged ({type(exc).__name__}: {exc}); move it "
+                                 "away to start over, or choose another --out") from None
             differ = config_conflicts(old, config)
             if differ:
                 raise StoreError(
