@@ -60,6 +60,7 @@ CASES: list[list[str]] = [
     ["map", "check", "utf16.map"], ["map", "check", "latin1.map"], ["map", "check", "nul.map"],
     ["map", "check", "empty.map"], ["map", "check", "nogold.map"],
     ["map", "check", "badchar.map"], ["map", "check", "afile/x.map"],
+    ["map", "check", "/dev/zero"], ["map", "check", "huge.map"], ["map", "check", "fifo.map"],
     # --- run: counts and sizes
     *_bad([*RUN, "--out", "out"], "--runs", COUNTS),
     *_bad([*RUN, "--out", "out"], "--episodes", ["0", "x", "100001"]),
@@ -148,6 +149,8 @@ def _workspace(root: Path) -> None:
     (root / "latin1.map").write_bytes("#####\n#G\xe9S#\n#####\n".encode("latin-1"))
     (root / "nul.map").write_bytes(b"#####\n#G\x00S#\n#####\n")
     (root / "empty.map").write_bytes(b"")
+    (root / "huge.map").write_bytes(b"#" * 2_000_000)
+    os.mkfifo(root / "fifo.map")
     (root / "nogold.map").write_text("#####\n#  S#\n#####\n")
     (root / "badchar.map").write_text("#####\n#G?S#\n#####\n")
     weights = (SHIPPED / "unsplit" / "weights.npz").read_bytes()

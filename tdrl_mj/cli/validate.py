@@ -30,6 +30,8 @@ from tdrl_mj.world.layout import Layout, parse_layout
 
 MAX_MAP_SIZE = 100
 """Largest map side: generation grows steeply (101 cells ~2 s, 201 cells ~70 s and GBs)."""
+MAX_MAP_BYTES = 1_000_000
+"""Largest map file read: a 100x100 map with its sections is a few tens of kilobytes."""
 MAX_RUNS = 10_000
 """Most runs or training tasks: every task is generated up front, so 10^9 would hang."""
 MAX_EPISODES = 100_000
@@ -199,6 +201,11 @@ def map_file(path: str) -> Layout:
     where = Path(path)
     if where.is_dir():
         raise CliError(f"{path} is a directory, not a map file (give a text map file)")
+    if where.exists() and not where.is_file():
+        raise CliError(f"{path} is not a regular file (a device or pipe); give a map file")
+    if where.is_file() and where.stat().st_size > MAX_MAP_BYTES:
+        raise CliError(f"{path} is {where.stat().st_size:,} bytes; a map file is at most "
+                       f"{MAX_MAP_BYTES:,} (maps are at most {MAX_MAP_SIZE} cells a side)")
     try:
         data = where.read_bytes()
     except FileNotFoundError:
