@@ -127,8 +127,10 @@ def video_command(args: argparse.Namespace) -> int:
     seed = validate.seed(args.seed)
     size = validate.map_size(args.map_size, "--map-size")
     agent_kwargs = _agent_kwargs(method, args.priors)
-    remove_stale_temporary(validate.out_file(args.out))
-    with reported(RenderError, ValueError), terminated_as_interrupt():
+    out = validate.out_file(args.out)
+    remove_stale_temporary(out)
+    with (validate.no_debris(out.parent), reported(RenderError, ValueError),
+          terminated_as_interrupt()):
         resolve_codec(options.codec)
         task.layout(size=size)  # a bad family or seed fails here, in one line
         result = record_task_video_result(
