@@ -11,9 +11,11 @@ scipy and matplotlib, `run` scipy, and `tdrl-mj map show` should not wait second
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from tdrl_mj.cli.errors import USER_ERRORS, CliError, first_line
 
@@ -28,12 +30,25 @@ COMMANDS: dict[str, str] = {
 }
 """Subcommand → the module of this package that registers and runs it, in `--help` order."""
 
+USER_ERRNOS = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT,
+                         errno.ENOTDIR, errno.EISDIR, errno.EEXIST})
+"""Failures of the filesystem the user chose (permissions, read-only, full, a file where a
+folder goes) that only show up mid-run despite the up-front path checks: one line, exit 2."""
+
 __all__ = ["COMMANDS", "CliError", "build_parser", "main"]
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's own usage errors as one line too (not the usage block), exit status 2,
+    like every other bad input; `--help` still prints the usage in full."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser with `commands` (default: every subcommand) registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="tdrl-mj", description="MuJoCo foraging testbed for hierarchical RL (TDRL).")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in commands or COMMANDS:
@@ -50,6 +65,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = args.func(args)
     except USER_ERRORS as exc:
         print(f"tdrl-mj: error: {first_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in USER_ERRNOS:
+            raise
+        print(f"tdrl-mj: error: cannot write {exc.filename or 'an output'}: {exc.strerror} "
+              "(check the path, its permissions and free space)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tdrl-mj: interrupted", file=sys.stderr)
