@@ -195,7 +195,7 @@ def observations(result: ClaimResult, analysis: Analysis) -> list[str]:
                      f"{comp.ratio.format(3)}, P(A < B) "
                      f"{comp.poi.format(3)} — "
                      f"{_reading(comp, verdict)}.")
-        lines += [f"  - {_curve_facts(s)}" for s in (a, b)]
+        lines += [f"  - {_curve_facts(s, thesis=comp.metric.endswith('_t'))}" for s in (a, b)]
         lines += [f"  - {text}" for text in _conditions(comp, verdict, a, b, analysis)]
     return lines
 
@@ -213,16 +213,20 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
-def _curve_facts(s: MethodStats) -> str:
+def _curve_facts(s: MethodStats, *, thesis: bool = False) -> str:
+    """A method's curve in one sentence, by executed primitives and, for a comparison on
+    the thesis's score, by that score too."""
     reached = ("" if s.median_episodes_to_near is None
                else f" (median episode {fmt(s.median_episodes_to_near, 1)})")
+    by_thesis = (f" Under the thesis's score: near-optimal in {round(100 * s.near_fraction_t)} "
+                 f"% of runs, late median {fmt(s.late_median_t, 2)} × optimal." if thesis else "")
     return (f"{LABELS[s.method]}: first episode IQM {fmt(s.first_iqm.point, 2)} × optimal; "
             f"near-optimal in {round(100 * s.near_fraction)} % of {s.runs} runs{reached}; "
             f"late median {fmt(s.late_median, 2)} × optimal over the last "
             f"{min(LAST_EPISODES, s.episodes)} of {s.episodes} episodes; "
             + (f"{_plural(s.capped_episodes, 'episode')} capped, in "
                f"{_plural(s.capped_runs, 'run')}." if s.capped_episodes
-               else "no episode capped."))
+               else "no episode capped.") + by_thesis)
 
 
 def _find(analysis: Analysis, a: str, b: str, metric: str) -> Comparison | None:
