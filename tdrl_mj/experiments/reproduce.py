@@ -29,13 +29,13 @@ on M9/M10 (30 paired grid runs, E = 50), so E must reach ~37 for the baseline's 
 claim to be measurable; E = 40 does (28 of 30 ql runs get there) and costs 20 % less than
 50. The cap: no `ql` first episode measured exceeded 4,540 primitives (39 runs; thesis
 Fig. 16: up to ~160 × an optimum of ~25), so 6,000 cuts no real first episode. It matters
-where a method gets stuck: every capped episode costs the full cap. An earlier TDRL of this
-build got stuck in 2–5 of 30 tasks per variant (233 capped episodes, 1.4M of the grid
-profile's 3.0M primitives); the converging one (TDRLConfig's departures) had 2 capped
-episodes, in one run, in the committed physics reproduction (REPORT.md). Wall time of every
-invocation is in ``<out>/timing.json``: for the committed ``results/`` the full physics
-profile takes ~3.5 min on 2 cores (the sweep ~3 min, with the compiled fast path of
-`tdrl_mj.sim.native`), the grid profile under a minute.
+where a method gets stuck: every capped episode costs the full cap (in the committed physics
+reproduction: 4 capped episodes of `tdrl` in 3 runs, 12 of Δ in 9, 1 of `tdrl_plus`;
+REPORT.md). Wall time of every invocation is in ``<out>/timing.json``: for the committed
+``results/`` (12 methods) the full physics profile took 1,323 s on 2 workers (the sweep
+1,228 s, with the compiled fast path of `tdrl_mj.sim.native`, on a machine about half as
+fast per primitive as the one the 5-method sweep once took ~3 min on); the grid profile a
+few minutes.
 """
 
 from __future__ import annotations
