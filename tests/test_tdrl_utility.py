@@ -150,6 +150,28 @@ def test_graph_cache_follows_new_edges() -> None:
     assert graph.distances_from(0)[3] == 1.0
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_repaired_distances_equal_a_fresh_bfs_after_every_edge(seed: int) -> None:
+    """The cached arrays are repaired edge by edge; after each edge every one of them must
+    equal a from-scratch BFS (and Floyd–Warshall), including the small-cache reset."""
+    rng = np.random.default_rng(seed)
+    n = 15
+    graph = ExperiencedGraph(n)
+    graph.MAX_CACHED = 9  # force cache resets too
+    for _ in range(60):
+        u, v = (int(x) for x in rng.integers(n, size=2))
+        for node in (int(x) for x in rng.integers(n, size=3)):   # warm a few entries
+            graph.distances_from(node)
+            graph.distances_to(node)
+        graph.add(u, v)
+        for (reverse, node), dist in graph._cache.items():
+            assert dist == graph._bfs(node, reverse), (reverse, node)
+    reference = all_pairs_reference(n, graph.edges)
+    for s in range(n):
+        np.testing.assert_array_equal(graph.distances_from(s), reference[s])
+        np.testing.assert_array_equal(graph.distances_to(s), reference[:, s])
+
+
 # --------------------------------------------------------------------------- InvFreq
 def test_invfreq_decays_on_choice_and_recovers() -> None:
     inv = InvFreq(f1=0.5, f2=0.05)

@@ -182,6 +182,15 @@ class QLambdaTable:
         self._pos: dict[int, int] = {}
         self._n = 0
 
+    def adopt(self, storage: np.ndarray) -> None:
+        """Keep Q in `storage` from now on (its current values copied there first): how
+        TDRL stacks its subgoal tables in one array (`agents.tdrl.tables.TableBank`)."""
+        if storage.shape != self.q.shape or not storage.flags.c_contiguous:
+            raise ValueError(f"storage must be a C-contiguous {self.q.shape} array")
+        storage[...] = self.q
+        self.q = storage
+        self._flat = storage.reshape(-1)  # a view: writes go to storage
+
     # ----------------------------------------------------------------- queries
     def row(self, state: int) -> list[float]:
         """Q(state, ·) as a Python list (cheap for a handful of actions)."""

@@ -31,6 +31,7 @@ from tdrl_mj.world.actions import NUM_ACTIONS
 from tdrl_mj.world.features import instance_feature
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.geometry import cell_center
+from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.paths import optimal_primitives
 from tdrl_mj.world.subgoals import subgoal_types
@@ -162,7 +163,19 @@ def observer(world: World, agent: Agent) -> Callable[[Cell], Observation]:
         return Observation(cell, world.features(), visible,
                            tuple(instance_feature(here, centres[s.id]) for s in visible))
 
-    return observe
+    if not isinstance(world, GridWorld):
+        return observe  # physics: the raycasts see from the base's actual pose
+    # The grid senses from the cell's centre, so an observation is a function of the cell
+    # (for the task this observer serves, as `centres` already assumes): built once per cell.
+    seen: dict[Cell, Observation] = {}
+
+    def observe_cached(cell: Cell) -> Observation:
+        obs = seen.get(cell)
+        if obs is None:
+            obs = seen[cell] = observe(cell)
+        return obs
+
+    return observe_cached
 
 
 # --------------------------------------------------------------------------- recording

@@ -72,6 +72,7 @@ from tdrl_mj.agents.tdrl.priors import (
     encode_instance,
     encode_state,
 )
+from tdrl_mj.agents.tdrl.tables import TableBank
 from tdrl_mj.agents.tdrl.utility import GOAL_NODE, ExperiencedGraph, SubPaths, h_plus
 from tdrl_mj.world.features import instance_feature, max_distance
 from tdrl_mj.world.geometry import cell_center
@@ -236,9 +237,9 @@ class TaskState:
     invfreq: InvFreq
     conf: Confidence
     ach: Achievability
-    tables: dict[TableKey, QLambdaTable] = field(default_factory=dict)
-    rows: dict[TableKey, bytearray] = field(default_factory=dict)
-    """Per table, the cells whose row has been initialised (from Q⁻ or to 0)."""
+    tables: TableBank[TableKey]
+    """The subgoal tables, and per table the cells whose row has been initialised (from Q⁻
+    or to 0)."""
     views: dict[int, CellView] = field(default_factory=dict)
     known: dict[TableKey, int] = field(default_factory=dict)
     """Cells of the instances (and the gold) seen so far."""
@@ -324,9 +325,12 @@ class TDRLAgent:
                                         tuple(t for t in priors.types if t != GOLD))
         graph = (self._oracle_graph() if cfg.oracle_distances
                  else ExperiencedGraph(shape.num_cells))
+        q = cfg.q
         self._task = TaskState(rng, graph, self._oracle_gold(), InvFreq(cfg.f1, cfg.f2),
                                Confidence(cfg.beta, cfg.window_factor),
-                               priors.achievability.copy())
+                               priors.achievability.copy(),
+                               TableBank(shape.num_cells, shape.actions, alpha=q.alpha,
+                                         lam=q.lam, gamma=q.gamma))
         self._ep = None
         self.episode = 0
 
@@ -425,11 +429,7 @@ class TDRLAgent:
     def _table(self, key: TableKey) -> QLambdaTable:
         table = self._task.tables.get(key)
         if table is None:
-            q = self.config.q
-            table = QLambdaTable(self._shape.num_cells, self._shape.actions, alpha=q.alpha,
-                                 lam=q.lam, gamma=q.gamma)
-            self._task.tables[key] = table
-            self._task.rows[key] = bytearray(self._shape.num_cells)
+            table = self._task.tables.add(key)
         return table
 
     def _prior_row(self, key: TableKey, view: CellView) -> np.ndarray | None:
@@ -454,10 +454,10 @@ class TDRLAgent:
         return self.priors.q_minus(kind, view.state_enc, enc)[0]
 
     def _ensure_row(self, key: TableKey, table: QLambdaTable, view: CellView) -> None:
-        mask = self._task.rows[key]
-        if mask[view.index]:
+        tables = self._task.tables
+        if tables.seen(key, view.index):
             return
-        mask[view.index] = 1
+        tables.mark(key, view.index)
         if self.config.shaping:
             row = self._prior_row(key, view)
             if row is not None:
@@ -541,13 +541,25 @@ class TDRLAgent:
         current.update(s, action, REACH_REWARD if reached else STEP_REWARD, s2, reached)
         if not self.config.offpolicy_updates:
             return  # the thesis: only "the Q value function for the selected subgoal" learns
-        for other, table in self._task.tables.items():
-            if other == key:
-                continue
-            self._ensure_row(other, table, prev)
-            self._ensure_row(other, table, view)
-            done = self._reaches(other, view, terminated)
-            table.one_step_update(s, action, REACH_REWARD if done else STEP_REWARD, s2, done)
+        tables = self._task.tables
+        for other in tables.unseen(key, (s, s2)):
+            self._ensure_row(other, tables[other], prev)
+            self._ensure_row(other, tables[other], view)
+        tables.offpolicy_update(key, s, action, s2, self._reached_mask(view, terminated),
+                                REACH_REWARD, STEP_REWARD)
+
+    def _reached_mask(self, view: CellView, terminated: bool) -> np.ndarray:
+        """`_reaches` for every table at once, one bool per table in creation order."""
+        tables = self._task.tables
+        done = np.zeros(len(tables), dtype=bool)
+        hits = [*view.here_keys, *(search_key(kind) for kind in view.here_types)]
+        if terminated:
+            hits.append(GOLD_KEY)
+        for key in hits:
+            j = tables.slot(key)
+            if j is not None:
+                done[j] = True
+        return done
 
     def end_episode(self) -> dict[str, Any]:
         ep, task = self._ep, self._task
@@ -624,6 +636,12 @@ class TDRLAgent:
         # before G is reached there is no H⁺ and H* (= H⁻) stands in.
         return Score(hs * inv, hs if hp is None else hp, hs, on_path)
 
+    def _eq5_value(self, s: int, cand: Candidate) -> float:
+        """`score(...).value` alone (H⁺, or H⁻ where there is none), without the InvFreq
+        and H* arithmetic the switch test never reads: it runs after every primitive."""
+        hp = self._h_plus(s, cand)
+        return cand.h_minus if hp is None else hp
+
     def _decide(self, view: CellView) -> None:
         """pick_next_subgoal: score the candidates, sample one, start its pursuit."""
         ep, task = self._ep, self._task
@@ -687,7 +705,8 @@ class TDRLAgent:
             ranked = []
             for cand in self.candidates(view):
                 if not cand.search:
-                    ranked.append((self.score(view, cand).value, str(cand.key), cand.key))
+                    ranked.append((self._eq5_value(view.index, cand), str(cand.key),
+                                   cand.key))
             ranked.sort(reverse=True)
             view.switch = (gen, ranked)
         for value, _, key in view.switch[1]:
@@ -754,7 +773,7 @@ class TDRLAgent:
         if table is None:
             return None
         values = table.q.max(axis=1)
-        seen = np.frombuffer(bytes(self._task.rows[key]), dtype=np.uint8).astype(bool)
+        seen = self._task.tables.seen_mask(key)
         if self.config.shaping:
             values = np.where(seen, values, np.nan)
         return values.reshape(-1, self._shape.cols)
@@ -763,7 +782,8 @@ class TDRLAgent:
         """Tables, masks and the learned online statistics (enough to inspect or resume)."""
         return {"config": asdict(self.config), "episode": self.episode,
                 "tables": {str(k): t.q.copy() for k, t in self._task.tables.items()},
-                "rows": {str(k): bytes(v) for k, v in self._task.rows.items()},
+                "rows": {str(k): self._task.tables.seen_mask(k).astype(np.uint8).tobytes()
+                         for k in self._task.tables},
                 "achievability": self._task.ach.to_dict(), "conf": self._task.conf.conf,
                 "best_length": self._task.conf.best_length, "gold_cell": self._task.gold_cell,
                 "edges": sorted(self._task.graph.edges), "invfreq": self._task.invfreq.snapshot()}
@@ -777,7 +797,7 @@ class TDRLAgent:
         for text, q in state["tables"].items():
             key = TableKey.parse(text)
             self._table(key).q[:] = q
-            self._task.rows[key][:] = state["rows"][text]
+            self._task.tables.set_seen_mask(key, state["rows"][text])
         self._task.ach = Achievability.from_dict(state["achievability"])
         self._task.conf.conf = float(state["conf"])
         self._task.conf.best_length = state["best_length"]

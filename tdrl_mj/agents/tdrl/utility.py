@@ -97,9 +97,16 @@ class ExperiencedGraph:
     """The directed graph of transitions the agent has executed in this task (cell indices).
 
     Distances over it are what the agent has *shown* it can do: a path it never walked is
-    not a path here. `version` changes whenever an edge is added, so BFS results are cached
-    per (version, source) and most lookups after the first success are free.
+    not a path here. BFS results are cached per (direction, node) and kept exact as edges
+    arrive: a new edge can only shorten distances, so each cached array is repaired by a
+    small BFS from the edge's far end instead of being recomputed (H⁺ asks for them after
+    every primitive, and during exploration nearly every primitive adds an edge). `_bfs` is
+    the from-scratch search the repairs are tested against; `version` counts the edges.
     """
+
+    MAX_CACHED = 128
+    """Cached distance arrays at most (each repaired on every new edge); beyond it the
+    cache starts afresh."""
 
     def __init__(self, num_nodes: int) -> None:
         self.num_nodes = num_nodes
@@ -108,7 +115,6 @@ class ExperiencedGraph:
         self._edges: set[tuple[int, int]] = set()
         self.version = 0
         self._cache: dict[tuple[bool, int], list[float]] = {}
-        self._cache_version = 0
 
     def add(self, u: int, v: int) -> None:
         """Record a transition u → v (self-loops carry no distance and are ignored)."""
@@ -118,19 +124,34 @@ class ExperiencedGraph:
         self._out[u].append(v)
         self._in[v].append(u)
         self.version += 1
+        for (reverse, _), dist in self._cache.items():
+            if reverse:      # distances *to* a target: u may now go through v
+                if dist[v] + 1.0 < dist[u]:
+                    dist[u] = dist[v] + 1.0
+                    self._relax(dist, u, self._in)
+            elif dist[u] + 1.0 < dist[v]:   # distances *from* a source: v via u
+                dist[v] = dist[u] + 1.0
+                self._relax(dist, v, self._out)
+
+    @staticmethod
+    def _relax(dist: list[float], start: int, adj: list[list[int]]) -> None:
+        """Propagate `start`'s lowered distance: a BFS over `adj` that only lowers (unit
+        edges, so FIFO order settles each node once)."""
+        queue = deque([start])
+        while queue:
+            x = queue.popleft()
+            step = dist[x] + 1.0
+            for y in adj[x]:
+                if step < dist[y]:
+                    dist[y] = step
+                    queue.append(y)
 
     @property
     def edges(self) -> frozenset[tuple[int, int]]:
         return frozenset(self._edges)
 
     def _bfs(self, source: int, reverse: bool) -> list[float]:
-        if self._cache_version != self.version:
-            self._cache.clear()
-            self._cache_version = self.version
-        key = (reverse, source)
-        hit = self._cache.get(key)
-        if hit is not None:
-            return hit
+        """Fewest moves from (`reverse`: to) `source` over the edges so far, from scratch."""
         adj = self._in if reverse else self._out
         dist = [INF] * self.num_nodes
         dist[source] = 0.0
@@ -142,16 +163,25 @@ class ExperiencedGraph:
                 if dist[v] == INF:
                     dist[v] = step
                     queue.append(v)
-        self._cache[key] = dist
         return dist
 
+    def _cached(self, node: int, reverse: bool) -> list[float]:
+        key = (reverse, node)
+        hit = self._cache.get(key)
+        if hit is None:
+            if len(self._cache) >= self.MAX_CACHED:
+                self._cache.clear()
+            hit = self._cache[key] = self._bfs(node, reverse)
+        return hit
+
     def distances_from(self, source: int) -> list[float]:
-        """Fewest executed moves from `source` to every node (inf: never shown possible)."""
-        return self._bfs(source, reverse=False)
+        """Fewest executed moves from `source` to every node (inf: never shown possible).
+        The list is the cache's own: read it, don't change it."""
+        return self._cached(source, reverse=False)
 
     def distances_to(self, target: int) -> list[float]:
-        """Fewest executed moves from every node to `target`."""
-        return self._bfs(target, reverse=True)
+        """Fewest executed moves from every node to `target` (the cache's own list)."""
+        return self._cached(target, reverse=True)
 
 
 def h_plus(graph: ExperiencedGraph, s: int, g: int, goal: int, p: float = 1.0,
