@@ -284,6 +284,7 @@ def test_h_star_mixes_by_confidence() -> None:
 
 def test_subgoal_temperature_falls_with_confidence() -> None:
     cfg = TDRLConfig(subgoal_temperature0=0.4, subgoal_temperature_min=0.1)
+    assert TDRLConfig().subgoal_temperature(1.0) == 0.0  # default: T0 (1 − Conf), §5.2
     assert cfg.subgoal_temperature(0.0) == pytest.approx(0.4)
     assert cfg.subgoal_temperature(1.0) == pytest.approx(0.1)
     assert cfg.subgoal_temperature(0.5) == pytest.approx(0.25)

@@ -53,8 +53,12 @@ class TDRLConfig:
     §3.5: "mainly used to probabilistically bias the subpolicy actions")."""
     subgoal_temperature0: float = 0.3
     """Subgoal Boltzmann temperature at Conf = 0, over log score (T0)."""
-    subgoal_temperature_min: float = 0.05
-    """Subgoal temperature at Conf = 1 (T_min)."""
+    subgoal_temperature_min: float = 0.0
+    """Subgoal temperature at Conf = 1 (T_min). 0: T = T0 (1 − Conf), the simplest reading
+    of "the temperature value used as part of the exploration strategy should here be
+    inversely related to confidence factor" (§5.2); a floor of 0.05 kept a confident agent
+    hopping between subgoals (M1–M8: near-optimal in 5/16 and 6/16 runs with it, 8/16 and
+    10/16 without; docs/ALGORITHM.md)."""
     greedy_subgoals: bool = False
     """Pick the best-scoring subgoal instead of sampling (analysis, tests)."""
     decomposition: bool = True
