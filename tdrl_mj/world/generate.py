@@ -44,6 +44,22 @@ Start and gold (`place_task`), both drawn from the **admissible** cells:
 
 The gold is drawn first, then the start among the admissible cells far enough from it; a
 gold without such a start is dropped and another drawn (at most ``max_tries``).
+
+`place_task` is strict: a map with no admissible pair (one made only of corridors, where
+every free cell is a subgoal, a wall middle or a room centre) raises. `place_on_map` — for
+user map files — never fails on a map with two connected free cells: it tries the rules
+above, then relaxes them one at a time in the fixed order of `RELAXATIONS`, keeping the
+distance rule, and as a last resort takes a farthest reachable pair (its `Placement.rule`
+says which step placed the task):
+
+1. ``thesis``: every rule above;
+2. ``room-centres-allowed``: a room's centre may be used;
+3. ``wall-middles-allowed``: ... and the middle of a wall;
+4. ``subgoals-allowed``: ... and a subgoal cell (any free cell, still far apart);
+5. ``farthest-pair``: any free cells as far apart as the map allows (the diameter; from a
+   fixed gold or start: the cells farthest from it).
+
+A cell the file gives (``G``, ``S``) is kept; only the missing one(s) are placed.
 """
 
 from __future__ import annotations
@@ -56,7 +72,7 @@ from importlib import resources
 
 import numpy as np
 
-from tdrl_mj.world.layout import Cell, Layout, LayoutError, parse_layout
+from tdrl_mj.world.layout import Cell, Layout, LayoutError, MapFile, parse_layout
 from tdrl_mj.world.paths import GridBits, grid_diameter, rows_to_walls
 from tdrl_mj.world.subgoals import room_bits, subgoal_bits
 
@@ -826,8 +842,10 @@ def _threshold(diameter: int, min_fraction: float) -> int:
 
 
 def _place(analysis: _Analysis, rng: np.random.Generator, min_fraction: float,
-           max_tries: int) -> tuple[Cell, Cell]:
-    bits, allowed = analysis.bits, analysis.admissible
+           max_tries: int, allowed: int | None = None) -> tuple[Cell, Cell]:
+    """(start, gold) both in `allowed` (default: the admissible cells), far apart."""
+    bits = analysis.bits
+    allowed = analysis.admissible if allowed is None else allowed
     need = _threshold(analysis.diameter, min_fraction)
     golds = bits.indices(allowed)
     parts = analysis.parts
@@ -860,3 +878,103 @@ def _place_start(analysis: _Analysis, gold: Cell, rng: np.random.Generator,
         raise LayoutError(f"no admissible start cell reachable from the gold {gold}")
     starts = bits.indices(far)
     return bits.cell(int(starts[_pick(rng, len(starts))]))
+
+
+# =========================================================================== user maps
+RELAXATIONS: tuple[str, ...] = ("thesis", "room-centres-allowed", "wall-middles-allowed",
+                                "subgoals-allowed", "farthest-pair")
+"""The steps `place_on_map` tries, in order (module docstring)."""
+FROM_FILE = "file"
+"""`Placement.rule` when the map file gives both the start and the gold."""
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A start and gold on a user map, and how they were chosen."""
+
+    start: Cell
+    gold: Cell
+    rule: str
+    """`FROM_FILE`, or the step of `RELAXATIONS` that placed the missing cell(s)."""
+
+
+def place_on_map(map_file: MapFile, rng: np.random.Generator, *, min_fraction: float = 0.6,
+                 max_tries: int = 200) -> Placement:
+    """The file's start and gold, the missing one(s) placed by the thesis's rule or, where
+    no cell satisfies it, the first step of `RELAXATIONS` that succeeds (module docstring).
+
+    Always succeeds unless the map cannot hold a task at all: a given cell walled in, or no
+    two connected free cells (`LayoutError` naming the file, line and column).
+    """
+    gold, start = map_file.gold, map_file.start
+    if gold is not None and start is not None:
+        return Placement(start, gold, FROM_FILE)
+    analysis = _Analysis.of_walls(rows_to_walls(map_file.rows))
+    levels = _relaxed_levels(analysis)
+    if gold is None and start is None:
+        return _place_pair(analysis, levels, rng, min_fraction, max_tries, map_file)
+    anchor, role = (gold, "gold") if gold is not None else (start, "start")
+    assert anchor is not None
+    other, rule = _place_from(analysis, levels, anchor, role, rng, min_fraction, map_file)
+    if gold is not None:
+        return Placement(other, gold, rule)
+    return Placement(anchor, other, rule)
+
+
+def _relaxed_levels(analysis: _Analysis) -> list[int]:
+    """Allowed cells of each step of `RELAXATIONS` but the last (bitboards)."""
+    bits = analysis.bits
+    middle = _middle_of_wall_bits(bits)
+    no_subgoal = bits.free & ~analysis.subgoal
+    return [analysis.admissible, no_subgoal & ~middle, no_subgoal, bits.free]
+
+
+def _place_pair(analysis: _Analysis, levels: list[int], rng: np.random.Generator,
+                min_fraction: float, max_tries: int, map_file: MapFile) -> Placement:
+    for rule, allowed in zip(RELAXATIONS, levels, strict=False):
+        if allowed:
+            try:
+                start, gold = _place(analysis, rng, min_fraction, max_tries, allowed)
+            except LayoutError:
+                continue
+            return Placement(start, gold, rule)
+    start, gold = _farthest_pair(analysis, rng, map_file)
+    return Placement(start, gold, RELAXATIONS[-1])
+
+
+def _place_from(analysis: _Analysis, levels: list[int], anchor: Cell, role: str,
+                rng: np.random.Generator, min_fraction: float,
+                map_file: MapFile) -> tuple[Cell, str]:
+    """The cell to pair with a fixed `anchor` (the file's gold, or its start)."""
+    bits = analysis.bits
+    anchor_bit = bits.bit(anchor)
+    balls = bits.balls(anchor_bit, bits.free)
+    if len(balls) < 2:
+        other = "start" if role == "gold" else "gold"
+        raise map_file.error_at(f"{role} {anchor} is walled in: no free cell is reachable "
+                                f"from it for the {other} (open a side)", anchor)
+    need = _threshold(analysis.diameter, min_fraction)
+    far = balls[-1] & ~balls[need - 1] if need - 1 < len(balls) else 0
+    for rule, allowed in zip(RELAXATIONS, levels, strict=False):
+        chosen = far & allowed & ~anchor_bit
+        if chosen:
+            cells = bits.indices(chosen)
+            return bits.cell(int(cells[_pick(rng, len(cells))])), rule
+    farthest = bits.indices(balls[-1] ^ balls[-2])
+    return bits.cell(int(farthest[_pick(rng, len(farthest))])), RELAXATIONS[-1]
+
+
+def _farthest_pair(analysis: _Analysis, rng: np.random.Generator,
+                   map_file: MapFile) -> tuple[Cell, Cell]:
+    """(start, gold) at the map's diameter: the first cell (row-major) whose eccentricity
+    is the diameter is the gold, the start is drawn among the cells that far from it."""
+    bits, diameter = analysis.bits, analysis.diameter
+    if diameter < 1:
+        raise map_file.error_at("no two connected free cells: a start and a gold need two "
+                                "(open the map up)")
+    for index in bits.indices(bits.free).tolist():
+        balls = bits.balls(1 << index, bits.free)
+        if len(balls) - 1 == diameter:
+            far = bits.indices(balls[-1] ^ balls[-2])
+            return bits.cell(int(far[_pick(rng, len(far))])), bits.cell(index)
+    raise AssertionError("no cell reaches the diameter")  # grid_diameter is exact

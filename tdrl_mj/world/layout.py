@@ -14,6 +14,10 @@ subgoal instances (their labels become the instance ids), and any other sections
 in `Layout.extras`. Lines before the first section, and ``# ...`` after a section header, are
 comments.
 
+`parse_map` reads the same text into a `MapFile`, where 'G' is optional too: a user's map
+file (``tdrl-mj run --maps``, ``gym.make(..., layout=PATH)``) may leave the start, the gold
+or both to `generate.place_on_map`.
+
 Errors are `LayoutError`s that name the line and column (1-based, in the text given) so a
 command line can report them in one line.
 """
@@ -128,7 +132,13 @@ class Layout:
 
 # --------------------------------------------------------------------------- validation
 def _validate(layout: Layout) -> None:
-    rows, src, off = layout.rows, layout.source, layout.line_offset
+    _validate_map(layout.rows, layout.gold, layout.start, layout.annotations,
+                  layout.source, layout.line_offset)
+
+
+def _validate_map(rows: tuple[str, ...], gold: Cell | None, start: Cell | None,
+                  annotations: tuple[Annotation, ...], src: str, off: int) -> None:
+    """The checks of a `Layout` (and of a `MapFile`, whose gold may be absent)."""
 
     def err(message: str, r: int | None = None, c: int | None = None) -> LayoutError:
         if r is None:
@@ -153,23 +163,24 @@ def _validate(layout: Layout) -> None:
             on_border = r in (0, height - 1) or c in (0, width - 1)
             if on_border and ch != WALL:
                 raise err("open border: every border cell must be a wall '#'", r, c)
-    for what, cell in (("gold", layout.gold), ("start", layout.start)):
+    for what, cell in (("gold", gold), ("start", start)):
         if cell is None:
             continue
         r, c = cell
         if not (0 <= r < height and 0 <= c < width) or rows[r][c] != FREE:
             raise err(f"{what} cell {cell} is not a free cell", *_clamp(cell, height, width))
-    if layout.start is not None:
-        if layout.start == layout.gold:
-            raise err("start and gold are on the same cell", *layout.start)
-        if layout.start not in reachable_from(layout, layout.gold):
-            raise err(f"gold {layout.gold} is unreachable from the start {layout.start} "
-                      "(open a door between them)", *layout.gold)
-    for ann in layout.annotations:
-        if not layout.is_free(ann.cell):
+    if start is not None and gold is not None:
+        if start == gold:
+            raise err("start and gold are on the same cell", *start)
+        if start not in _reachable(rows, gold):
+            raise err(f"gold {gold} is unreachable from the start {start} "
+                      "(open a door between them)", *gold)
+    for ann in annotations:
+        r, c = ann.cell
+        if not (0 <= r < height and 0 <= c < width) or rows[r][c] != FREE:
             raise err(f"instance {ann.label} at {ann.cell} is not a free cell",
                       *_clamp(ann.cell, height, width))
-    labels = [a.label for a in layout.annotations]
+    labels = [a.label for a in annotations]
     if len(set(labels)) != len(labels):
         raise err("repeated instance label in [instances]")
 
@@ -180,41 +191,84 @@ def _clamp(cell: Cell, height: int, width: int) -> tuple[int, int]:
 
 def reachable_from(layout: Layout, origin: Cell) -> set[Cell]:
     """Free cells reachable from `origin` by the four moves (breadth-first)."""
+    return _reachable(layout.rows, origin)
+
+
+def _reachable(rows: tuple[str, ...], origin: Cell) -> set[Cell]:
     seen = {origin}
     queue = deque([origin])
+    height, width = len(rows), len(rows[0])
     while queue:
-        cell = queue.popleft()
-        for nxt in layout.neighbours(cell):
-            if nxt not in seen:
+        r, c = queue.popleft()
+        for dr, dc in NEIGHBOUR_STEPS:
+            nxt = (r + dr, c + dc)
+            if (0 <= nxt[0] < height and 0 <= nxt[1] < width and rows[nxt[0]][nxt[1]] == FREE
+                    and nxt not in seen):
                 seen.add(nxt)
                 queue.append(nxt)
     return seen
 
 
 # --------------------------------------------------------------------------- ASCII format
-def parse_layout(text: str, *, source: str = "<map>", family: str = "custom",
-                 seed: int | None = None, name: str = "") -> Layout:
-    """Parse plain or sectioned ASCII map text into a validated `Layout`."""
+@dataclass(frozen=True)
+class MapFile:
+    """A map file's content before a task is placed: the gold and start may be absent
+    (`run --maps` and ``layout=PATH`` place what the file leaves out). Validated like a
+    `Layout` on construction (line:column errors), less the gold being required."""
+
+    rows: tuple[str, ...]
+    gold: Cell | None
+    start: Cell | None
+    annotations: tuple[Annotation, ...] = ()
+    extras: tuple[tuple[str, str], ...] = field(default=(), compare=False)
+    line_offset: int = field(default=0, compare=False, repr=False)
+    source: str = field(default="<map>", compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        _validate_map(self.rows, self.gold, self.start, self.annotations, self.source,
+                      self.line_offset)
+
+    def error_at(self, message: str, cell: Cell | None = None) -> LayoutError:
+        """A `LayoutError` naming this file's line and column of `cell` (row 0 if None)."""
+        r, c = cell if cell is not None else (0, 0)
+        return LayoutError(message, line=self.line_offset + r + 1, column=c + 1,
+                           source=self.source)
+
+    def layout(self, *, start: Cell | None, gold: Cell, **kwargs) -> Layout:
+        """This map as a `Layout` with the given task (`kwargs`: family, seed, name)."""
+        return Layout(rows=self.rows, gold=gold, start=start, annotations=self.annotations,
+                      extras=self.extras, line_offset=self.line_offset, source=self.source,
+                      **kwargs)
+
+
+def parse_map(text: str, *, source: str = "<map>") -> MapFile:
+    """Parse plain or sectioned ASCII map text; 'G' and 'S' are both optional here."""
     lines = text.splitlines()
     sections = _split_sections(lines)
     if "map" not in sections:
         if any(name != "" for name in sections):
             raise LayoutError("sectioned map file has no [map] section", source=source)
         sections = {"map": sections[""]}
-    map_lines = sections["map"]
-    map_lines = _trim_blank(map_lines)
+    map_lines = _trim_blank(sections["map"])
     if not map_lines:
         raise LayoutError("empty map (give at least 3 rows of '#', '.', 'G')", source=source)
     offset = map_lines[0][0]
     rows, gold, start = _read_grid(map_lines, source)
-    if gold is None:
-        raise LayoutError("missing gold 'G' (mark exactly one free cell with G)",
-                          line=offset + 1, column=1, source=source)
     annotations = _read_instances(sections.get("instances", []), source)
     extras = tuple((k, "\n".join(t for _, t in v)) for k, v in sections.items()
                    if k not in ("", "map", "instances"))
-    return Layout(rows=rows, gold=gold, start=start, annotations=annotations, family=family,
-                  seed=seed, name=name, extras=extras, line_offset=offset, source=source)
+    return MapFile(rows=rows, gold=gold, start=start, annotations=annotations, extras=extras,
+                   line_offset=offset, source=source)
+
+
+def parse_layout(text: str, *, source: str = "<map>", family: str = "custom",
+                 seed: int | None = None, name: str = "") -> Layout:
+    """Parse plain or sectioned ASCII map text into a validated `Layout` (gold required)."""
+    parsed = parse_map(text, source=source)
+    if parsed.gold is None:
+        raise parsed.error_at("missing gold 'G' (mark exactly one free cell with G)")
+    return parsed.layout(start=parsed.start, gold=parsed.gold, family=family, seed=seed,
+                         name=name)
 
 
 def _split_sections(lines: list[str]) -> dict[str, list[tuple[int, str]]]:
