@@ -17,6 +17,7 @@ from tdrl_mj.experiments.executor import ExecutorStartError
 from tdrl_mj.experiments.store import StoreError
 from tdrl_mj.experiments.tasks import TaskError
 from tdrl_mj.world.layout import LayoutError
+from tdrl_mj.world.mapfiles import MapFileError
 
 
 class CliError(Exception):
@@ -24,7 +25,8 @@ class CliError(Exception):
 
 
 USER_ERRORS: tuple[type[Exception], ...] = (CliError, LayoutError, PriorsError, StoreError,
-                                            TaskError, ExecutorStartError, FileNotFoundError)
+                                            TaskError, ExecutorStartError, FileNotFoundError,
+                                            MapFileError)
 """Printed by `main` as ``tdrl-mj: error: <first line>``, exit status 2."""
 
 

@@ -1,4 +1,7 @@
-"""`tdrl-mj map show FAMILY --seed N` and `tdrl-mj map check FILE`."""
+"""`tdrl-mj map show FAMILY --seed N` and `tdrl-mj map check FILE`.
+
+`map check` accepts exactly what `run --maps`, `video --map` and ``layout=PATH`` accept:
+the start and gold may be left out (placed per seed, `world.mapfiles`)."""
 
 from __future__ import annotations
 
@@ -24,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     show.add_argument("--transposed", action="store_true", help="swap start and gold")
     show.add_argument("--split", action="store_true", help="mark convex/concave corners apart")
     show.set_defaults(func=_show)
-    check = sub.add_parser("check", help="validate a map file (exit 2 with line:col on error)")
+    check = sub.add_parser("check", help="validate a map file (exit 2 with line:col on error); "
+                                         "its start and gold may be left out (docs/MAPS.md)")
     check.add_argument("file")
     check.set_defaults(func=_check)
 
@@ -48,7 +52,13 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    layout = validate.map_file(args.file)
-    print(f"{args.file}: ok ({layout.shape[0]}x{layout.shape[1]}, gold {layout.gold}, "
-          f"start {layout.start}, {len(extract_subgoals(layout))} subgoals)")
+    source = validate.map_source(args.file)
+    layout, placement = source.task(0)
+    parsed = source.parsed
+    how = {"gold": "file" if parsed.gold is not None else placement.rule,
+           "start": "file" if parsed.start is not None else placement.rule}
+    seed = "" if placement.rule == "file" else ", placed for seed 0"
+    print(f"{args.file}: ok ({layout.shape[0]}x{layout.shape[1]}, tasks {source.name}-s*, "
+          f"gold {layout.gold} ({how['gold']}), start {layout.start} ({how['start']}){seed}, "
+          f"{len(extract_subgoals(layout))} subgoals)")
     return 0

@@ -2,6 +2,11 @@
 
     tdrl-mj run --method ql --families M9,M10 --runs 30 --episodes 50 --out runs/ql \\
                 --workers 8 [--executor ray --ray-address auto]
+    tdrl-mj run --method ql,tdrl --maps my_maps/ other.txt [--families M9] ...
+
+``--maps`` takes map files and folders (a folder: its ``*.txt`` and ``*.map`` files); the
+runs go round-robin over the families, then the maps (``docs/MAPS.md``). A map's task ids
+start with the file's stem and a hash of its content, so an edited map is a new map.
 
 With ``--video-every N`` episodes 0, N, 2N, ... of every run are also filmed (fast preset,
 top camera) into ``OUT/videos/<method>/<task_id>_ep<k>.mp4``; filming only reads the
@@ -15,6 +20,7 @@ directory holding another sweep) is one line on stderr and exit status 2 (`cli.v
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib.util
 import sys
 from pathlib import Path
@@ -48,8 +54,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--method", default=DEFAULTS["method"],
                    help="method or comma-separated methods (default: ql)")
-    p.add_argument("--families", default=DEFAULTS["families"],
-                   help="map families: M9,M10 | M1-M8 | train | heldout | thesis_table1")
+    p.add_argument("--families", default=None,
+                   help="map families: M9,M10 | M1-M8 | train | heldout | thesis_table1 "
+                        "(default: M9,M10 without --maps, none with it)")
+    p.add_argument("--maps", nargs="+", default=None, metavar="PATH",
+                   help="map files or folders of them (*.txt, *.map); see docs/MAPS.md")
     p.add_argument("--runs", default=DEFAULTS["runs"], help="runs per method (default: 30)")
     p.add_argument("--episodes", default=DEFAULTS["episodes"],
                    help="episodes per run (default: 50)")
@@ -79,7 +88,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def build_config(args: argparse.Namespace) -> SweepConfig:
     """A validated `SweepConfig` from the parsed arguments (CliError on bad input)."""
     methods = validate.methods(args.method)
-    families = validate.families(args.families)
+    maps = validate.map_sources(args.maps) if getattr(args, "maps", None) else ()
+    given = args.families
+    families = (() if maps and given is None
+                else validate.families(DEFAULTS["families"] if given is None else given))
     priors = getattr(args, "priors", None)
     path = None if priors is None else validate.prior_dir(priors, methods=methods)
     agent_kwargs = ({} if path is None else
@@ -92,7 +104,8 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
                            args.max_primitives, "--max-primitives",
                            maximum=validate.MAX_PRIMITIVES, reason="one episode would run "
                            "for hours"),
-                       seed=validate.seed(args.seed), size=validate.map_size(args.size))
+                       seed=validate.seed(args.seed), size=validate.map_size(args.size),
+                       maps=maps)
 
 
 def executor_from(kind: str, ray_address: str | None, workers: int) -> Executor:
@@ -115,7 +128,10 @@ def _videos(args: argparse.Namespace, out: Path) -> SweepVideos | None:
 
 def default_out(config: SweepConfig) -> Path:
     """runs/<methods>_<families>_s<seed> (git-ignored), when --out is not given."""
-    fams = "-".join(config.families)
+    fams = "-".join([*config.families, *(m.name for m in config.maps)])
+    if len(fams) > 80:  # many maps: a shorter name, still unique to these worlds
+        digest = hashlib.sha256(fams.encode()).hexdigest()[:6]
+        fams = f"{len(config.families) + len(config.maps)}worlds-{digest}"
     return Path("runs") / f"{'-'.join(config.methods)}_{fams}_{config.backend}_s{config.seed}"
 
 

@@ -26,12 +26,11 @@ from tdrl_mj.envs.backends import BACKENDS
 from tdrl_mj.experiments.executor import EXECUTORS
 from tdrl_mj.experiments.tasks import Task, parse_families
 from tdrl_mj.world.features import FeatureLayout
-from tdrl_mj.world.layout import Layout, parse_layout
+from tdrl_mj.world.layout import LayoutError
+from tdrl_mj.world.mapfiles import MapFileError, MapSource, load_map, load_maps
 
 MAX_MAP_SIZE = 100
 """Largest map side: generation grows steeply (101 cells ~2 s, 201 cells ~70 s and GBs)."""
-MAX_MAP_BYTES = 1_000_000
-"""Largest map file read: a 100x100 map with its sections is a few tens of kilobytes."""
 MAX_RUNS = 10_000
 """Most runs or training tasks: every task is generated up front, so 10^9 would hang."""
 MAX_EPISODES = 100_000
@@ -195,31 +194,20 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0][:120] if text else "unreadable"
 
 
-def map_file(path: str) -> Layout:
-    """A map file, read as bytes and decoded as UTF-8 here: a directory, a binary or UTF-16
-    file is one line naming it, not a traceback from `open`."""
-    where = Path(path)
-    if where.is_dir():
-        raise CliError(f"{path} is a directory, not a map file (give a text map file)")
-    if where.exists() and not where.is_file():
-        raise CliError(f"{path} is not a regular file (a device or pipe); give a map file")
-    if where.is_file() and where.stat().st_size > MAX_MAP_BYTES:
-        raise CliError(f"{path} is {where.stat().st_size:,} bytes; a map file is at most "
-                       f"{MAX_MAP_BYTES:,} (maps are at most {MAX_MAP_SIZE} cells a side)")
-    try:
-        data = where.read_bytes()
-    except FileNotFoundError:
-        raise CliError(f"{path}: no such map file") from None
-    except OSError as exc:
-        raise CliError(f"{path}: cannot read the map file ({exc.strerror})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise CliError(f"{path}: not a UTF-8 text map (undecodable byte at offset {exc.start}"
-                       "); save it as plain UTF-8 text") from None
-    if "\x00" in text:
-        raise CliError(f"{path}: binary data (NUL bytes), not a text map file")
-    return parse_layout(text, source=str(path))
+def map_source(path: str) -> MapSource:
+    """One map file whose start and gold may be left to placement (`map check`, `video`)."""
+    with reported(MapFileError):
+        return load_map(path)
+
+
+def map_sources(paths: list[str]) -> tuple[MapSource, ...]:
+    """`--maps PATH [PATH ...]`: every map file (folders: their *.txt / *.map files) read
+    and checked now, so a bad one fails before any run, naming its file, line and column."""
+    with reported(MapFileError, LayoutError):
+        sources = load_maps(paths)
+    if len(sources) > MAX_RUNS:
+        raise CliError(f"--maps names {len(sources):,} maps; at most {MAX_RUNS:,}")
+    return sources
 
 
 def out_dir(path: str | Path, flag: str = "--out") -> Path:

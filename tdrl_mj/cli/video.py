@@ -3,6 +3,10 @@
     tdrl-mj video --method tdrl --task M9-s0001-T --out episode.mp4 \\
                   [--backend physics|grid] [--episodes-before N] [--camera top|robot] \\
                   [--preset fast|pretty] [--size 320x240] [--seconds-max S] [--codec auto]
+    tdrl-mj video --map my_map.txt [--task my_map-3fa9c1-s0002-N] ...
+
+With ``--map FILE`` the world is that map file (`world.mapfiles`); ``--task`` then names one
+of its tasks, as ``run --maps`` wrote them (default: its seed 0, not transposed).
 
 The agent learns for ``--episodes-before`` episodes without filming (on ``--train-backend``,
 by default the filmed backend: training on the exact grid and filming the physics is a quick
@@ -23,7 +27,8 @@ from types import FrameType
 from typing import Any
 
 from tdrl_mj.cli import validate
-from tdrl_mj.cli.errors import reported
+from tdrl_mj.cli.errors import CliError, reported
+from tdrl_mj.experiments.tasks import Task
 from tdrl_mj.experiments.video import record_task_video_result
 from tdrl_mj.render.gl import RenderError, loaded_backend
 from tdrl_mj.render.renderer import PRESETS
@@ -38,6 +43,7 @@ from tdrl_mj.render.video import (
 from tdrl_mj.world.generate import DEFAULT_SIZE
 
 DEFAULT_SECONDS_MAX = TRAINING_SECONDS_MAX
+DEFAULT_TASK = "M9-s0001-T"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -45,8 +51,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("video", help="train, then film one episode as an mp4",
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--method", default="tdrl", help="agent (default: tdrl)")
-    p.add_argument("--task", default="M9-s0001-T",
-                   help="task id FAMILY-sSEED-T|N, e.g. M9-s0001-T (default)")
+    p.add_argument("--task", default=None,
+                   help=f"task id FAMILY-sSEED-T|N, e.g. {DEFAULT_TASK} (default; with --map: "
+                        "the map's seed 0, N)")
+    p.add_argument("--map", "--maps", dest="map", default=None, metavar="FILE",
+                   help="film on this map file (*.txt/*.map, docs/MAPS.md)")
     p.add_argument("--out", default="episode.mp4", help="mp4 path (default: episode.mp4)")
     p.add_argument("--backend", default="physics", help="physics (default) | grid")
     p.add_argument("--train-backend", default=None,
@@ -81,6 +90,20 @@ def build_options(args: argparse.Namespace) -> VideoOptions:
                             codec=validate.choice(args.codec, "--codec", CODECS),
                             seconds_max=validate.seconds(args.seconds_max, "--seconds-max"),
                             overlays=not args.no_overlays, text=not args.no_text)
+
+
+def chosen_task(task_id: str | None, map_path: str | None) -> Task:
+    """`--task` alone (a family task), or `--map` with an optional `--task` of that map."""
+    if map_path is None:
+        return validate.task(DEFAULT_TASK if task_id is None else task_id)
+    source = validate.map_source(map_path)
+    if task_id is None:
+        return Task(source.name, 0, False, source)
+    parsed = validate.task(task_id)
+    if parsed.family != source.name:
+        raise CliError(f"--task {task_id} is not a task of --map {map_path} (its tasks are "
+                       f"{source.name}-sSEED-T|N, e.g. {source.name}-s0000-N)")
+    return Task(source.name, parsed.seed, parsed.transposed, source)
 
 
 def _agent_kwargs(method: str, priors: str | None) -> dict[str, Any]:
@@ -118,7 +141,7 @@ def terminated_as_interrupt() -> Iterator[None]:
 def video_command(args: argparse.Namespace) -> int:
     """Train, film and write the episode; print what was written."""
     options = build_options(args)
-    task = validate.task(args.task)
+    task = chosen_task(args.task, args.map)
     method = validate.method(args.method)
     backend = validate.backend(args.backend)
     train = (validate.backend(args.train_backend, "--train-backend") if args.train_backend

@@ -31,13 +31,20 @@ reset); after `reset`, the first four and ``sim_time``. The grid model has no cl
 ``reset(seed=..., options=...)`` options (at most one of layout/family; task on top; any
 other key raises ``ValueError``):
 
-- ``{"layout": Layout | "thesis_table1" | map text}``: use this map;
+- ``{"layout": Layout | "thesis_table1" | map file path | map text}``: use this map;
 - ``{"family": "M3"}``: a new map of that family, its seed drawn from the env's RNG;
 - ``{"task": {"start": (r, c), "gold": (r, c)}}`` or ``{"task": {"transposed": True}}``:
   another start/gold in the current map (for the physics: a state write, no recompile).
 
 Without options, every reset draws a *new map* of ``family`` (default `DEFAULT_FAMILY`, M1)
 from the env's RNG, unless the env was made with a fixed ``layout``.
+
+``layout=`` (at construction, so at ``gym.make``, and in the reset option) may be the path of
+a map file (``gym.make("tdrl_mj/ForagingGrid-v0", layout="my_map.txt")``, a `str` or a
+`pathlib.Path`): it is read and validated at once (a bad file raises a one-line
+`LayoutError`/`MapFileError` naming its line and column), its ``S`` and ``G`` kept, the ones
+it leaves out placed as ``tdrl-mj run --maps`` places task seed 0 (``docs/MAPS.md``). Its
+shape sets the spaces.
 
 Version history: v0 — first release.
 """
@@ -46,6 +53,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import os
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -57,9 +65,10 @@ from tdrl_mj.envs.reward import reward_terms
 from tdrl_mj.render.renderer import SceneRenderer
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, max_distance
-from tdrl_mj.world.generate import DEFAULT_SIZE, FAMILIES, generate, named_layout
+from tdrl_mj.world.generate import DEFAULT_SIZE, FAMILIES, NAMED_LAYOUTS, generate, named_layout
 from tdrl_mj.world.geometry import NUM_SCAN_RAYS
 from tdrl_mj.world.layout import Layout, parse_layout
+from tdrl_mj.world.mapfiles import load_map
 
 NUM_RAYS = NUM_SCAN_RAYS
 DEFAULT_FAMILY = "M1"
@@ -288,11 +297,24 @@ def _check_options(options: dict[str, Any] | None) -> dict[str, Any]:
     return options
 
 
-def _as_layout(value: Layout | str) -> Layout:
+def _as_layout(value: Layout | str | os.PathLike[str]) -> Layout:
+    """A `Layout`; a named layout; a map file's path (its missing start/gold placed as task
+    seed 0 of ``tdrl-mj run --maps`` places them); or map text (with a 'G')."""
     if isinstance(value, Layout):
         return value
+    if isinstance(value, os.PathLike):
+        return load_map(value).task(0)[0]
     if isinstance(value, str) and "\n" not in value:
-        return named_layout(value)
+        if value in NAMED_LAYOUTS:
+            return named_layout(value)
+        if not os.path.exists(value):
+            raise ValueError(f"layout {value!r} is neither a named layout "
+                             f"({', '.join(NAMED_LAYOUTS)}) nor an existing map file "
+                             "(give a path, a Layout or map text)")
+        return load_map(value).task(0)[0]
+    if not isinstance(value, str):
+        raise TypeError(f"layout must be a Layout, a map file path, a named layout or map "
+                        f"text, not {type(value).__name__}")
     return parse_layout(value)
 
 

@@ -6,7 +6,7 @@ top of it.
 Import the submodules directly (`tdrl_mj.experiments.runner`, `.sweep`, ...): this package
 imports nothing itself.
 
-    tasks         Task ids (M9-s0012-T), paired run slots, train/held-out families
+    tasks         Task ids (M9-s0012-T, mymap-3fa9c1-s0002-N), paired run slots, splits
     runner        start_run / AgentRun / run_episode / run_task → EpisodeRecord / RunRecord
     training      the priors learned from solved training tasks (flat Q(λ), then TDRL)
     metrics       first-episode ratio, near-optimal, IQM, stratified bootstrap, P(X < Y)

@@ -37,6 +37,7 @@ from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
 from tdrl_mj.experiments.tasks import RunSlot, make_tasks
 from tdrl_mj.world.generate import DEFAULT_SIZE
+from tdrl_mj.world.mapfiles import MapSource
 
 MANIFEST = "manifest.json"
 FORMAT_VERSION = 1
@@ -73,9 +74,12 @@ class SweepConfig:
     """Map side in cells, walls included."""
     agent_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per-method hyperparameter overrides (absent: the method's defaults)."""
+    maps: tuple[MapSource, ...] = ()
+    """User map files the runs are spread over after the families (name and text: an
+    edited file is another map, and the manifest refuses to resume with it)."""
 
     def slots(self) -> list[RunSlot]:
-        return make_tasks(self.families, self.runs, self.seed)
+        return make_tasks(self.families, self.runs, self.seed, maps=self.maps)
 
     def kwargs_for(self, method: str) -> dict[str, Any]:
         return dict(self.agent_kwargs.get(method, {}))
@@ -84,6 +88,7 @@ class SweepConfig:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["methods"], out["families"] = list(self.methods), list(self.families)
         out["agent_kwargs"] = {m: dict(k) for m, k in sorted(self.agent_kwargs.items())}
+        out["maps"] = [m.to_dict() for m in self.maps]
         return out
 
     @classmethod
@@ -92,6 +97,7 @@ class SweepConfig:
         kwargs = {k: v for k, v in data.items() if k in known}
         kwargs["methods"] = tuple(kwargs["methods"])
         kwargs["families"] = tuple(kwargs["families"])
+        kwargs["maps"] = tuple(MapSource.from_dict(m) for m in kwargs.get("maps", ()))
         return cls(**kwargs)
 
 

@@ -1,7 +1,12 @@
-"""Tasks (a map family or named map, a seed, transposed or not) and the paired run list.
+"""Tasks (a map family, a named map or a user's map file, a seed, transposed or not) and the
+paired run list.
 
 A `Task` is pure data with a stable id such as ``M9-s0012-T`` (family, map seed, T for
 transposed / N for not), so a results directory can be read without the code that wrote it.
+A task on a map file (`world.mapfiles.MapSource`) carries the file's text, and its id starts
+with the map's name, the file's stem and a hash of its content: ``corridors-3fa9c1-s0002-N``.
+Its seed places the start and gold the file leaves out; the record says how
+(``task["map"]["placement"]``, a step of `world.generate.RELAXATIONS` or ``file``).
 
 Pairing (thesis §4.11: "pair seeds across methods"): `make_tasks` returns one `RunSlot` per
 run index i; every method's run i uses the same task and the same agent seed, derived from
@@ -11,6 +16,7 @@ differences of luck in the map or in the random stream's origin.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -19,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from tdrl_mj.world import generate
-from tdrl_mj.world.generate import DEFAULT_SIZE, NAMED_LAYOUTS
+from tdrl_mj.world.generate import DEFAULT_SIZE, NAMED_LAYOUTS, Placement
 from tdrl_mj.world.layout import Layout
+from tdrl_mj.world.mapfiles import MapSource
 
 ALL_FAMILIES: tuple[str, ...] = tuple(generate.FAMILIES)
 """M1–M10, in order (the generator's families)."""
@@ -51,6 +58,13 @@ class Task:
     """Seed of the map generator (for a named map: of the start placement)."""
     transposed: bool = False
     """Start and gold swapped (thesis §4.3: half of the runs)."""
+    map: MapSource | None = None
+    """A user's map file (then `family` is its name); None for families and named maps."""
+
+    def __post_init__(self) -> None:
+        if self.map is not None and self.family != self.map.name:
+            raise ValueError(f"task family {self.family!r} is not its map's name "
+                             f"{self.map.name!r}")
 
     @property
     def id(self) -> str:
@@ -64,18 +78,33 @@ class Task:
         return cls(match["family"], int(match["seed"]), match["t"] == "T")
 
     def layout(self, *, size: int = DEFAULT_SIZE) -> Layout:
-        """The task's validated `Layout` (start and gold placed)."""
+        """The task's validated `Layout` (start and gold placed; a map file's own size
+        stands, `size` is for generated families)."""
+        if self.map is not None:
+            return self._map_task[0]
         if self.family in NAMED_LAYOUTS:
             return generate.named_layout(self.family, seed=self.seed,
                                          transposed=self.transposed)
         return generate.generate(self.family, self.seed, size=size, transposed=self.transposed)
 
+    @functools.cached_property
+    def _map_task(self) -> tuple[Layout, Placement]:
+        assert self.map is not None
+        return self.map.task(self.seed, transposed=self.transposed)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"family": self.family, "seed": self.seed, "transposed": self.transposed}
+        out: dict[str, Any] = {"family": self.family, "seed": self.seed,
+                               "transposed": self.transposed}
+        if self.map is not None:
+            layout, placement = self._map_task
+            out["map"] = {**self.map.to_dict(), "start": list(layout.start or ()),
+                          "gold": list(layout.gold), "placement": placement.rule}
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Task:
-        return cls(str(data["family"]), int(data["seed"]), bool(data["transposed"]))
+        source = MapSource.from_dict(data["map"]) if data.get("map") else None
+        return cls(str(data["family"]), int(data["seed"]), bool(data["transposed"]), source)
 
 
 @dataclass(frozen=True)
@@ -132,22 +161,29 @@ def agent_seed(base_seed: int, index: int) -> int:
     return int(state[0]) >> 11
 
 
-def make_tasks(families: Sequence[str] | str, runs: int, base_seed: int = 0) -> list[RunSlot]:
-    """`runs` paired run slots spread round-robin over `families`.
+def make_tasks(families: Sequence[str] | str, runs: int, base_seed: int = 0, *,
+               maps: Sequence[MapSource] = ()) -> list[RunSlot]:
+    """`runs` paired run slots spread round-robin over `families`, then `maps`.
 
-    Run i uses family ``families[i % F]`` and map seed ``base_seed * 10_000 + i`` (distinct
-    maps, readable ids); within each family the runs alternate between normal and transposed,
-    so half of every family's runs are transposed (one more normal run when its count is odd).
+    Run i uses world ``worlds[i % W]`` (the families, then the map files) and map seed
+    ``base_seed * 10_000 + i`` (distinct maps or placements, readable ids); within each world
+    the runs alternate between normal and transposed, so half of every world's runs are
+    transposed (one more normal run when its count is odd).
     """
-    fams = parse_families(families)
+    worlds: list[str | MapSource] = []
+    if families or not maps:
+        worlds.extend(parse_families(families))
+    worlds.extend(maps)
     if runs <= 0:
         raise ValueError(f"runs must be positive, got {runs}")
     if base_seed < 0:
         raise ValueError(f"seed must be non-negative, got {base_seed}")
     slots = []
     for i in range(runs):
-        family = fams[i % len(fams)]
-        transposed = (i // len(fams)) % 2 == 1
-        task = Task(family, base_seed * 10_000 + i, transposed)
+        world = worlds[i % len(worlds)]
+        transposed = (i // len(worlds)) % 2 == 1
+        seed = base_seed * 10_000 + i
+        task = (Task(world, seed, transposed) if isinstance(world, str)
+                else Task(world.name, seed, transposed, world))
         slots.append(RunSlot(i, task, agent_seed(base_seed, i)))
     return slots
