@@ -61,6 +61,8 @@ CASES: list[list[str]] = [
     ["map", "check", "empty.map"], ["map", "check", "nogold.map"],
     ["map", "check", "badchar.map"], ["map", "check", "afile/x.map"],
     ["map", "check", "/dev/zero"], ["map", "check", "huge.map"], ["map", "check", "fifo.map"],
+    ["map", "check", "unreach.map"], ["map", "check", "walled.map"],
+    ["map", "check", "onecell.map"],
     # --- run: counts and sizes
     *_bad([*RUN, "--out", "out"], "--runs", COUNTS),
     *_bad([*RUN, "--out", "out"], "--episodes", ["0", "x", "100001"]),
@@ -78,6 +80,11 @@ CASES: list[list[str]] = [
     [*RUN, "--out", "out", "--executor", "ray", "--ray-address", "not an address"],
     [*RUN, "--out", "out", "--executor", "ray", "--ray-address", "127.0.0.1:1"],
     [*RUN, "--out", "out", "--executor", "ray", "--ray-address", "host:99999"],
+    # --- run --maps: missing, empty or map-less folders, bad or task-less maps
+    *_bad([*RUN, "--out", "out"], "--maps",
+          ["missing_maps", "adir", "others", "mapdir_bad", "badchar.map", "unreach.map",
+           "walled.map", "onecell.map", "binary.map", "fifo.map", "empty.map", "latin1.map"]),
+    [*RUN[:3], *RUN[5:], "--out", "out", "--maps", "good.map", "missing.map"],
     # --- run: output paths (the default one included)
     _set(RUN, "--out", "afile"), _set(RUN, "--out", "afile/sub"),
     _set(RUN, "--out", "others"), [*RUN, "--families", "M9", "--runs", "0"],
@@ -104,6 +111,9 @@ CASES: list[list[str]] = [
     *_bad(VIDEO, "--priors", ["pr_trunc", "nopriors"]),
     _set(_set(VIDEO, "--method", "ql"), "--priors", str(SHIPPED)),
     _set(VIDEO, "--out", "adir"), _set(VIDEO, "--out", "afile/v.mp4"),
+    *_bad(VIDEO, "--map", ["missing.map", "adir", "badchar.map", "walled.map"]),
+    _set(_set(VIDEO, "--map", "good.map"), "--task", "M9-s0001-T"),
+    _set(_set(VIDEO, "--map", "good.map"), "--task", "good-000000-s0001-T"),
     # --- train-priors
     *_bad(TRAIN, "--tasks", ["0", "x", "1000000000", "10001"]),
     *_bad(TRAIN, "--seed", ["-1", "x"]), *_bad(TRAIN, "--variant", ["neither", ""]),
@@ -153,6 +163,13 @@ def _workspace(root: Path) -> None:
     os.mkfifo(root / "fifo.map")
     (root / "nogold.map").write_text("#####\n#  S#\n#####\n")
     (root / "badchar.map").write_text("#####\n#G?S#\n#####\n")
+    (root / "unreach.map").write_text("#####\n#G#S#\n#####\n")
+    (root / "walled.map").write_text("#####\n#G#.#\n#####\n")
+    (root / "onecell.map").write_text("#####\n#.#.#\n#####\n")
+    (root / "good.map").write_text("######\n#....#\n#....#\n######\n")
+    (root / "mapdir_bad").mkdir()
+    (root / "mapdir_bad" / "a.txt").write_text("######\n#....#\n######\n")
+    (root / "mapdir_bad" / "b.map").write_text("######\n#..G.#\n#...##\n")
     weights = (SHIPPED / "unsplit" / "weights.npz").read_bytes()
     _priors_copy(root, "pr_trunc").joinpath("weights.npz").write_bytes(weights[:100])
     _priors_copy(root, "pr_random").joinpath("weights.npz").write_bytes(os.urandom(600))
