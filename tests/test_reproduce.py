@@ -25,7 +25,16 @@ from tdrl_mj.experiments.repro_stats import (
     paired_ratio_ci,
     part_verdict,
 )
-from tdrl_mj.experiments.reproduce import SWEEP_METHODS, TABLE1_METHODS, compact_record
+from tdrl_mj.experiments.reproduce import (
+    GRID_SWEEP,
+    PHYSICS_METHODS,
+    PROFILES,
+    SWEEP_METHODS,
+    TABLE1_METHODS,
+    Settings,
+    compact_record,
+    sweeps_for,
+)
 
 
 def _args(out: Path, *extra: str) -> list[str]:
@@ -234,3 +243,25 @@ def test_report_has_the_mechanism_table(quick: Path) -> None:
     section = report.split("## Mechanisms")[1].split("\n## ")[0]
     row = next(ln for ln in section.splitlines() if ln.startswith(f"| {LABELS['tdrl']} | "))
     assert f"{100 * st.goal_share_later:.0f} %" in row
+
+
+def test_physics_runs_three_methods_and_every_method_on_the_grid(tmp_path: Path) -> None:
+    """The physics profile: Q(λ), TDRL and TDRL+ on MuJoCo in sweep/, all twelve methods on
+    the grid model in sweep_grid/ (same tasks, seeds, episodes and cap), where the claims
+    are judged; the grid profile has the one complete sweep."""
+    def settings(backend: str) -> Settings:
+        profile = PROFILES["full"]
+        return Settings(profile=profile, out=tmp_path, backend=backend, runs=30, episodes=40,
+                        workers=1, executor="local", ray_address=None, priors=None, seed=0,
+                        command="test")
+
+    physics = sweeps_for(settings("physics"), tmp_path)
+    assert physics.main.methods == PHYSICS_METHODS and physics.main.backend == "physics"
+    assert physics.grid is not None and physics.grid.methods == SWEEP_METHODS
+    assert physics.complete == (physics.grid, GRID_SWEEP) and physics.physics is physics.main
+    assert physics.grid.slots() == physics.main.slots()
+    assert (physics.grid.episodes, physics.grid.max_primitives, physics.grid.seed) == (
+        physics.main.episodes, physics.main.max_primitives, physics.main.seed)
+    grid = sweeps_for(settings("grid"), tmp_path)
+    assert grid.grid is None and grid.physics is None
+    assert grid.complete == (grid.main, "sweep") and grid.main.methods == SWEEP_METHODS

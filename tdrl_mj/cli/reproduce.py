@@ -17,7 +17,13 @@ from pathlib import Path
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
-from tdrl_mj.experiments.reproduce import DEFAULT_OUT, PROFILES, Settings, reproduce
+from tdrl_mj.experiments.reproduce import (
+    DEFAULT_OUT,
+    GRID_SWEEP,
+    PROFILES,
+    Settings,
+    reproduce,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -84,7 +90,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
 
 
 REPRODUCTION_ENTRIES = frozenset({"REPORT.md", "claims.json", "figures", "maps", "priors",
-                                  "sweep", "table1", "table2.md", "timing.json"})
+                                  "sweep", GRID_SWEEP, "table1", "table2.md", "timing.json"})
 """What `reproduce` writes at the top of --out: a folder holding only these (and hidden
 temporaries) is an earlier reproduction, which a rerun resumes and redraws."""
 

@@ -64,6 +64,12 @@ class Provenance:
     """Short sha256 of `requirements.lock`, the exact package versions (None: no lock)."""
     table1: dict[str, Any] = field(default_factory=dict)
     """The Table 1 world sweep's config."""
+    sweep_dir: str = "sweep"
+    """The directory of the sweep with every method (`sweep_manifest`'s)."""
+    physics_manifest: dict[str, Any] | None = None
+    """Under a physics invocation, the manifest of the physics sweep (in `sweep/`)."""
+    physics: dict[str, Any] = field(default_factory=dict)
+    """... and its config."""
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -95,8 +101,13 @@ def _bar(result: ClaimResult) -> str:
     return f" (our ≤ {result.spec.bar:g} bar: {'met' if result.bar_met else 'not met'})"
 
 
-def claims_section(analysis: Analysis) -> list[str]:
-    out = ["## Thesis claims (§4.3)", "",
+def claims_section(analysis: Analysis, p: Provenance | None = None) -> list[str]:
+    backend = (p.sweep_manifest.get("config", {}).get("backend") if p is not None else None)
+    where = ([f"Judged on `{p.sweep_dir}/`, every method on the **{backend}** backend"
+              + (" (the exact model the physics agrees with, cell for cell; the physics "
+                 "sweep of Q(λ), TDRL and TDRL+ follows in \"On the physics\")."
+                 if p.physics else ".")] if p is not None else [])
+    out = ["## Thesis claims (§4.3)", "", *where, "",
            "Each claim is judged for " + " and for ".join(FAMILY_TEXT.values()) + ", and "
            "under two scorings of a run: the **primitives it executed**, and **the thesis's "
            "score** (§4.3.1: \"The optimal path in the case of RL is the best executed path "
@@ -373,7 +384,8 @@ def provenance_section(p: Provenance, analysis: Analysis) -> list[str]:
             f"- profile: **{p.profile}**; git commit at report time: `{commit}`{dirty}; the "
             f"sweep directory was created at commit "
             f"`{p.sweep_manifest.get('git_commit') or 'unknown'}`.",
-            f"- sweep: {runs} run records — {cfg.get('runs')} runs per method of "
+            *physics_provenance(p),
+            f"- `{p.sweep_dir}/`: {runs} run records — {cfg.get('runs')} runs per method of "
             f"{', '.join(cfg.get('methods', []))} on {', '.join(cfg.get('families', []))} "
             f"(round-robin, half transposed), {cfg.get('episodes')} episodes each, backend "
             f"**{cfg.get('backend')}**, cap {cfg.get('max_primitives')} primitives per "
@@ -387,9 +399,20 @@ def provenance_section(p: Provenance, analysis: Analysis) -> list[str]:
             "", "</details>", "",
             "<details><summary>sweep, Table 1 world, priors and value-map settings "
             "(JSON)</summary>", "", "```json",
-            json.dumps({"sweep": cfg, "table1": p.table1, "priors": p.priors,
-                        "maps": p.maps_config}, indent=1, sort_keys=True), "```", "",
+            json.dumps({p.sweep_dir: cfg, "table1": p.table1, "priors": p.priors,
+                        "maps": p.maps_config, **({"sweep": p.physics} if p.physics else {})},
+                       indent=1, sort_keys=True), "```", "",
             "</details>"]
+
+
+def physics_provenance(p: Provenance) -> list[str]:
+    if not p.physics:
+        return []
+    cfg = p.physics
+    return [f"- `sweep/`: {cfg.get('runs')} runs per method of "
+            f"{', '.join(cfg.get('methods', []))} on {', '.join(cfg.get('families', []))}, "
+            f"backend **{cfg.get('backend')}** (MuJoCo), the same tasks, seeds, episodes and "
+            "cap as below; C1 and C2 are judged there too (section \"On the physics\")."]
 
 
 def agent_configs(analysis: Analysis) -> dict[str, Any]:
@@ -408,24 +431,45 @@ def agent_configs(analysis: Analysis) -> dict[str, Any]:
 def table1_section(table1: Analysis, cfg: Mapping[str, Any]) -> list[str]:
     if not table1.records:
         return []
-    out = [f"## The thesis's own world ({cfg.get('families', ['?'])[0]})", "",
-           f"{cfg.get('runs')} paired runs per method of {', '.join(cfg.get('methods', []))} "
-           f"on the Table 1 world (start placed by seed, half transposed), "
-           f"{cfg.get('episodes')} episodes each, backend **{cfg.get('backend')}** (the exact "
-           "grid model the physics agrees with). The claims that need only these methods:", "",
+    intro = (f"{cfg.get('runs')} paired runs per method of {', '.join(cfg.get('methods', []))} "
+             f"on the Table 1 world (start placed by seed, half transposed), "
+             f"{cfg.get('episodes')} episodes each, backend **{cfg.get('backend')}** (the exact "
+             "grid model the physics agrees with). The claims that need only these methods:")
+    return subset_section(f"## The thesis's own world ({cfg.get('families', ['?'])[0]})",
+                          intro, table1, "### Per method on the Table 1 world")
+
+
+def physics_section(physics: Analysis | None, cfg: Mapping[str, Any]) -> list[str]:
+    if physics is None or not physics.records:
+        return []
+    intro = (f"{cfg.get('runs')} paired runs per method of {', '.join(cfg.get('methods', []))} "
+             f"on {', '.join(cfg.get('families', []))} in MuJoCo (backend "
+             f"**{cfg.get('backend')}**): the same tasks and agent seeds as the grid sweep "
+             "above, the primitives run by the physics and the subgoals sensed by its "
+             "raycasts from the base's actual pose (so TDRL's features, and its runs, differ "
+             "from the grid's in detail). The claims that need only these methods:")
+    return subset_section("## On the physics (MuJoCo)", intro, physics,
+                          "### Per method on the physics")
+
+
+def subset_section(title: str, intro: str, analysis: Analysis, method_title: str
+                   ) -> list[str]:
+    """C1 and C2 (the claims that need only Q(λ), TDRL and TDRL+) of a smaller sweep."""
+    out = [title, "", intro, "",
            "| claim | " + " | ".join(f"{f} · {sc}" for f in METHOD_FAMILIES
                                     for sc in SCORINGS) + " |",
            "|---|" + "---|" * (len(METHOD_FAMILIES) * len(SCORINGS))]
     for k, spec in enumerate(CLAIMS[:2]):
         cells = [CLAIM_MARK[r.verdict] + _bar(r)
-                 for r in (table1.claims[f, sc][k] for f in METHOD_FAMILIES for sc in SCORINGS)]
+                 for r in (analysis.claims[f, sc][k] for f in METHOD_FAMILIES
+                           for sc in SCORINGS)]
         out.append(f"| {spec.id} | {' | '.join(cells)} |")
     out += ["", COMPARISON_HEAD]
-    for (_, _), results in table1.claims.items():
+    for (_, _), results in analysis.claims.items():
         for result in results[:2]:
             for comp, verdict in zip(result.parts, result.part_verdicts, strict=True):
                 out.append(comparison_row(result.spec.id, comp, verdict))
-    return [*out, "", *method_section(table1, "### Per method on the Table 1 world")]
+    return [*out, "", *method_section(analysis, method_title)]
 
 
 def timing_section(p: Provenance, analysis: Analysis, map_seconds: float) -> list[str]:
@@ -460,16 +504,19 @@ def figures_section(runs_text: str, analysis: Analysis) -> list[str]:
 
 def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analysis,
                  table2: tuple[int, int], map_runs: Mapping[str, int],
-                 map_seconds: float) -> Path:
+                 map_seconds: float, physics: Analysis | None = None) -> Path:
     same, total = table2
     runs = "; ".join(f"{LABELS[m]} {s.runs} runs" for m, s in analysis.stats.items())
     maps = ", ".join(f"{LABELS[m]} {n}" for m, n in map_runs.items())
     lines = ["# Reproduction of the thesis's experiments (§4.2–4.3)", "",
-             "Generated by `tdrl-mj reproduce` from the run records in `sweep/` and `maps/`; "
+             "Generated by `tdrl-mj reproduce` from the run records in `sweep/`"
+             + (f", `{p.sweep_dir}/`" if p.sweep_dir != "sweep" else "")
+             + ", `table1/` and `maps/`; "
              "every number is computed by `tdrl_mj/experiments/repro_stats.py` from those "
              "records. Re-running the command below regenerates this file.", "",
              *provenance_section(p, analysis), "", *timing_section(p, analysis, map_seconds),
-             "", *claims_section(analysis), "", *method_section(analysis), "",
+             "", *claims_section(analysis, p), "", *method_section(analysis), "",
+             *physics_section(physics, p.physics), "",
              *departures_section(analysis), "", *table1_section(table1, p.table1), "",
              *supporting_section(analysis), "", *failures_section(analysis), "",
              *mechanisms_section(analysis), "",

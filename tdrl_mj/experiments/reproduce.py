@@ -5,15 +5,19 @@ whose options `tdrl_mj.cli.reproduce` turns into `Settings`).
     tdrl-mj reproduce --backend grid        # the same on the exact grid model
     tdrl-mj reproduce --quick --out /tmp/r  # grid, 2 runs, 6 episodes, tiny priors (< 60 s)
 
-Five steps, each timed and printed:
+Five steps (six on the physics), each timed and printed:
 
 a. **priors** — `train_priors` on the training families M1–M8 (seeded, small), both corner
    variants, into ``<out>/priors`` (skipped when that directory holds priors of the same
    training spec; refused when it holds others), or ``--priors DIR`` to reuse a set;
-b. **sweep** — `SWEEP_METHODS`: `ql`, the thesis's `tdrl` and its three ablations,
-   `tdrl_plus` and its versions of them, and `tdrl_plus` less each departure; 30 paired
-   runs each on the held-out families M9, M10 (half transposed) through `run_sweep` into
-   ``<out>/sweep`` (resumable, any executor);
+b. **sweep** — 30 paired runs each on the held-out families M9, M10 (half transposed)
+   through `run_sweep` into ``<out>/sweep`` (resumable, any executor): on the grid every
+   method of `SWEEP_METHODS` (`ql`, the thesis's `tdrl` and its three ablations,
+   `tdrl_plus` and its versions of them, `tdrl_plus` less each departure); on the physics
+   `PHYSICS_METHODS` (`ql`, `tdrl`, `tdrl_plus`), for C1 and C2 in MuJoCo;
+b′. **sweep_grid** (physics only) — every method of `SWEEP_METHODS` on the exact grid
+   model, same tasks and seeds, into ``<out>/sweep_grid``: C1–C6, the departures and the
+   curves are judged there;
 c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own Table 1 world
    (half transposed, the grid model) into ``<out>/table1``;
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
@@ -29,13 +33,12 @@ on M9/M10 (30 paired grid runs, E = 50), so E must reach ~37 for the baseline's 
 claim to be measurable; E = 40 does (28 of 30 ql runs get there) and costs 20 % less than
 50. The cap: no `ql` first episode measured exceeded 4,540 primitives (39 runs; thesis
 Fig. 16: up to ~160 × an optimum of ~25), so 6,000 cuts no real first episode. It matters
-where a method gets stuck: every capped episode costs the full cap (in the committed physics
-reproduction: 4 capped episodes of `tdrl` in 3 runs, 12 of Δ in 9, 1 of `tdrl_plus`;
-REPORT.md). Wall time of every invocation is in ``<out>/timing.json``: for the committed
-``results/`` (12 methods) the full physics profile took 1,323 s on 2 workers (the sweep
-1,228 s, with the compiled fast path of `tdrl_mj.sim.native`, on a machine about half as
-fast per primitive as the one the 5-method sweep once took ~3 min on); the grid profile a
-few minutes.
+where a method gets stuck: every capped episode costs the full cap (REPORT.md counts them
+per method).
+
+Wall time of every invocation is in ``<out>/timing.json`` and in REPORT.md. All twelve
+methods on the physics took 1,323 s on 2 workers (the sweep alone 1,228 s, 2026-12-17), over
+twice the 10-minute budget; hence steps b and b′.
 """
 
 from __future__ import annotations
@@ -75,6 +78,13 @@ DEFAULT_OUT = "results"
 SWEEP_METHODS: tuple[str, ...] = (*METHODS, *(plus_ablation(d) for d in DEPARTURES))
 """Step b's methods: the thesis's five, `tdrl_plus` and its versions of the ablations, and
 `tdrl_plus` less each departure (what each departure buys)."""
+PHYSICS_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
+"""With ``--backend physics``, the methods step b runs on MuJoCo: flat Q(λ), the thesis's TDRL
+and TDRL+ (C1 and C2 on the physics); every method of `SWEEP_METHODS` then also runs on
+the exact grid model (step b′, `GRID_SWEEP`), where C1–C6 are judged. Twelve methods on the
+physics took 1,228 s of the 10-minute budget alone."""
+GRID_SWEEP = "sweep_grid"
+"""Step b′'s directory (physics profile only; with ``--backend grid`` step b is that sweep)."""
 TABLE1_LAYOUT = "thesis_table1"
 TABLE1_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
 """Step c's methods on the thesis's own world (C1 and C2 there, for both families)."""
@@ -234,12 +244,40 @@ def portable_path(path: Path) -> str:
         return str(resolved)
 
 
-def sweep_config(settings: Settings, priors_dir: Path) -> SweepConfig:
-    """The sweep of step b: `SWEEP_METHODS` on the held-out families."""
-    return SweepConfig(methods=SWEEP_METHODS, families=HELD_OUT_FAMILIES, runs=settings.runs,
-                       episodes=settings.episodes, backend=settings.backend,
+def sweep_config(settings: Settings, priors_dir: Path, *, backend: str | None = None
+                 ) -> SweepConfig:
+    """Step b (`backend` None: the invocation's) or b′ ('grid' under a physics invocation)
+    on the held-out families: `SWEEP_METHODS`, or `PHYSICS_METHODS` on the physics."""
+    backend = settings.backend if backend is None else backend
+    methods = PHYSICS_METHODS if backend == "physics" else SWEEP_METHODS
+    return SweepConfig(methods=methods, families=HELD_OUT_FAMILIES, runs=settings.runs,
+                       episodes=settings.episodes, backend=backend,
                        max_primitives=settings.profile.max_primitives, seed=settings.seed,
-                       agent_kwargs=_priors_kwargs(SWEEP_METHODS, priors_dir))
+                       agent_kwargs=_priors_kwargs(methods, priors_dir))
+
+
+@dataclass(frozen=True)
+class Sweeps:
+    """Step b's sweep, and under a physics invocation step b′'s grid sweep beside it."""
+
+    main: SweepConfig
+    grid: SweepConfig | None = None
+
+    @property
+    def complete(self) -> tuple[SweepConfig, str]:
+        """The sweep holding every method of `SWEEP_METHODS` and its directory name: where
+        C1–C6, the departures and the curves are computed."""
+        return (self.grid, GRID_SWEEP) if self.grid is not None else (self.main, "sweep")
+
+    @property
+    def physics(self) -> SweepConfig | None:
+        return self.main if self.main.backend == "physics" else None
+
+
+def sweeps_for(settings: Settings, priors_dir: Path) -> Sweeps:
+    main = sweep_config(settings, priors_dir)
+    grid = sweep_config(settings, priors_dir, backend="grid") if main.backend != "grid" else None
+    return Sweeps(main, grid)
 
 
 def table1_config(settings: Settings, priors_dir: Path) -> SweepConfig:
@@ -312,11 +350,12 @@ def load_records(settings: Settings, config: SweepConfig, name: str = "sweep"
             for m in config.methods}
 
 
-def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]]) -> None:
+def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]],
+                  backend: str) -> None:
     """Figs. 14–18 from the sweep's records."""
     n = {len(v) for v in records.values()}
     runs_text = f"{n.pop() if len(n) == 1 else sorted(n)} runs per method"
-    footer = (f"{settings.command}  ·  {runs_text}, {settings.backend}, "
+    footer = (f"{settings.command}  ·  {runs_text}, {backend}, "
               f"E = {settings.episodes}, M9/M10")
     repro_figures.curve_figures(settings.out / "figures", records, footer)
 
@@ -345,39 +384,50 @@ def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, An
     return table2, recs
 
 
-def provenance(settings: Settings, config: SweepConfig, priors: PriorsInfo,
+def provenance(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
                map_config: dict[str, Any], steps: Steps) -> Provenance:
     """What REPORT.md says about how it was made (timings are filled in last)."""
+    config, name = sweeps.complete
+    physics = sweeps.physics
     return Provenance(
         command=settings.command, profile=settings.profile.name, git_commit=git_commit(),
         git_dirty=git_dirty(),
-        sweep_manifest=SweepStore(settings.out / "sweep", config).manifest(),
+        sweep_manifest=SweepStore(settings.out / name, config).manifest(), sweep_dir=name,
+        physics_manifest=(None if physics is None else
+                          SweepStore(settings.out / "sweep", physics).manifest()),
         priors={"dir": portable_path(priors.dir), "status": priors.status, "spec": priors.spec},
         maps_config=map_config, timings={}, step_notes=steps.notes, lock=lock_hash(),
         episodes_note=("E and the cap are chosen and measured in "
                        "tdrl_mj/experiments/reproduce.py (module docstring)."))
 
 
-def write_outputs(settings: Settings, config: SweepConfig, table1: SweepConfig,
+def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                   priors: PriorsInfo, map_config: dict[str, Any], steps: Steps) -> str:
     """Step e: figures, table2.md, claims.json and REPORT.md from the records on disk;
     returns the step's one-line summary."""
     began = time.perf_counter()
     (settings.out / "figures").mkdir(parents=True, exist_ok=True)
-    records = load_records(settings, config)
+    config, name = sweeps.complete
+    records = load_records(settings, config, name)
     analysis = analyse(records, seed=settings.seed, departures=tuple(DEPARTURES))
     table1_analysis = analyse(load_records(settings, table1, "table1"), seed=settings.seed)
-    curve_outputs(settings, records)
+    physics = (None if sweeps.physics is None else
+               analyse(load_records(settings, sweeps.physics), seed=settings.seed))
+    curve_outputs(settings, records, config.backend)
     table2, map_recs = map_outputs(settings, priors, map_config)
-    atomic_write_json(settings.out / "claims.json",
-                      {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)})
-    prov = provenance(settings, config, priors, map_config, steps)
+    claims = {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)}
+    if physics is not None:
+        claims["physics"] = claims_json(physics)
+    atomic_write_json(settings.out / "claims.json", claims)
+    prov = provenance(settings, sweeps, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
                     "total so far": steps.elapsed()}
     prov.history = timing_history(settings.out)
     prov.table1 = table1.to_dict()
+    if sweeps.physics is not None:
+        prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
-                 table2=table2,
+                 physics=physics, table2=table2,
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
@@ -404,22 +454,31 @@ def reproduce(settings: Settings) -> ReproResult:
     Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
-    steps = Steps(5)
+    steps = Steps(5 if settings.backend == "grid" else 6)
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)
         note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
-    config = sweep_config(settings, priors.dir)
+    sweeps = sweeps_for(settings, priors.dir)
     table1 = table1_config(settings, priors.dir)
     map_config = maps_config(settings, priors.dir)
-    check_tasks(config)
-    check_tasks(table1)
+    for config in (sweeps.main, sweeps.grid, table1):
+        if config is not None:
+            check_tasks(config)
     executor = make_executor(settings.executor, workers=settings.workers,
                              address=settings.ray_address)
     try:
         with steps.step("sweep") as note:
-            done, kept = run_reproduction_sweep(settings, config, executor)
-            note["text"] = f"{done} runs done now, {kept} kept from before"
+            done, kept = run_reproduction_sweep(settings, sweeps.main, executor)
+            note["text"] = (f"{done} runs done now, {kept} kept from before "
+                            f"({', '.join(sweeps.main.methods)} on the {sweeps.main.backend})")
+        if sweeps.grid is not None:
+            with steps.step(GRID_SWEEP) as note:
+                gdone, gkept = run_reproduction_sweep(settings, sweeps.grid, executor,
+                                                      GRID_SWEEP)
+                note["text"] = (f"{gdone} runs of all {len(sweeps.grid.methods)} methods on "
+                                f"the grid done now, {gkept} kept from before")
+                done, kept = done + gdone, kept + gkept
         with steps.step("table1") as note:
             tdone, tkept = run_reproduction_sweep(settings, table1, executor, "table1")
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
@@ -430,7 +489,7 @@ def reproduce(settings: Settings) -> ReproResult:
     finally:
         executor.close()
     with steps.step("outputs") as note:
-        note["text"] = write_outputs(settings, config, table1, priors, map_config, steps)
+        note["text"] = write_outputs(settings, sweeps, table1, priors, map_config, steps)
     total = steps.elapsed()
     entry = {"command": settings.command, "seconds": steps.seconds, "total": total,
              "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
