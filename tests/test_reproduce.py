@@ -14,6 +14,7 @@ from scipy import stats
 
 from tdrl_mj.cli import main
 from tdrl_mj.experiments.repro_figures import FIGURES
+from tdrl_mj.experiments.repro_sizes import cap_for
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
     Comparison,
@@ -265,3 +266,22 @@ def test_physics_runs_three_methods_and_every_method_on_the_grid(tmp_path: Path)
     grid = sweeps_for(settings("grid"), tmp_path)
     assert grid.grid is None and grid.physics is None
     assert grid.complete == (grid.main, "sweep") and grid.main.methods == SWEEP_METHODS
+
+
+def test_size_sweep_rows_are_in_the_report_and_claims(quick: Path) -> None:
+    """The size sweep's table comes from its records: every side of the profile, TDRL and
+    TDRL+ against Q(λ), and the ratio equals IQM ÷ IQM of the stored first episodes."""
+    claims = json.loads((quick / "claims.json").read_text())
+    rows = claims["sizes"]
+    assert {(r["size"], r["method"]) for r in rows} == {
+        (s, m) for s in (17, 21) for m in ("tdrl", "tdrl_plus")}
+    report = (quick / "REPORT.md").read_text()
+    assert "## Transfer to bigger worlds" in report
+    for row in rows:
+        recs = _records(quick, f"sizes/grid-{row['size']}")
+        first = {m: np.array([r["episodes"][0]["primitives"] / r["optimal"] for r in recs[m]])
+                 for m in ("ql", row["method"])}
+        assert all(len(r["episodes"]) == 1 for rs in recs.values() for r in rs)
+        assert row["ratio"]["point"] == pytest.approx(
+            stats.trim_mean(first[row["method"]], 0.25) / stats.trim_mean(first["ql"], 0.25))
+    assert cap_for(17) == 6_000 and cap_for(34) == 24_000

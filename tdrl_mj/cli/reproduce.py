@@ -90,7 +90,8 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
 
 
 REPRODUCTION_ENTRIES = frozenset({"REPORT.md", "claims.json", "figures", "maps", "priors",
-                                  "sweep", GRID_SWEEP, "table1", "table2.md", "timing.json"})
+                                  "sweep", GRID_SWEEP, "sizes", "table1", "table2.md",
+                                  "timing.json"})
 """What `reproduce` writes at the top of --out: a folder holding only these (and hidden
 temporaries) is an earlier reproduction, which a rerun resumes and redraws."""
 

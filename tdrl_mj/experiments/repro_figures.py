@@ -56,6 +56,8 @@ FIGURES: dict[str, str] = {
     "fig22_QG_grab_adv.png": "Fig. 22: Q_G(grab) − max of the other primitives (learned)",
     "fig23_prior_Q_grab_adv.png": "Fig. 23: prior Q⁻_G(grab) − max of the other primitives",
     "fig24_prior_Ha_grab_adv.png": "Fig. 24: prior H⁻_a(grab) − max of the other primitives",
+    "fig_size_transfer.png": "Transfer to bigger worlds (not in the thesis): first-episode "
+                             "ratio to Q(λ) at sides 17, 25, 33 with priors from 17 × 17",
 }
 
 

@@ -5,7 +5,7 @@ whose options `tdrl_mj.cli.reproduce` turns into `Settings`).
     tdrl-mj reproduce --backend grid        # the same on the exact grid model
     tdrl-mj reproduce --quick --out /tmp/r  # grid, 2 runs, 6 episodes, tiny priors (< 60 s)
 
-Five steps (six on the physics), each timed and printed:
+Six steps (seven on the physics), each timed and printed:
 
 a. **priors** — `train_priors` on the training families M1–M8 (seeded, small), both corner
    variants, into ``<out>/priors`` (skipped when that directory holds priors of the same
@@ -20,6 +20,10 @@ b′. **sweep_grid** (physics only) — every method of `SWEEP_METHODS` on the e
    curves are judged there;
 c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own Table 1 world
    (half transposed, the grid model) into ``<out>/table1``;
+c′. **sizes** — the size sweep (`repro_sizes`): `ql`, `tdrl`, `tdrl_plus` on M9/M10 generated
+   at sides 17, 25 and 33 with the 17 × 17 priors, first episodes only, 30 paired runs on
+   the grid, into ``<out>/sizes/<backend>-<side>`` (`Profile.size_physics_runs` adds a
+   physics set, off by default: see its cost there);
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
 e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
@@ -57,7 +61,7 @@ from tqdm import tqdm
 from tdrl_mj.agents.tdrl import plus_ablation
 from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
 from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
-from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
+from tdrl_mj.experiments import repro_figures, repro_maps, repro_report, repro_sizes
 from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.repro_report import Provenance, claims_json, write_report
 from tdrl_mj.experiments.repro_stats import METHODS, analyse
@@ -110,14 +114,23 @@ class Profile:
     map_runs: int
     prior_tasks: int
     table1_runs: int
+    size_runs: int = 0
+    """Paired runs per side of the size sweep on the grid (`repro_sizes`)."""
+    size_physics_runs: int = 0
+    """... and on the physics (physics invocations only). 0 in both profiles: 4 paired runs
+    of the three methods at side 33 alone cost 473 s of compute on 2026-12-17 (Q(λ)'s first
+    episodes there reach 21,632 primitives, TDRL's hit the 22,612 cap in 2 of 4)."""
+    sizes: tuple[int, ...] = repro_sizes.SIZES
+    """The sides of the size sweep."""
     train: dict[str, Any] = field(default_factory=dict)
     """`TrainConfig` overrides."""
 
 
 PROFILES = {
-    "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, {"achievability_tasks": 8}),
-    "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2,
-                     {"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
+    "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, size_runs=30,
+                    train={"achievability_tasks": 8}),
+    "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2, size_runs=2, sizes=(17, 21),
+                     train={"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
                       "achievability_tasks": 2, "achievability_episodes": 1,
                       "achievability_max_primitives": 2_000}),
 }
@@ -323,6 +336,28 @@ def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Ex
     return result.completed, result.skipped
 
 
+# --------------------------------------------------------------------------- c′. sizes
+def size_configs(settings: Settings, priors_dir: Path) -> dict[tuple[int, str], SweepConfig]:
+    """The size sweep (`repro_sizes`): every side on the grid, and on the physics a smaller
+    paired set when the invocation runs the physics."""
+    kwargs = _priors_kwargs(repro_sizes.SIZE_METHODS, priors_dir)
+    runs = {"grid": settings.profile.size_runs}
+    if settings.backend == "physics":
+        runs["physics"] = settings.profile.size_physics_runs
+    return {(size, backend): repro_sizes.size_config(size, backend, n, settings.seed, kwargs)
+            for backend, n in runs.items() if n > 0 for size in settings.profile.sizes}
+
+
+def run_sizes(settings: Settings, configs: dict[tuple[int, str], SweepConfig],
+              executor: Executor) -> tuple[int, int]:
+    done = kept = 0
+    for (size, backend), config in configs.items():
+        d, k = run_reproduction_sweep(settings, config, executor,
+                                      repro_sizes.size_dir(size, backend))
+        done, kept = done + d, kept + k
+    return done, kept
+
+
 # --------------------------------------------------------------------------- c. maps
 def maps_config(settings: Settings, priors_dir: Path) -> dict[str, Any]:
     """The value-map experiment of step c (its store's manifest config)."""
@@ -418,6 +453,13 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     claims = {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)}
     if physics is not None:
         claims["physics"] = claims_json(physics)
+    sizes = repro_sizes.size_rows(
+        {key: load_records(settings, config, repro_sizes.size_dir(*key))
+         for key, config in size_configs(settings, priors.dir).items()}, seed=settings.seed)
+    repro_sizes.size_figure(sizes, settings.out / "figures" / repro_sizes.FIGURE,
+                            f"{settings.command}  ·  priors from 17 × 17 worlds, "
+                            "first episodes on held-out M9/M10")
+    claims["sizes"] = repro_sizes.size_json(sizes)
     atomic_write_json(settings.out / "claims.json", claims)
     prov = provenance(settings, sweeps, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
@@ -427,7 +469,7 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     if sweeps.physics is not None:
         prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
-                 physics=physics, table2=table2,
+                 physics=physics, sizes=repro_sizes.size_section(sizes), table2=table2,
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
@@ -454,15 +496,16 @@ def reproduce(settings: Settings) -> ReproResult:
     Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
-    steps = Steps(5 if settings.backend == "grid" else 6)
+    steps = Steps(6 if settings.backend == "grid" else 7)
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)
         note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
     sweeps = sweeps_for(settings, priors.dir)
     table1 = table1_config(settings, priors.dir)
+    sizes = size_configs(settings, priors.dir)
     map_config = maps_config(settings, priors.dir)
-    for config in (sweeps.main, sweeps.grid, table1):
+    for config in (sweeps.main, sweeps.grid, table1, *sizes.values()):
         if config is not None:
             check_tasks(config)
     executor = make_executor(settings.executor, workers=settings.workers,
@@ -483,6 +526,11 @@ def reproduce(settings: Settings) -> ReproResult:
             tdone, tkept = run_reproduction_sweep(settings, table1, executor, "table1")
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
                             "before")
+        with steps.step("sizes") as note:
+            sdone, skept = run_sizes(settings, sizes, executor)
+            note["text"] = (f"{sdone} first-episode runs at sides "
+                            f"{', '.join(map(str, settings.profile.sizes))} done now, {skept} "
+                            "kept from before")
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"

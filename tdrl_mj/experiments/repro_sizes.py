@@ -1,0 +1,157 @@
+"""The size sweep of the reproduction: do priors learned on 17 × 17 worlds carry over to
+bigger ones?
+
+The thesis's point is transfer — utilities learned in earlier worlds choose good subgoals
+in a new one. Its experiments use one world size; here the held-out families M9/M10 are
+generated at `SIZES` (17, 25, 33 cells a side, walls included) and flat Q(λ), the thesis's
+TDRL and TDRL+ run on them with the priors trained on 17 × 17 worlds only. The measure is
+the first episode (primitives to the first success ÷ Q(λ)'s, IQM with a stratified-
+bootstrap interval): the transfer the priors give before the new world has taught anything,
+and the score the targets name. So each run is one episode (`EPISODES`), which keeps the
+whole sweep to a few minutes; the first episode of a run does not depend on how many follow.
+
+The cap grows with the area (`cap_for`), so that no first episode of Q(λ) is cut: 6,000 at
+17 (the main sweep's, above every first episode measured there), × (size / 17)² beyond.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # before pyplot: no display, same pixels everywhere
+
+import matplotlib.pyplot as plt
+
+from tdrl_mj.experiments.metrics import Interval
+from tdrl_mj.experiments.repro_stats import LABELS, compare, score_run
+from tdrl_mj.experiments.store import SweepConfig
+from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES
+from tdrl_mj.world.generate import DEFAULT_SIZE
+
+SIZES: tuple[int, ...] = (17, 25, 33)
+"""Map sides (cells, walls included); the priors are trained at `DEFAULT_SIZE` = 17."""
+SIZE_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
+EPISODES = 1
+"""Runs are first episodes only (module doc)."""
+BASE_CAP = 6_000
+FIGURE = "fig_size_transfer.png"
+
+
+def cap_for(size: int) -> int:
+    """The primitive cap of a first episode at `size`: `BASE_CAP` scaled by the area."""
+    return round(BASE_CAP * (size / DEFAULT_SIZE) ** 2)
+
+
+def size_config(size: int, backend: str, runs: int, seed: int,
+                agent_kwargs: Mapping[str, dict[str, Any]]) -> SweepConfig:
+    """One size's paired sweep (its store directory: `size_dir`)."""
+    return SweepConfig(methods=SIZE_METHODS, families=HELD_OUT_FAMILIES, runs=runs,
+                       episodes=EPISODES, backend=backend, max_primitives=cap_for(size),
+                       seed=seed, size=size,
+                       agent_kwargs={m: dict(k) for m, k in agent_kwargs.items()
+                                     if m in SIZE_METHODS})
+
+
+def size_dir(size: int, backend: str) -> str:
+    """``sizes/<backend>-<size>``, relative to the reproduction's directory."""
+    return f"sizes/{backend}-{size}"
+
+
+@dataclass(frozen=True)
+class SizeRow:
+    """One method at one size and backend: its first-episode ratio to Q(λ)."""
+
+    size: int
+    backend: str
+    method: str
+    runs: int
+    ratio: Interval
+    """IQM(first ÷ optimal of the method) ÷ IQM(the same of Q(λ)), paired by run."""
+    first_iqm: float
+    """IQM of the method's first episode ÷ optimal."""
+    ql_first_iqm: float
+    capped: int
+    """Runs whose first episode hit the cap (its cost is then a lower bound)."""
+
+
+def size_rows(records: Mapping[tuple[int, str], Mapping[str, Sequence[Mapping[str, Any]]]], *,
+              seed: int = 0) -> list[SizeRow]:
+    """Every (size, backend) with records: TDRL and TDRL+ against Q(λ) on the first episode."""
+    rows = []
+    for (size, backend), by_method in sorted(records.items()):
+        scores = {m: [score_run(r) for r in sorted(rs, key=lambda r: r["run_index"])]
+                  for m, rs in by_method.items() if rs}
+        for method in SIZE_METHODS[1:]:
+            comp = compare(scores, method, "ql", "first", seed=seed)
+            if comp is None:
+                continue
+            capped = sum(s.capped_episodes > 0 for s in scores[method])
+            rows.append(SizeRow(size, backend, method, comp.runs, comp.ratio, comp.iqm_a,
+                                comp.iqm_b, capped))
+    return rows
+
+
+def size_figure(rows: Sequence[SizeRow], path: Path, footer: str) -> Path | None:
+    """First-episode ratio ÷ Q(λ) against the world's size, with 95 % intervals."""
+    if not rows:
+        return None
+    fig, ax = plt.subplots(figsize=(6.2, 4.0))
+    for (method, backend), style in {("tdrl", "grid"): ("C0", "o-"),
+                                     ("tdrl_plus", "grid"): ("C3", "s-"),
+                                     ("tdrl", "physics"): ("C0", "o--"),
+                                     ("tdrl_plus", "physics"): ("C3", "s--")}.items():
+        mine = [r for r in rows if r.method == method and r.backend == backend]
+        if not mine:
+            continue
+        x = [r.size + (0.4 if backend == "physics" else 0.0) for r in mine]
+        y = [r.ratio.point for r in mine]
+        err = [[r.ratio.point - r.ratio.low for r in mine],
+               [r.ratio.high - r.ratio.point for r in mine]]
+        ax.errorbar(x, y, yerr=err, fmt=style[1], color=style[0], capsize=3,
+                    label=f"{LABELS[method]} ({backend}, {mine[0].runs} runs)")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.axvline(DEFAULT_SIZE, color="0.8", lw=0.8, ls=":")
+    ax.set_xticks(sorted({r.size for r in rows}))
+    ax.set_xlabel("map side (cells); priors trained at 17")
+    ax.set_ylabel("first episode: IQM ratio to Q(λ)")
+    ax.set_ylim(bottom=0.0)
+    ax.legend(fontsize=7)
+    ax.set_title("Transfer to bigger worlds (held-out M9/M10)", fontsize=9)
+    fig.text(0.5, 0.005, footer, ha="center", va="bottom", fontsize=6.5, color="0.3",
+             wrap=True)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def size_section(rows: Sequence[SizeRow]) -> list[str]:
+    """REPORT.md's table of the size sweep."""
+    if not rows:
+        return []
+    sides = sorted({r.size for r in rows})
+    out = ["## Transfer to bigger worlds", "",
+           f"Held-out M9/M10 generated at {', '.join(map(str, sides))} cells a side, the "
+           "priors trained on "
+           "17 × 17 worlds only; one episode per run (the first, where the priors alone act), "
+           "cap 6,000 × (side ÷ 17)² primitives. Ratio = IQM(first ÷ optimal) of the method "
+           "÷ that of Q(λ), paired by run, 95 % stratified-bootstrap interval "
+           f"([{FIGURE}](figures/{FIGURE})).", "",
+           "| side | backend | method | paired runs | IQM first ÷ optimal | Q(λ)'s | ratio to "
+           "Q(λ) [95 % CI] | capped first episodes |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r.size} | {r.backend} | {LABELS[r.method]} | {r.runs} | "
+                   f"{r.first_iqm:.1f} | {r.ql_first_iqm:.1f} | {r.ratio.format(3)} | "
+                   f"{r.capped} |")
+    return out
+
+
+def size_json(rows: Sequence[SizeRow]) -> list[dict[str, Any]]:
+    return [{"size": r.size, "backend": r.backend, "method": r.method, "runs": r.runs,
+             "ratio": vars(r.ratio), "first_iqm": r.first_iqm, "ql_first_iqm": r.ql_first_iqm,
+             "capped_runs": r.capped} for r in rows]
