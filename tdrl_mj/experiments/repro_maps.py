@@ -31,15 +31,18 @@ import numpy as np
 
 from tdrl_mj.agents.base import Agent
 from tdrl_mj.agents.tdrl.priors import Priors, encode_instance, encode_state
+from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
 from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.runner import start_run
 from tdrl_mj.experiments.store import ResultsStore
 from tdrl_mj.experiments.tasks import Task, agent_seed
-from tdrl_mj.world.actions import Action
+from tdrl_mj.experiments.training import reverse_bfs
+from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
 from tdrl_mj.world.geometry import cell_center
 from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import Cell, Layout
+from tdrl_mj.world.subgoals import SubgoalType
 
 MAP_LAYOUT = "thesis_table1"
 MAP_METHODS: tuple[str, ...] = ("ql", "tdrl")
@@ -189,7 +192,6 @@ def prior_maps(priors: Priors, layout: Layout) -> PriorMaps:
     rows = layout.shape[0]
     shape = layout.shape
     grids = {k: np.full(shape, np.nan) for k in ("door", "rel", "q", "ha")}
-    choice: dict[Cell, int] = {}
     placeholder, scale = max_distance(shape), priors.distance_scale
     for cell in layout.free_cells:
         state = encode_state(world.features(cell), placeholder, scale)
@@ -214,15 +216,172 @@ def prior_maps(priors: Priors, layout: Layout) -> PriorMaps:
         q = priors.q_minus("gold", state, encode_instance(gold_pair, scale)[None, :])
         grids["q"][r, c] = float(grab_advantage(q)[0])
         grids["ha"][r, c] = float(grab_advantage(priors.h_action(state)[None, :])[0])
-        if cell == layout.gold:
-            choice[cell] = GRAB_LABEL
-        elif scored:
-            _, label, _ = max(scored, key=lambda t: (t[0], -t[1]))
-            choice[cell] = label
+    cands = table2_candidates(layout, split_corners=priors.split_corners)
+    choice = table2_picks(prior_scores(priors, layout, cands), cands, layout.gold)
     return PriorMaps(grids["door"], grids["rel"], grids["q"], grids["ha"], choice)
 
 
 # --------------------------------------------------------------------------- Table 2
+TIE_TOLERANCE = 1e-9
+"""Two scores closer than this are a tie: the thesis's pick then agrees with ours."""
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """What a cell of Table 2 chooses among: the instances visible from it (the one the cell
+    is on excluded), with the facts every scorer needs (same order in every field)."""
+
+    ids: tuple[int, ...]
+    kinds: tuple[str, ...]
+    pairs: tuple[tuple[float, float], ...]
+    """f_g(s): (distance, bearing) from the cell's centre (what the agent sees)."""
+    true_h: tuple[float, ...]
+    """Eq. (1) with p = 2 over true shortest-path distances of the map (gold: 1)."""
+
+
+def true_distances(world: GridWorld) -> dict[int, list[float]]:
+    """Fewest moves from every cell index to each instance's cell over the whole map (the
+    gold's counts its grab: steps until success), by BFS over every free cell's moves."""
+    layout, cols = world.layout, world.layout.shape[1]
+    index = lambda c: c[0] * cols + c[1]  # noqa: E731 - a one-line local helper
+    edges = {(index(cell), index(world.next_cell(cell, a)))
+             for cell in layout.free_cells for a in range(NUM_ACTIONS) if a != GRAB}
+    out = {sg.id: reverse_bfs(edges, index(sg.cell), layout.shape) for sg in world.subgoals}
+    gold = next(sg for sg in world.subgoals if sg.kind is SubgoalType.GOLD)
+    out[gold.id] = [d + 1.0 for d in out[gold.id]]
+    return out
+
+
+def table2_candidates(layout: Layout, p: float = 2.0, *, split_corners: bool = False
+                      ) -> dict[Cell, Candidates]:
+    """Every free cell but the gold's: its visible instances and their true eq.-(1) H.
+
+    D*(g,G) is the DP over all the map's instances (as the priors' training targets), with
+    true distances instead of experienced ones: the ceiling the nets are trained towards.
+    """
+    world = GridWorld(layout, split_corners=split_corners,
+                      feature_layout=FeatureLayout.for_corners(split_corners))
+    rows, cols = layout.shape
+    dist = true_distances(world)
+    subs = world.subgoals
+    gold = next(k for k, sg in enumerate(subs) if sg.kind is SubgoalType.GOLD)
+    pair_d = np.array([[0.0 if a is b else dist[b.id][a.cell[0] * cols + a.cell[1]]
+                        for b in subs] for a in subs])
+    dstar = dict(zip((sg.id for sg in subs), dstar_powers(pair_d, gold, p), strict=True))
+    gold_id = subs[gold].id
+    out: dict[Cell, Candidates] = {}
+    for cell in layout.free_cells:
+        if cell == layout.gold:
+            continue
+        s = cell[0] * cols + cell[1]
+        here = cell_center(cell, rows)
+        seen = [sg for sg in world.visible_subgoals(cell) if sg.cell != cell]
+        out[cell] = Candidates(
+            ids=tuple(sg.id for sg in seen), kinds=tuple(sg.kind.value for sg in seen),
+            pairs=tuple(instance_feature(here, cell_center(sg.cell, rows)) for sg in seen),
+            true_h=tuple(1.0 if sg.id == gold_id else
+                         h_utility(dist[sg.id][s], dstar[sg.id], dist[gold_id][s], p)
+                         for sg in seen))
+    return out
+
+
+Scores = dict[Cell, np.ndarray]
+"""A scorer's utility of each candidate of each cell (the `Candidates` order)."""
+
+
+def prior_scores(priors: Priors, layout: Layout, candidates: dict[Cell, Candidates]
+                 ) -> Scores:
+    """The priors' H⁻ of every candidate from the cell's features (gold: 1 by eq. (1));
+    `candidates` from `table2_candidates` with the priors' corner types."""
+    world = GridWorld(layout, split_corners=priors.split_corners,
+                      feature_layout=FeatureLayout.for_corners(priors.split_corners))
+    placeholder, scale = max_distance(layout.shape), priors.distance_scale
+    out: Scores = {}
+    for cell, cand in candidates.items():
+        state = encode_state(world.features(cell), placeholder, scale)
+        out[cell] = np.array([float(priors.h_minus(kind, state,
+                                                   encode_instance(pair, scale)[None, :])[0])
+                              for kind, pair in zip(cand.kinds, cand.pairs, strict=True)])
+    return out
+
+
+def oracle_scores(candidates: dict[Cell, Candidates]) -> Scores:
+    """The ceiling: eq. (1)'s true H (what a perfect prior would predict)."""
+    return {cell: np.array(c.true_h) for cell, c in candidates.items()}
+
+
+def nearest_scores(candidates: dict[Cell, Candidates]) -> Scores:
+    """The floor: the nearest visible instance (minus its straight-line distance)."""
+    return {cell: -np.array([d for d, _ in c.pairs]) for cell, c in candidates.items()}
+
+
+def table2_picks(scores: Scores, candidates: dict[Cell, Candidates], gold: Cell
+                 ) -> dict[Cell, int]:
+    """The argmax label per cell (ties: the lowest instance number); 27 on the gold."""
+    out = {gold: GRAB_LABEL}
+    for cell, row in scores.items():
+        ids = candidates[cell].ids
+        if ids:
+            best = max(range(len(ids)), key=lambda k: (row[k], -ids[k]))
+            out[cell] = ids[best]
+    return out
+
+
+@dataclass(frozen=True)
+class Table2Eval:
+    """One scorer against the thesis's Table 2 (cells: the thesis's free cells)."""
+
+    picks: dict[Cell, int]
+    strict: int
+    """Cells where our label is the thesis's."""
+    agree: int
+    """`strict` plus cells where the thesis's pick ties ours in our score (≤ 1e-9)."""
+    total: int
+    ratio: float
+    """Mean over cells of true H(our pick) ÷ max true H of the visible instances (1: no
+    regret; the gold's cell, where the choice is the grab, counts 1)."""
+    tied: tuple[Cell, ...]
+    invisible: tuple[Cell, ...]
+    """Cells whose thesis pick is not among our candidates (not visible under our occlusion,
+    or the instance the cell is on): no scorer here can agree there."""
+
+    @property
+    def percent(self) -> float:
+        return 100.0 * self.agree / max(self.total, 1)
+
+
+def table2_eval(scores: Scores, candidates: dict[Cell, Candidates], thesis: dict[Cell, int],
+                layout: Layout) -> Table2Eval:
+    """Agreement (strict and tie-aware), regret ratio and the thesis picks we cannot see."""
+    picks = table2_picks(scores, candidates, layout.gold)
+    strict = agree = 0
+    ratios: list[float] = []
+    tied: list[Cell] = []
+    invisible: list[Cell] = []
+    for cell, label in sorted(thesis.items()):
+        if cell == layout.gold:
+            strict += picks.get(cell) == label
+            agree += picks.get(cell) == label
+            ratios.append(1.0)
+            continue
+        cand, row = candidates[cell], scores[cell]
+        if cand.ids:
+            mine = cand.ids.index(picks[cell])
+            best = max(cand.true_h)
+            ratios.append(cand.true_h[mine] / best if best > 0 else 1.0)
+        if label not in cand.ids:
+            invisible.append(cell)
+            continue
+        if picks.get(cell) == label:
+            strict += 1
+            agree += 1
+        elif abs(row[cand.ids.index(label)] - row[cand.ids.index(picks[cell])]) <= TIE_TOLERANCE:
+            agree += 1
+            tied.append(cell)
+    return Table2Eval(picks, strict, agree, len(thesis), float(np.mean(ratios)),
+                      tuple(tied), tuple(invisible))
+
+
 def thesis_table2(layout: Layout) -> dict[Cell, int]:
     """The thesis's Table 2 from the map file's [table2] section: label per free cell."""
     text = dict(layout.extras).get("table2")
@@ -235,6 +394,25 @@ def thesis_table2(layout: Layout) -> dict[Cell, int]:
             if token != "#":
                 out[(r, c)] = int(token)
     return out
+
+
+@dataclass(frozen=True)
+class Table2Report:
+    """Table 2 measured three ways by one code path: the priors, the eq.-(1) oracle
+    (ceiling) and the nearest visible instance (floor)."""
+
+    priors: Table2Eval
+    oracle: Table2Eval
+    nearest: Table2Eval
+    thesis: dict[Cell, int]
+
+
+def table2_report(priors: Priors, layout: Layout) -> Table2Report:
+    """Score the priors, the ceiling and the floor on `layout` against its [table2]."""
+    thesis = thesis_table2(layout)
+    cands = table2_candidates(layout, split_corners=priors.split_corners)
+    return Table2Report(*(table2_eval(s, cands, thesis, layout) for s in (
+        prior_scores(priors, layout, cands), oracle_scores(cands), nearest_scores(cands))), thesis)
 
 
 def table2_agreement(ours: dict[Cell, int], thesis: dict[Cell, int]) -> tuple[int, int]:

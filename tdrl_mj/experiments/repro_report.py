@@ -17,7 +17,7 @@ from typing import Any
 
 from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO, NEAR_OPTIMAL_WINDOW
 from tdrl_mj.experiments.repro_figures import FIGURES
-from tdrl_mj.experiments.repro_maps import table2_agreement
+from tdrl_mj.experiments.repro_maps import Table2Eval, Table2Report
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
     EARLY_EPISODES,
@@ -503,10 +503,9 @@ def figures_section(runs_text: str, analysis: Analysis) -> list[str]:
 
 
 def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analysis,
-                 table2: tuple[int, int], map_runs: Mapping[str, int],
+                 table2: Table2Report, map_runs: Mapping[str, int],
                  map_seconds: float, physics: Analysis | None = None,
                  sizes: list[str] | None = None) -> Path:
-    same, total = table2
     runs = "; ".join(f"{LABELS[m]} {s.runs} runs" for m, s in analysis.stats.items())
     maps = ", ".join(f"{LABELS[m]} {n}" for m, n in map_runs.items())
     lines = ["# Reproduction of the thesis's experiments (§4.2–4.3)", "",
@@ -524,10 +523,7 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analy
              *mechanisms_section(analysis), "",
              *figures_section(f"curves: {runs}; value maps: runs on thesis_table1 of {maps}",
                               analysis),
-             "", "## Table 2", "",
-             f"The argmax-H⁻ subgoal of every free cell of the Table 1 world agrees with the "
-             f"thesis's Table 2 in **{same} of {total} cells ({100 * same / max(total, 1):.1f} "
-             f"%)**; both grids side by side in [table2.md](table2.md).", "",
+             "", *table2_section(table2), "",
              "## Notes", "",
              "- Note: the *near* score of a run that never became near-optimal is the "
              "budget's total primitives (censored); P(A < B) on *near* treats such runs as "
@@ -573,17 +569,57 @@ def claims_json(analysis: Analysis) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- Table 2
+TABLE2_ROWS = (("priors", "ours: the priors' H⁻"),
+               ("oracle", "ceiling: eq. (1), p = 2, true shortest paths"),
+               ("nearest", "floor: the nearest visible instance"))
+
+
+def table2_table(report: Table2Report) -> list[str]:
+    """Agreement (tie-aware and strict) and regret of the priors, the ceiling and the floor,
+    all from `repro_maps.table2_eval`."""
+    out = ["| scorer | agreement (ties count) | strict | mean H(pick) ÷ best H |",
+           "|---|---:|---:|---:|"]
+    for key, label in TABLE2_ROWS:
+        e: Table2Eval = getattr(report, key)
+        out.append(f"| {label} | **{e.agree} / {e.total} ({e.percent:.1f} %)** | "
+                   f"{e.strict} | {e.ratio:.3f} |")
+    return out
+
+
+def table2_section(report: Table2Report) -> list[str]:
+    n_inv = len(report.priors.invisible)
+    return ["## Table 2", "",
+            "The argmax-H⁻ subgoal of every free cell of the Table 1 world against the "
+            "thesis's Table 2, beside the eq. (1) oracle (what perfect priors would pick) and "
+            "the nearest visible instance, scored by the same code "
+            "(`repro_maps.table2_eval`):", "", *table2_table(report), "",
+            f"A cell agrees when the labels match or the thesis's pick ties ours within "
+            f"1e-9 in the scorer's own score. In {n_inv} cells the thesis's pick is not "
+            "visible under our occlusion (or is the instance the cell stands on), so no "
+            "scorer here can agree there. The last column is the regret: eq. (1)'s true H of "
+            "the pick ÷ the best visible instance's, averaged over cells (1: no regret). "
+            "Grids side by side in [table2.md](table2.md)."]
+
+
 def _grid_text(layout: Layout, labels: Mapping[Cell, int]) -> list[str]:
     rows, cols = layout.shape
     return ["".join(f"{labels.get((r, c), '·') if layout.is_free((r, c)) else '#':>3}"
                     for c in range(cols)) for r in range(rows)]
 
 
-def write_table2(path: Path, layout: Layout, ours: Mapping[Cell, int],
-                 thesis: Mapping[Cell, int], *, command: str, priors_dir: str) -> tuple[int, int]:
-    """Ours beside the thesis's, a cell-by-cell agreement grid, and the rate."""
-    same, total = table2_agreement(ours, thesis)
-    marks = {c: ("=" if ours.get(c) == v else "x") for c, v in thesis.items()}
+def table2_marks(e: Table2Eval, thesis: Mapping[Cell, int]) -> dict[Cell, str]:
+    """'=' same label, '~' a tie in our score, '!' the thesis's pick is not visible to us,
+    'x' differs."""
+    tied, invisible = set(e.tied), set(e.invisible)
+    return {c: ("=" if e.picks.get(c) == v else "~" if c in tied else
+                "!" if c in invisible else "x") for c, v in thesis.items()}
+
+
+def write_table2(path: Path, layout: Layout, report: Table2Report, *, command: str,
+                 priors_dir: str) -> Table2Report:
+    """The three scorers' rates, ours beside the thesis's, and a cell-by-cell mark grid."""
+    e, thesis = report.priors, report.thesis
+    marks = table2_marks(e, thesis)
     rows, cols = layout.shape
     agree = ["".join(f"{marks.get((r, c), '#'):>3}" for c in range(cols)) for r in range(rows)]
     lines = ["# Table 2 — subgoal of choice (argmax H) per cell of the Table 1 world", "",
@@ -592,13 +628,17 @@ def write_table2(path: Path, layout: Layout, ours: Mapping[Cell, int],
              "Ours: for each free cell, the visible instance (the one the cell is on excluded) "
              "with the highest prior H⁻ from the cell's features; the gold's H is 1 by eq. (1); "
              "27 = grab on the gold's cell. Labels are the thesis's instance numbers.", "",
-             f"**Agreement: {same} of {total} free cells ({100 * same / max(total, 1):.1f} %).**",
-             "", "Left: ours; middle: the thesis's Table 2; right: agreement (= same, "
-             "x differs, # wall).", "", "```"]
-    for a, b, c in zip(_grid_text(layout, ours), _grid_text(layout, thesis), agree,
+             f"**Agreement: {e.agree} of {e.total} free cells ({e.percent:.1f} %)**, ties in "
+             f"our score counting ({e.strict} with the same label).", "",
+             *table2_table(report), "",
+             f"Thesis picks not visible under our occlusion: {len(e.invisible)} cells "
+             f"(marked ! below).", "",
+             "Left: ours; middle: the thesis's Table 2; right: agreement (= same, ~ tie in "
+             "our score, ! the thesis's pick is not visible to us, x differs, # wall).", "",
+             "```"]
+    for a, b, c in zip(_grid_text(layout, e.picks), _grid_text(layout, thesis), agree,
                        strict=True):
         lines.append(f"{a}   |{b}   |{c}")
     lines.append("```")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return same, total
-
+    return report

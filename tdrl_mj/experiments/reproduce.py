@@ -396,12 +396,13 @@ def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]],
 
 
 def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, Any]
-                ) -> tuple[tuple[int, int], dict[str, list[dict[str, Any]]]]:
-    """Figs. 19–24 and table2.md; returns (Table 2 agreement, the map runs' records)."""
+                ) -> tuple[repro_maps.Table2Report, dict[str, list[dict[str, Any]]]]:
+    """Figs. 19–24 and table2.md; returns (Table 2 measured, the map runs' records)."""
     root = settings.out / "maps"
     recs = {m: repro_maps.map_records(root, m) for m in map_config["methods"]}
     layout = repro_maps.map_layout(0)
-    pmaps = repro_maps.prior_maps(resolve_priors(priors.dir, False), layout)
+    unsplit = resolve_priors(priors.dir, False)
+    pmaps = repro_maps.prior_maps(unsplit, layout)
     learned = {"V": repro_maps.mean_map(recs["ql"], "V"),
                "V_G": repro_maps.mean_map(recs["tdrl"], "V_G"),
                "grab_adv_G": repro_maps.mean_map(recs["tdrl"], "grab_adv_G")}
@@ -412,8 +413,8 @@ def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, An
                "priors": f"{base}: computed from the priors {priors.dir.name}/unsplit "
                          "(no runs)"}
     repro_figures.map_figures(settings.out / "figures", layout, learned, pmaps, footers)
-    table2 = repro_report.write_table2(settings.out / "table2.md", layout, pmaps.choice,
-                                       repro_maps.thesis_table2(layout),
+    table2 = repro_report.write_table2(settings.out / "table2.md", layout,
+                                       repro_maps.table2_report(unsplit, layout),
                                        command=settings.command,
                                        priors_dir=portable_path(priors.dir))
     return table2, recs
@@ -474,7 +475,7 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
     return (f"figures, table2.md, REPORT.md in {settings.out} "
-            f"(Table 2 agreement {table2[0]}/{table2[1]})")
+            f"(Table 2 agreement {table2.priors.agree}/{table2.priors.total})")
 
 
 @dataclass
