@@ -11,7 +11,7 @@ TORCH_SPEC ?= torch==2.13.0
 export MUJOCO_GL ?= egl
 LOCK      := requirements.lock
 LOCK_VENV := .lock-venv
-EXTRAS    := dev,ray,video
+EXTRAS    := dev,ray,video,sb3
 
 .PHONY: venv demo test lint bench clean lock lock-check
 

@@ -160,3 +160,29 @@ def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "train-priors" in (out / "COMMAND.txt").read_text()
     assert main(["train-priors", "--tasks", "0", "--out", str(out)]) == 2
     assert "--tasks" in capsys.readouterr().err
+
+
+def test_the_manifest_counts_every_primitive_the_training_executes(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """meta['primitives'] (the budget the sb3 baseline pretrains with) equals the world
+    steps the whole pipeline makes: learning, greedy rollouts and achievability runs."""
+    from tdrl_mj.world.grid import GridWorld
+
+    steps = [0]
+    original = GridWorld.step
+
+    def counting(self: GridWorld, action: int):
+        steps[0] += 1
+        return original(self, action)
+
+    monkeypatch.setattr(GridWorld, "step", counting)
+    layouts = [Task("M1", 5).layout(), Task("M2", 6, True).layout()]
+    result = train_priors(layouts, seed=3, cfg=replace(QUICK, val_every=2),
+                          variants=("unsplit", "split"))
+    meta = result.priors["unsplit"].meta
+    assert meta["primitives"] == steps[0] > 0
+    detail = meta["primitives_detail"]
+    assert detail["learning"] == sum(t.primitives for t in result.learned)
+    assert set(detail["achievability"]) == {"unsplit", "split"}
+    assert detail["learning"] + sum(detail["achievability"].values()) == steps[0]
+    assert result.priors["split"].meta["primitives"] == steps[0]

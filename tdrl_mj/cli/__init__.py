@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "bench": "tdrl_mj.cli.bench",
     "run": "tdrl_mj.cli.run",
     "train-priors": "tdrl_mj.cli.train_priors",
+    "train-sb3": "tdrl_mj.cli.train_sb3",
     "video": "tdrl_mj.cli.video",
     "demo": "tdrl_mj.cli.demo",
     "reproduce": "tdrl_mj.cli.reproduce",

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
+from tdrl_mj.agents.sb3.model import PretrainedError, SB3MissingError
 from tdrl_mj.agents.tdrl.priors import PriorsError
 from tdrl_mj.experiments.executor import ExecutorStartError
 from tdrl_mj.experiments.store import StoreError
@@ -24,7 +25,8 @@ class CliError(Exception):
 
 
 USER_ERRORS: tuple[type[Exception], ...] = (CliError, LayoutError, PriorsError, StoreError,
-                                            TaskError, ExecutorStartError, FileNotFoundError)
+                                            TaskError, ExecutorStartError, FileNotFoundError,
+                                            PretrainedError, SB3MissingError)
 """Printed by `main` as ``tdrl-mj: error: <first line>``, exit status 2."""
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from tdrl_mj.agents.sb3 import SB3_METHODS
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
 from tdrl_mj.experiments.executor import (
@@ -68,6 +69,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default=DEFAULTS["size"], help="map side in cells (default: 17)")
     p.add_argument("--priors", default=None,
                    help="TDRL prior directory (from train-priors); default: the shipped set")
+    p.add_argument("--sb3-model", default=None,
+                   help="pretrained model of the SB3 baselines (from train-sb3); "
+                        "default: the shipped one")
     p.add_argument("--video-every", default=None,
                    help="film episodes 0, N, 2N, ... of every run into OUT/videos/ "
                         "(default: no videos)")
@@ -79,11 +83,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def build_config(args: argparse.Namespace) -> SweepConfig:
     """A validated `SweepConfig` from the parsed arguments (CliError on bad input)."""
     methods = validate.methods(args.method)
+    validate.sb3_methods(methods)
     families = validate.families(args.families)
     priors = getattr(args, "priors", None)
     path = None if priors is None else validate.prior_dir(priors, methods=methods)
     agent_kwargs = ({} if path is None else
                     {m: {"priors": path} for m in methods if m.startswith("tdrl")})
+    sb3_model = getattr(args, "sb3_model", None)
+    if sb3_model is not None:
+        model = validate.sb3_model(sb3_model, methods=methods)
+        agent_kwargs.update({m: {"model": model} for m in methods if m in SB3_METHODS})
     return SweepConfig(methods=methods, families=families,
                        runs=validate.runs(args.runs), agent_kwargs=agent_kwargs,
                        episodes=validate.episodes(args.episodes),

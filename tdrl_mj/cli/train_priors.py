@@ -82,7 +82,8 @@ def train_command(args: argparse.Namespace) -> int:
     near = sum(t.final_ratio <= cfg.near_optimal_ratio for t in learned)
     print(f"{len(learned)} training tasks learned by flat Q(λ) "
           f"({near} near-optimal, mean {sum(t.episodes for t in learned) / len(learned):.0f}"
-          f" episodes) in {result.seconds:.0f} s")
+          f" episodes) in {result.seconds:.0f} s; "
+          f"{next(iter(result.priors.values())).meta['primitives']:,} primitives executed")
     for variant, priors in result.priors.items():
         where = priors.save(out / variant)
         print(f"\n{variant}: {where}")

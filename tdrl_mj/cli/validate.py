@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import math
 import os
 import re
@@ -20,6 +21,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from tdrl_mj.agents.registry import method_spec
+from tdrl_mj.agents.sb3 import SB3_METHODS, sb3_available
+from tdrl_mj.agents.sb3.model import INSTALL_HINT, PretrainedError, read_manifest
 from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
 from tdrl_mj.cli.errors import CliError, reported
 from tdrl_mj.envs.backends import BACKENDS
@@ -188,6 +191,38 @@ def _check_priors(path: str, split: bool) -> None:
             raise CliError(f"--priors {path}: damaged prior set ({type(exc).__name__}: "
                            f"{_one_line(exc)}); retrain it with tdrl-mj train-priors") from None
         priors.check_layout(FeatureLayout.for_corners(split).describe(), split)
+
+
+def sb3_methods(methods: tuple[str, ...]) -> None:
+    """The SB3 baselines need stable-baselines3 installed: say so before any run."""
+    if any(m in SB3_METHODS for m in methods) and not sb3_available():
+        raise CliError(INSTALL_HINT)
+
+
+def sb3_model(path: str, *, methods: tuple[str, ...] | None = None) -> str:
+    """`--sb3-model DIR`: its absolute path, its manifest read and checked now (format,
+    feature layout) so a wrong directory fails before any run."""
+    if methods is not None and not any(m in SB3_METHODS for m in methods):
+        raise CliError("--sb3-model only applies to the SB3 baselines (e.g. --method sb3_dqn)")
+    resolved = Path(path).resolve()
+    with reported(PretrainedError):
+        try:
+            manifest = read_manifest(resolved)
+        except PretrainedError:
+            raise
+        except PRIORS_DAMAGE as exc:
+            raise CliError(f"--sb3-model {resolved}: damaged model ({type(exc).__name__}: "
+                           f"{_one_line(exc)}); pretrain it again with tdrl-mj train-sb3"
+                           ) from None
+        if not (resolved / "weights.npz").is_file():
+            raise CliError(f"--sb3-model {resolved}: no weights.npz (pretrain it again with "
+                           "tdrl-mj train-sb3)")
+        layout = FeatureLayout.for_corners(False).describe()
+        if json.loads(json.dumps(manifest.get("feature_layout"), sort_keys=True)) != (
+                json.loads(json.dumps(layout, sort_keys=True))):
+            raise CliError(f"--sb3-model {resolved}: pretrained on another feature layout "
+                           "(pretrain one with tdrl-mj train-sb3)")
+    return str(resolved)
 
 
 def _one_line(exc: BaseException) -> str:

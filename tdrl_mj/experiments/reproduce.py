@@ -51,11 +51,13 @@ from typing import Any
 
 from tqdm import tqdm
 
+from tdrl_mj.agents.sb3.model import PretrainedError
 from tdrl_mj.agents.tdrl import plus_ablation
 from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
 from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
 from tdrl_mj.experiments import repro_figures, repro_maps, repro_report
 from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.pretrain_sb3 import prepare_pretrained, pretrain_spec
 from tdrl_mj.experiments.repro_report import Provenance, claims_json, write_report
 from tdrl_mj.experiments.repro_stats import METHODS, analyse
 from tdrl_mj.experiments.store import (
@@ -221,6 +223,29 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
         priors.save(root / variant)
     (root / "COMMAND.txt").write_text(settings.command + "\n", encoding="utf-8")
     atomic_write_json(root / PRIORS_SPEC, spec)
+
+
+# --------------------------------------------------------------------------- baseline
+BASELINE_DIR = "sb3_dqn"
+
+
+def prepare_baseline(settings: Settings, priors: PriorsInfo) -> tuple[Path, str]:
+    """Pretrain (or reuse) the `sb3_dqn` baseline into ``<out>/sb3_dqn``: on the tasks the
+    priors were trained on, with the primitives their training spent (their manifest's
+    `primitives`); returns the model directory (for ``agent_kwargs={"sb3_dqn": {"model":
+    ...}}``) and a status line. `PretrainedError` for a directory of another spec, or priors
+    that record no count (trained before the count existed: retrain them)."""
+    meta = resolve_priors(priors.dir, False).meta
+    budget = meta.get("primitives")
+    if not isinstance(budget, int) or budget <= 0:
+        raise PretrainedError(f"{priors.dir}: the priors record no primitive count, so the "
+                              "baseline's budget is unknown (retrain them with train-priors)")
+    spec = pretrain_spec(tasks=int(meta["tasks"]), seed=int(meta["seed"]), budget=budget,
+                         size=int(meta.get("size", DEFAULT_SIZE)),
+                         families=meta.get("families", TRAIN_FAMILIES))
+    root = settings.out / BASELINE_DIR
+    _, status = prepare_pretrained(root, spec, command=settings.command)
+    return root, status
 
 
 # --------------------------------------------------------------------------- b. sweep

@@ -113,6 +113,8 @@ class LearnedTask:
     trajectories: list[list[Cell]]
     episodes: int
     final_ratio: float
+    primitives: int = 0
+    """Primitives executed on this task: every learning episode plus the greedy rollout."""
 
 
 class ExperiencedEdges:
@@ -153,14 +155,17 @@ def learn_task(layout: Layout, rng: np.random.Generator, cfg: TrainConfig) -> Le
     assert isinstance(world, GridWorld) and isinstance(agent, QLambdaAgent)
     cols = layout.shape[1]
     recorder = ExperiencedEdges(cols)
-    streak, ratio, episode = 0, INF, 0
+    streak, ratio, episode, spent = 0, INF, 0, 0
     for episode in range(1, cfg.max_episodes + 1):  # noqa: B007 - used after the loop
-        ratio = run.episode(max_primitives=cfg.max_primitives, recorder=recorder).ratio
+        record = run.episode(max_primitives=cfg.max_primitives, recorder=recorder)
+        ratio, spent = record.ratio, spent + record.primitives
         streak = streak + 1 if ratio <= cfg.near_optimal_ratio else 0
         if streak >= cfg.near_optimal_window:
             break
     edges = recorder.edges
-    path = greedy_rollout(agent, world, layout.start, 4 * run.optimal)
+    limit = 4 * run.optimal
+    path = greedy_rollout(agent, world, layout.start, limit)
+    spent += min(len(path), limit)  # a grab on step k leaves k cells; no grab: `limit` steps
     trajectories = [path] if path and path[-1] == layout.gold else []
     to_gold = reverse_bfs(edges, layout.gold[0] * cols + layout.gold[1], layout.shape)
     free = [c for c in layout.free_cells if math.isfinite(to_gold[c[0] * cols + c[1]])
@@ -170,7 +175,7 @@ def learn_task(layout: Layout, rng: np.random.Generator, cfg: TrainConfig) -> Le
         for i in sorted(int(k) for k in picks):
             trajectories.append(descend(free[i], to_gold, world, cols))
     run.close()
-    return LearnedTask(layout, edges, trajectories, episode, ratio)
+    return LearnedTask(layout, edges, trajectories, episode, ratio, spent)
 
 
 def greedy_rollout(agent: QLambdaAgent, world: GridWorld, start: Cell, limit: int
@@ -380,18 +385,21 @@ def rank_accuracy(net: Net, x: np.ndarray, y: np.ndarray) -> float:
 
 def collect_achievability(priors: Priors, layouts: Sequence[Layout], cfg: TrainConfig,
                           seed: int, *, split_corners: bool,
-                          progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None
-                          ) -> Achievability:
-    """Run TDRL with `priors` on `layouts` and return the histograms of its pursuits."""
+                          progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+                          spent: list[int] | None = None) -> Achievability:
+    """Run TDRL with `priors` on `layouts` and return the histograms of its pursuits;
+    the primitives its episodes executed are appended to `spent` when given."""
     method = "tdrl_split_corners" if split_corners else "tdrl"
     priors.achievability = Achievability()
     items = list(enumerate(layouts))
     for i, layout in progress(items) if progress else items:
         agent = TDRLAgent(TDRLConfig(split_corners=split_corners), priors=priors)
         run = start_run(layout, method, rng=np.random.default_rng([seed, i]), agent=agent)
-        run.episodes(cfg.achievability_episodes,
-                     max_primitives=cfg.achievability_max_primitives)
+        records = run.episodes(cfg.achievability_episodes,
+                               max_primitives=cfg.achievability_max_primitives)
         run.close()
+        if spent is not None:
+            spent.append(sum(r.primitives for r in records))
         priors.achievability = agent.achievability.copy()
     return priors.achievability.normalized(cfg.achievability_mass)
 
@@ -415,6 +423,7 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
     began = time.perf_counter()
     bar = progress or (lambda it, **_: it)
     learned: list[LearnedTask] = []
+    achievability: dict[str, int] = {}
     for i, layout in bar(list(enumerate(layouts)), desc="learn tasks", unit="task"):
         learned.append(learn_task(layout, np.random.default_rng([seed, i]), cfg))
     out: dict[str, Priors] = {}
@@ -438,12 +447,28 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
                               "mean_learn_episodes": float(np.mean([t.episodes
                                                                     for t in learned]))})
         k = min(cfg.achievability_tasks, len(layouts))
+        spent: list[int] = []
         priors.achievability = collect_achievability(
             priors, [t.layout for t in learned[:k]], cfg, seed, split_corners=split,
             progress=lambda items, v=variant: bar(items, desc=f"achievability {v}",
-                                                  unit="task"))
+                                                  unit="task"), spent=spent)
+        achievability[variant] = sum(spent)
         out[variant] = priors
+    count = primitive_count(learned, achievability)
+    for priors in out.values():
+        priors.meta["primitives"] = count["primitives"]
+        priors.meta["primitives_detail"] = count
     return TrainResult(out, learned, time.perf_counter() - began)
+
+
+def primitive_count(learned: Sequence[LearnedTask], achievability: dict[str, int]
+                    ) -> dict[str, Any]:
+    """What a prior training executed, in primitives: the flat Q(λ) learning of every task
+    (with its greedy rollout) and TDRL's achievability episodes of each variant trained.
+    The total is the budget a baseline pretrained on the same tasks may spend (`sb3_dqn`)."""
+    learning = sum(t.primitives for t in learned)
+    return {"primitives": learning + sum(achievability.values()), "learning": learning,
+            "achievability": dict(achievability)}
 
 
 def format_fit(priors: Priors) -> str:
