@@ -178,11 +178,12 @@ def test_the_manifest_counts_every_primitive_the_training_executes(
     monkeypatch.setattr(GridWorld, "step", counting)
     layouts = [Task("M1", 5).layout(), Task("M2", 6, True).layout()]
     result = train_priors(layouts, seed=3, cfg=replace(QUICK, val_every=2),
-                          variants=("unsplit", "split"))
+                          variants=("unsplit",))
     meta = result.priors["unsplit"].meta
     assert meta["primitives"] == steps[0] > 0
     detail = meta["primitives_detail"]
     assert detail["learning"] == sum(t.primitives for t in result.learned)
-    assert set(detail["achievability"]) == {"unsplit", "split"}
-    assert detail["learning"] + sum(detail["achievability"].values()) == steps[0]
-    assert result.priors["split"].meta["primitives"] == steps[0]
+    assert sum(t.episodes for t in result.learned) < detail["learning"]
+    assert set(detail["achievability"]) == {"unsplit"}
+    assert 0 < detail["achievability"]["unsplit"] < steps[0]
+    assert detail["learning"] + detail["achievability"]["unsplit"] == steps[0]

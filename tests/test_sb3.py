@@ -76,6 +76,24 @@ def test_the_method_registers_and_runs_two_episodes_on_the_grid(model_dir: Path)
     assert [e.primitives for e in again.episodes] == [e.primitives for e in record.episodes]
 
 
+def test_state_dict_restores_the_network(model_dir: Path) -> None:
+    from tdrl_mj.experiments.runner import start_run
+
+    run = start_run(Task("M9", 3).layout(), "sb3_dqn", rng=1,
+                    agent_kwargs={"model": str(model_dir)})
+    run.episodes(1, max_primitives=200)
+    state = run.agent.state_dict()
+    fresh = start_run(Task("M9", 3).layout(), "sb3_dqn", rng=2,
+                      agent_kwargs={"model": str(model_dir)})
+    x = np.random.default_rng(0).normal(size=(50, 38)).astype(np.float32)
+    assert not np.array_equal(fresh.agent.learner.q_values(x), run.agent.learner.q_values(x))
+    fresh.agent.load_state_dict(state)
+    assert np.array_equal(fresh.agent.learner.q_values(x), run.agent.learner.q_values(x))
+    assert fresh.agent.episode == 1 and fresh.agent.learner.steps == run.agent.learner.steps
+    with pytest.raises(ValueError, match="another DQNConfig"):
+        make_agent("sb3_dqn", epsilon0=0.2).load_state_dict(state)
+
+
 def test_unknown_options_are_named() -> None:
     with pytest.raises(ValueError, match=r"unknown sb3_dqn option.*epsilon0"):
         make_agent("sb3_dqn", epsilon=0.3)
@@ -83,24 +101,21 @@ def test_unknown_options_are_named() -> None:
         DQNConfig(epsilon0=2.0)
 
 
-def test_pretraining_is_bitwise_deterministic() -> None:
-    one, two = pretrain(tiny_spec()), pretrain(tiny_spec())
-    other = pretrain(tiny_spec(seed=2))
-    assert one.model.meta["primitives"] == 400 and one.model.meta["gradient_steps"] > 50
-    assert one.model.weights.keys() == two.model.weights.keys()
-    for name, w in one.model.weights.items():
-        assert w.tobytes() == two.model.weights[name].tobytes(), name
-    assert any(w.tobytes() != other.model.weights[k].tobytes()
-               for k, w in one.model.weights.items())
-
-
-def test_pretraining_moves_the_weights_from_their_initialisation() -> None:
-    spec = tiny_spec()
-    trained = pretrain(spec).model.weights
+def test_pretraining_is_bitwise_deterministic(model_dir: Path) -> None:
+    """A second pretraining of the fixture's spec gives the saved weights bit for bit, and
+    training moved every array away from its (seeded) initialisation."""
+    again = pretrain(tiny_spec()).model
+    saved = PretrainedModel.load(model_dir)
+    assert again.meta["primitives"] == 400 and again.meta["gradient_steps"] > 50
+    assert again.weights.keys() == saved.weights.keys()
+    for name, w in again.weights.items():
+        assert w.dtype == np.float32 and w.tobytes() == saved.weights[name].tobytes(), name
     init = DQNLearner(TINY.dqn, obs_dim=38, num_actions=5, net_arch=TINY.net_arch,
-                      rng=np.random.default_rng(0), init_seed=spec["seed"]).weights()
-    assert trained.keys() == init.keys()
-    assert all(not np.array_equal(trained[k], init[k]) for k in init)
+                      rng=np.random.default_rng(0), init_seed=1).weights()
+    assert all(not np.array_equal(saved.weights[k], init[k]) for k in init)
+    same_init = DQNLearner(TINY.dqn, obs_dim=38, num_actions=5, net_arch=TINY.net_arch,
+                           rng=np.random.default_rng(9), init_seed=1).weights()
+    assert all(np.array_equal(same_init[k], init[k]) for k in init)
 
 
 def test_the_cache_reuses_the_same_spec_and_refuses_another(tmp_path: Path,

@@ -15,13 +15,14 @@ from dataclasses import dataclass
 class DQNConfig:
     """Continued learning of one run: ε-greedy exploration and SB3 DQN's update schedule."""
 
-    epsilon0: float = 0.1
-    """ε of episode 0: the pretrained net is a starting point, not a random one, so the run
-    starts mostly greedy."""
+    epsilon0: float = 0.5
+    """ε of episode 0. The pretrained net does not find the gold by itself (docs/BASELINES.md):
+    at ε0 = 0.1 its near-deterministic greedy policy loops (5 of 6 episodes capped on a
+    training-family task); at 0.5 more episodes find the gold."""
     epsilon_decay: float = 0.85
     """Per-episode factor: ε_e = max(ε_min, ε0 · decay^e)."""
-    epsilon_min: float = 0.01
-    """Floor of ε (DQN never turns fully greedy: a greedy net can loop forever)."""
+    epsilon_min: float = 0.05
+    """Floor of ε (SB3's `exploration_final_eps`; a greedy net can loop forever)."""
     learning_rate: float = 5e-4
     """Adam step size of the continued learning (a fresh optimizer per run)."""
     gamma: float = 0.99
