@@ -160,3 +160,30 @@ def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "train-priors" in (out / "COMMAND.txt").read_text()
     assert main(["train-priors", "--tasks", "0", "--out", str(out)]) == 2
     assert "--tasks" in capsys.readouterr().err
+
+
+def test_the_manifest_counts_every_primitive_the_training_executes(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """meta['primitives'] (the budget the sb3 baseline pretrains with) equals the world
+    steps the whole pipeline makes: learning, greedy rollouts and achievability runs."""
+    from tdrl_mj.world.grid import GridWorld
+
+    steps = [0]
+    original = GridWorld.step
+
+    def counting(self: GridWorld, action: int):
+        steps[0] += 1
+        return original(self, action)
+
+    monkeypatch.setattr(GridWorld, "step", counting)
+    layouts = [Task("M1", 5).layout(), Task("M2", 6, True).layout()]
+    result = train_priors(layouts, seed=3, cfg=replace(QUICK, val_every=2),
+                          variants=("unsplit",))
+    meta = result.priors["unsplit"].meta
+    assert meta["primitives"] == steps[0] > 0
+    detail = meta["primitives_detail"]
+    assert detail["learning"] == sum(t.primitives for t in result.learned)
+    assert sum(t.episodes for t in result.learned) < detail["learning"]
+    assert set(detail["achievability"]) == {"unsplit"}
+    assert 0 < detail["achievability"]["unsplit"] < steps[0]
+    assert detail["learning"] + detail["achievability"]["unsplit"] == steps[0]
