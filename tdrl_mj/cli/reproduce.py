@@ -18,6 +18,7 @@ from pathlib import Path
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
 from tdrl_mj.experiments.reproduce import (
+    BASELINE_DIR,
     DEFAULT_OUT,
     GRID_SWEEP,
     PROFILES,
@@ -90,8 +91,8 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
 
 
 REPRODUCTION_ENTRIES = frozenset({"REPORT.md", "claims.json", "figures", "maps", "priors",
-                                  "sweep", GRID_SWEEP, "sizes", "table1", "table2.md",
-                                  "timing.json"})
+                                  "sweep", GRID_SWEEP, "sizes", "baseline", BASELINE_DIR,
+                                  "table1", "table2.md", "timing.json"})
 """What `reproduce` writes at the top of --out: a folder holding only these (and hidden
 temporaries) is an earlier reproduction, which a rerun resumes and redraws."""
 

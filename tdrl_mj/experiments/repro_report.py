@@ -505,7 +505,8 @@ def figures_section(runs_text: str, analysis: Analysis) -> list[str]:
 def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analysis,
                  table2: Table2Report, map_runs: Mapping[str, int],
                  map_seconds: float, physics: Analysis | None = None,
-                 sizes: list[str] | None = None) -> Path:
+                 sizes: list[str] | None = None, baseline: list[str] | None = None
+                 ) -> Path:
     runs = "; ".join(f"{LABELS[m]} {s.runs} runs" for m, s in analysis.stats.items())
     maps = ", ".join(f"{LABELS[m]} {n}" for m, n in map_runs.items())
     lines = ["# Reproduction of the thesis's experiments (§4.2–4.3)", "",
@@ -518,7 +519,7 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analy
              "", *claims_section(analysis, p), "", *method_section(analysis), "",
              *physics_section(physics, p.physics), "",
              *departures_section(analysis), "", *table1_section(table1, p.table1), "",
-             *(sizes or []), "",
+             *(sizes or []), "", *(baseline or []), "",
              *supporting_section(analysis), "", *failures_section(analysis), "",
              *mechanisms_section(analysis), "",
              *figures_section(f"curves: {runs}; value maps: runs on thesis_table1 of {maps}",

@@ -62,7 +62,13 @@ from tdrl_mj.agents.sb3.model import PretrainedError
 from tdrl_mj.agents.tdrl import plus_ablation
 from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
 from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
-from tdrl_mj.experiments import repro_figures, repro_maps, repro_report, repro_sizes
+from tdrl_mj.experiments import (
+    repro_baseline,
+    repro_figures,
+    repro_maps,
+    repro_report,
+    repro_sizes,
+)
 from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.pretrain_sb3 import prepare_pretrained, pretrain_spec
 from tdrl_mj.experiments.repro_report import Provenance, claims_json, write_report
@@ -124,13 +130,15 @@ class Profile:
     episodes there reach 21,632 primitives, TDRL's hit the 22,612 cap in 2 of 4)."""
     sizes: tuple[int, ...] = repro_sizes.SIZES
     """The sides of the size sweep."""
+    baseline: bool = False
+    """Run the deep-RL baseline (`repro_baseline`): its pretraining alone costs minutes."""
     train: dict[str, Any] = field(default_factory=dict)
     """`TrainConfig` overrides."""
 
 
 PROFILES = {
     "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, size_runs=30,
-                    train={"achievability_tasks": 8}),
+                    baseline=True, train={"achievability_tasks": 8}),
     "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2, size_runs=2, sizes=(17, 21),
                      train={"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
                       "achievability_tasks": 2, "achievability_episodes": 1,
@@ -269,6 +277,19 @@ def prepare_baseline(settings: Settings, priors: PriorsInfo) -> tuple[Path, str]
     root = settings.out / BASELINE_DIR
     _, status = prepare_pretrained(root, spec, command=settings.command)
     return root, status
+
+
+def baseline_configs(settings: Settings, priors_dir: Path, model_dir: Path
+                     ) -> dict[str, SweepConfig]:
+    """The baseline's paired sweeps per backend (`repro_baseline`): the grid, and the
+    physics too under a physics invocation."""
+    kwargs = {**_priors_kwargs(repro_baseline.BASELINE_METHODS, priors_dir),
+              "sb3_dqn": {"model": portable_path(model_dir)}}
+    backends = ("grid",) if settings.backend == "grid" else ("grid", "physics")
+    return {b: repro_baseline.baseline_config(b, seed=settings.seed,
+                                              max_primitives=settings.profile.max_primitives,
+                                              size=DEFAULT_SIZE, agent_kwargs=kwargs)
+            for b in backends}
 
 
 # --------------------------------------------------------------------------- b. sweep
@@ -486,6 +507,13 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
     claims["sizes"] = repro_sizes.size_json(sizes)
+    baseline = []
+    if settings.profile.baseline and (settings.out / BASELINE_DIR).is_dir():
+        configs = baseline_configs(settings, priors.dir, settings.out / BASELINE_DIR)
+        baseline = repro_baseline.baseline_rows(
+            {b: load_records(settings, c, repro_baseline.baseline_dir(b))
+             for b, c in configs.items()}, seed=settings.seed)
+        claims["baseline"] = repro_baseline.baseline_json(baseline)
     atomic_write_json(settings.out / "claims.json", claims)
     prov = provenance(settings, sweeps, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
@@ -495,7 +523,8 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     if sweeps.physics is not None:
         prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
-                 physics=physics, sizes=repro_sizes.size_section(sizes), table2=table2,
+                 physics=physics, sizes=repro_sizes.size_section(sizes),
+                 baseline=repro_baseline.baseline_section(baseline), table2=table2,
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
@@ -522,7 +551,7 @@ def reproduce(settings: Settings) -> ReproResult:
     Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
-    steps = Steps(6 if settings.backend == "grid" else 7)
+    steps = Steps((6 if settings.backend == "grid" else 7) + settings.profile.baseline)
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)
@@ -557,6 +586,18 @@ def reproduce(settings: Settings) -> ReproResult:
             note["text"] = (f"{sdone} first-episode runs at sides "
                             f"{', '.join(map(str, settings.profile.sizes))} done now, {skept} "
                             "kept from before")
+        if settings.profile.baseline:
+            with steps.step("baseline") as note:
+                model_dir, status = prepare_baseline(settings, priors)
+                bdone = bkept = 0
+                for backend, config in baseline_configs(settings, priors.dir,
+                                                        model_dir).items():
+                    check_tasks(config)
+                    d, k = run_reproduction_sweep(settings, config, executor,
+                                                  repro_baseline.baseline_dir(backend))
+                    bdone, bkept = bdone + d, bkept + k
+                note["text"] = (f"sb3_dqn model {status}; {bdone} paired runs done now, "
+                                f"{bkept} kept from before")
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
