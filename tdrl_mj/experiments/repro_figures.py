@@ -61,7 +61,7 @@ FIGURES: dict[str, str] = {
 }
 
 
-def _finish(fig: plt.Figure, path: Path, footer: str) -> Path:
+def finish_figure(fig: plt.Figure, path: Path, footer: str) -> Path:
     fig.text(0.5, 0.005, footer, ha="center", va="bottom", fontsize=6.5, color="0.3",
              wrap=True)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
@@ -120,7 +120,7 @@ def fig14(records: Mapping[str, Sequence[Record]], path: Path, footer: str, *,
     ax.set_title(f"Fig. 14 — mean ± 1 STD over runs ({_runs_text(records, methods)}; "
                  "band clipped at 1 on the log axis)" + (
                      "\nscored as the thesis does (§4.3.1)" if thesis else ""), fontsize=9)
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def fig15(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
@@ -135,7 +135,7 @@ def fig15(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> P
     _curve_axes(b)
     a.set_title(f"median and IQR ({_runs_text(records, methods)})", fontsize=9)
     b.set_title(f"episodes {start}–{episodes} zoomed (median and IQR)", fontsize=9)
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def fig16(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
@@ -156,7 +156,7 @@ def fig16(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> P
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("relative path length of the first episode (primitives ÷ optimal,"
                            " log-spaced bins)")
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def fig17(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> Path:
@@ -169,7 +169,7 @@ def fig17(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> P
     _curve_axes(b)
     a.set_title(f"mean ± 1 STD ({_runs_text(records, methods)})", fontsize=9)
     b.set_title("median and IQR", fontsize=9)
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def representative_run(records: Sequence[Record]) -> Record:
@@ -214,7 +214,7 @@ def fig18(records: Mapping[str, Sequence[Record]], path: Path, footer: str) -> P
     lines = b.get_lines() + twin.get_lines()
     b.legend(lines, [ln.get_label() for ln in lines], fontsize=7)
     b.grid(alpha=0.3)
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def _num(value: Any) -> float:
@@ -245,7 +245,7 @@ def heatmap(grid: np.ndarray, layout: Layout, path: Path, *, title: str, label: 
     ax.set_xlabel("column (cell)")
     ax.set_ylabel("row (cell)")
     ax.set_title(title, fontsize=9)
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def map_figures(out: Path, layout: Layout, learned: Mapping[str, np.ndarray | None],
@@ -294,7 +294,7 @@ def fig21(path: Path, layout: Layout, priors: PriorMaps, footer: str) -> Path:
         ax.set_ylabel("row (cell)")
     fig.suptitle("Fig. 21 — the priors have no H net for the gold (H_G = 1 by construction): "
                  "shown instead", fontsize=9)
-    return _finish(fig, path, footer)
+    return finish_figure(fig, path, footer)
 
 
 def curve_figures(out: Path, records: Mapping[str, Sequence[Record]], footer: str

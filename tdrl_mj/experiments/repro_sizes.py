@@ -28,6 +28,7 @@ matplotlib.use("Agg")  # before pyplot: no display, same pixels everywhere
 import matplotlib.pyplot as plt
 
 from tdrl_mj.experiments.metrics import Interval
+from tdrl_mj.experiments.repro_figures import finish_figure
 from tdrl_mj.experiments.repro_stats import LABELS, compare, score_run
 from tdrl_mj.experiments.store import SweepConfig
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES
@@ -122,12 +123,7 @@ def size_figure(rows: Sequence[SizeRow], path: Path, footer: str) -> Path | None
     ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=7)
     ax.set_title("Transfer to bigger worlds (held-out M9/M10)", fontsize=9)
-    fig.text(0.5, 0.005, footer, ha="center", va="bottom", fontsize=6.5, color="0.3",
-             wrap=True)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, path, footer)
 
 
 def size_section(rows: Sequence[SizeRow]) -> list[str]:
