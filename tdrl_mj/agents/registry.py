@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, TypeVar
 
 from tdrl_mj.agents.base import Agent
 from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig
@@ -31,6 +31,7 @@ class MethodSpec:
 
 
 _METHODS: dict[str, MethodSpec] = {}
+C = TypeVar("C")
 
 
 def register_method(name: str, factory: Callable[..., Agent], *, split_corners: bool = False,
@@ -59,13 +60,19 @@ def make_agent(method: str, **kwargs: Any) -> Agent:
     return method_spec(method).factory(**kwargs)
 
 
-def _make_ql(**kwargs: Any) -> QLambdaAgent:
-    allowed = {f.name for f in fields(QLambdaConfig)}
-    unknown = sorted(set(kwargs) - allowed)
+def config_from_options(config_cls: type[C], method: str, options: dict[str, Any]) -> C:
+    """`config_cls(**options)`, or a ValueError naming the unknown options and the known
+    ones (a method's factory takes its config's fields as keyword options)."""
+    allowed = {f.name for f in fields(config_cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(options) - allowed)
     if unknown:
-        raise ValueError(f"unknown ql option(s) {', '.join(unknown)} "
+        raise ValueError(f"unknown {method} option(s) {', '.join(unknown)} "
                          f"(use {', '.join(sorted(allowed))})")
-    return QLambdaAgent(QLambdaConfig(**kwargs))
+    return config_cls(**options)
+
+
+def _make_ql(**kwargs: Any) -> QLambdaAgent:
+    return QLambdaAgent(config_from_options(QLambdaConfig, "ql", kwargs))
 
 
 register_method("ql", _make_ql, description="flat Watkins Q(λ) on cells (thesis §4.11)")

@@ -14,10 +14,9 @@ one in `tdrl_mj/priors/sb3_dqn`) and keeps learning on the run's own task. Optio
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import fields
 from typing import Any
 
-from tdrl_mj.agents.registry import register_method
+from tdrl_mj.agents.registry import config_from_options, register_method
 from tdrl_mj.agents.sb3.agent import SB3DQNAgent
 from tdrl_mj.agents.sb3.config import DQNConfig
 from tdrl_mj.agents.sb3.model import PretrainedError, PretrainedModel, SB3MissingError
@@ -32,12 +31,7 @@ def sb3_available() -> bool:
 
 def make_sb3_dqn(**kwargs: Any) -> SB3DQNAgent:
     """A fresh `sb3_dqn` agent with `DQNConfig` options (`ValueError` naming unknown ones)."""
-    allowed = {f.name for f in fields(DQNConfig)}
-    unknown = sorted(set(kwargs) - allowed)
-    if unknown:
-        raise ValueError(f"unknown sb3_dqn option(s) {', '.join(unknown)} "
-                         f"(use {', '.join(sorted(allowed))})")
-    return SB3DQNAgent(DQNConfig(**kwargs))
+    return SB3DQNAgent(config_from_options(DQNConfig, "sb3_dqn", kwargs))
 
 
 register_method("sb3_dqn", make_sb3_dqn, replace=True,
