@@ -13,11 +13,12 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from tdrl_mj.agents.registry import register_method
+from tdrl_mj.agents.registry import make_agent, register_method
 from tdrl_mj.experiments.executor import LocalExecutor, RayExecutor
-from tdrl_mj.experiments.runner import run_task, strip_timing
+from tdrl_mj.experiments.runner import observer, run_task, strip_timing
 from tdrl_mj.experiments.store import StoreError, SweepConfig, SweepStore
 from tdrl_mj.experiments.sweep import all_specs, run_sweep
 from tdrl_mj.experiments.tasks import (
@@ -27,6 +28,8 @@ from tdrl_mj.experiments.tasks import (
     make_tasks,
     parse_families,
 )
+from tdrl_mj.world import generate
+from tdrl_mj.world.grid import GridWorld
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = SweepConfig(methods=("ql",), families=("M9", "M10"), runs=4, episodes=4,
@@ -331,3 +334,19 @@ def test_resuming_with_fewer_methods_keeps_the_others_settings(tmp_path: Path) -
     assert manifest["config"]["agent_kwargs"] == {"tdrl": {"priors": str(tmp_path / "priors")}}
     with pytest.raises(StoreError, match=r"agent_kwargs\[tdrl\]"):
         SweepStore.open(tmp_path / "s", replace(SMALL, methods=("ql", "tdrl")))
+
+
+def test_grid_observations_built_once_per_cell_equal_fresh_ones() -> None:
+    """The grid observer caches one `Observation` per cell; from every free cell, and on a
+    second visit, it equals the one built afresh (`per_cell=False`, the reference)."""
+    layout = generate.generate("M9", 0)
+    world = GridWorld(layout)
+    agent = make_agent("tdrl")
+    cached, fresh = observer(world, agent), observer(world, agent, per_cell=False)
+    for _ in range(2):
+        for cell in layout.free_cells:
+            world.reset(cell)
+            a, b = cached(cell), fresh(cell)
+            assert (a.cell, a.visible, a.subgoal_features) == (b.cell, b.visible,
+                                                               b.subgoal_features)
+            assert np.array_equal(a.features, b.features)

@@ -63,7 +63,7 @@ def make_agent(method: str, **kwargs: Any) -> Agent:
 def config_from_options(config_cls: type[C], method: str, options: dict[str, Any]) -> C:
     """`config_cls(**options)`, or a ValueError naming the unknown options and the known
     ones (a method's factory takes its config's fields as keyword options)."""
-    allowed = {f.name for f in fields(config_cls)}  # type: ignore[arg-type]
+    allowed = {f.name for f in fields(config_cls)}
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise ValueError(f"unknown {method} option(s) {', '.join(unknown)} "

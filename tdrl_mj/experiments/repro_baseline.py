@@ -13,13 +13,13 @@ agent seed, same E). The scores are the sweep's (first, near-optimal within E, t
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from tdrl_mj.experiments.metrics import Interval, iqm
-from tdrl_mj.experiments.repro_stats import LABELS, compare, score_run
+from tdrl_mj.experiments.repro_stats import LABELS, compare, score_runs
 from tdrl_mj.experiments.store import SweepConfig
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES
 
@@ -64,8 +64,7 @@ def baseline_rows(records: Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]
     """Per backend (key of `records`), every method's scores and its ratios to Q(λ)."""
     rows = []
     for backend, by_method in records.items():
-        scores = {m: [score_run(r) for r in sorted(rs, key=lambda r: r["run_index"])]
-                  for m, rs in by_method.items() if rs}
+        scores = score_runs(by_method)
         for method in BASELINE_METHODS:
             mine = scores.get(method)
             if not mine:
@@ -110,9 +109,4 @@ def baseline_section(rows: Sequence[BaselineRow]) -> list[str]:
 
 
 def baseline_json(rows: Sequence[BaselineRow]) -> list[dict[str, Any]]:
-    return [{"backend": r.backend, "method": r.method, "runs": r.runs, "episodes": r.episodes,
-             "first_iqm": r.first_iqm,
-             "first_ratio": None if r.first_ratio is None else vars(r.first_ratio),
-             "total_iqm": r.total_iqm,
-             "total_ratio": None if r.total_ratio is None else vars(r.total_ratio),
-             "near_runs": r.near_runs, "success": r.success} for r in rows]
+    return [asdict(r) for r in rows]

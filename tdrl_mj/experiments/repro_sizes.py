@@ -12,12 +12,16 @@ whole sweep to a few minutes; the first episode of a run does not depend on how 
 
 The cap grows with the area (`cap_for`), so that no first episode of Q(λ) is cut: 6,000 at
 17 (the main sweep's, above every first episode measured there), × (size / 17)² beyond.
+
+The sweep runs on the grid only: on the physics, 4 paired runs of the three methods at side
+33 alone cost 473 s of compute (2026-12-17; Q(λ)'s first episodes there reach 21,632
+primitives, TDRL's hit the 22,612 cap in 2 of 4), most of the reproduction's budget.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +33,7 @@ import matplotlib.pyplot as plt
 
 from tdrl_mj.experiments.metrics import Interval
 from tdrl_mj.experiments.repro_figures import finish_figure
-from tdrl_mj.experiments.repro_stats import LABELS, compare, score_run
+from tdrl_mj.experiments.repro_stats import LABELS, compare, score_runs
 from tdrl_mj.experiments.store import SweepConfig
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES
 from tdrl_mj.world.generate import DEFAULT_SIZE
@@ -76,7 +80,7 @@ class SizeRow:
     first_iqm: float
     """IQM of the method's first episode ÷ optimal."""
     ql_first_iqm: float
-    capped: int
+    capped_runs: int
     """Runs whose first episode hit the cap (its cost is then a lower bound)."""
 
 
@@ -85,8 +89,7 @@ def size_rows(records: Mapping[tuple[int, str], Mapping[str, Sequence[Mapping[st
     """Every (size, backend) with records: TDRL and TDRL+ against Q(λ) on the first episode."""
     rows = []
     for (size, backend), by_method in sorted(records.items()):
-        scores = {m: [score_run(r) for r in sorted(rs, key=lambda r: r["run_index"])]
-                  for m, rs in by_method.items() if rs}
+        scores = score_runs(by_method)
         for method in SIZE_METHODS[1:]:
             comp = compare(scores, method, "ql", "first", seed=seed)
             if comp is None:
@@ -143,11 +146,9 @@ def size_section(rows: Sequence[SizeRow]) -> list[str]:
     for r in rows:
         out.append(f"| {r.size} | {r.backend} | {LABELS[r.method]} | {r.runs} | "
                    f"{r.first_iqm:.1f} | {r.ql_first_iqm:.1f} | {r.ratio.format(3)} | "
-                   f"{r.capped} |")
+                   f"{r.capped_runs} |")
     return out
 
 
 def size_json(rows: Sequence[SizeRow]) -> list[dict[str, Any]]:
-    return [{"size": r.size, "backend": r.backend, "method": r.method, "runs": r.runs,
-             "ratio": vars(r.ratio), "first_iqm": r.first_iqm, "ql_first_iqm": r.ql_first_iqm,
-             "capped_runs": r.capped} for r in rows]
+    return [asdict(r) for r in rows]

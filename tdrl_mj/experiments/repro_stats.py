@@ -127,6 +127,14 @@ def score_run(record: Mapping[str, Any]) -> RunScore:
                     late_ratio_t=float(np.median(curve[-LAST_EPISODES:])))
 
 
+def score_runs(records: Mapping[str, Sequence[Mapping[str, Any]]]
+               ) -> dict[str, list[RunScore]]:
+    """Per method, its runs' scores in run-index order (the order `compare` pairs by);
+    methods without records are left out."""
+    return {m: [score_run(r) for r in sorted(rs, key=lambda r: r["run_index"])]
+            for m, rs in records.items() if rs}
+
+
 def ratio_matrix(records: Sequence[Mapping[str, Any]]) -> np.ndarray:
     """(runs, episodes) relative path lengths; runs of unequal length are cut to the
     shortest (a sweep in progress never has them: all runs share E)."""
@@ -455,7 +463,7 @@ def analyse(records: Mapping[str, Sequence[Mapping[str, Any]]], *, seed: int = 0
     wanted = (*METHODS, *ablations.values())
     recs = {m: sorted(records.get(m, []), key=lambda r: r["run_index"]) for m in wanted
             if records.get(m)}
-    scores = {m: [score_run(r) for r in rs] for m, rs in recs.items()}
+    scores = score_runs(recs)
     stats = {m: method_stats(m, recs[m], scores[m], seed=seed, reps=reps) for m in recs}
     computed: dict[tuple[str, str, str], Comparison | None] = {}
     claims = {(family, scoring): [evaluate_claim(family_claim(c, family, scoring), recs,

@@ -22,8 +22,8 @@ c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own 
    (half transposed, the grid model) into ``<out>/table1``;
 c′. **sizes** — the size sweep (`repro_sizes`): `ql`, `tdrl`, `tdrl_plus` on M9/M10 generated
    at sides 17, 25 and 33 with the 17 × 17 priors, first episodes only, 30 paired runs on
-   the grid, into ``<out>/sizes/<backend>-<side>`` (`Profile.size_physics_runs` adds a
-   physics set, off by default: see its cost there);
+   the grid, into ``<out>/sizes/grid-<side>`` (no physics set: see `repro_sizes` for its
+   cost);
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
 e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
@@ -124,10 +124,6 @@ class Profile:
     table1_runs: int
     size_runs: int = 0
     """Paired runs per side of the size sweep on the grid (`repro_sizes`)."""
-    size_physics_runs: int = 0
-    """... and on the physics (physics invocations only). 0 in both profiles: 4 paired runs
-    of the three methods at side 33 alone cost 473 s of compute on 2026-12-17 (Q(λ)'s first
-    episodes there reach 21,632 primitives, TDRL's hit the 22,612 cap in 2 of 4)."""
     sizes: tuple[int, ...] = repro_sizes.SIZES
     """The sides of the size sweep."""
     baseline: bool = False
@@ -384,14 +380,11 @@ def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Ex
 
 # --------------------------------------------------------------------------- c′. sizes
 def size_configs(settings: Settings, priors_dir: Path) -> dict[tuple[int, str], SweepConfig]:
-    """The size sweep (`repro_sizes`): every side on the grid, and on the physics a smaller
-    paired set when the invocation runs the physics."""
+    """The size sweep (`repro_sizes`): every side of the profile, on the grid."""
     kwargs = _priors_kwargs(repro_sizes.SIZE_METHODS, priors_dir)
-    runs = {"grid": settings.profile.size_runs}
-    if settings.backend == "physics":
-        runs["physics"] = settings.profile.size_physics_runs
-    return {(size, backend): repro_sizes.size_config(size, backend, n, settings.seed, kwargs)
-            for backend, n in runs.items() if n > 0 for size in settings.profile.sizes}
+    runs = settings.profile.size_runs
+    return {(size, "grid"): repro_sizes.size_config(size, "grid", runs, settings.seed, kwargs)
+            for size in settings.profile.sizes if runs > 0}
 
 
 def run_sizes(settings: Settings, configs: dict[tuple[int, str], SweepConfig],
@@ -551,7 +544,8 @@ def reproduce(settings: Settings) -> ReproResult:
     Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
-    steps = Steps((6 if settings.backend == "grid" else 7) + settings.profile.baseline)
+    optional = (settings.backend != "grid", settings.profile.baseline)  # sweep_grid, baseline
+    steps = Steps(6 + sum(optional))
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)

@@ -146,7 +146,8 @@ def task_info(world: World) -> TaskInfo:
                     split_corners=split)
 
 
-def observer(world: World, agent: Agent) -> Callable[[Cell], Observation]:
+def observer(world: World, agent: Agent, *, per_cell: bool | None = None
+             ) -> Callable[[Cell], Observation]:
     """The function that turns the current cell into the agent's `Observation`.
 
     Flat agents get the cell alone; feature agents also get f(s), the visible instances and
@@ -163,10 +164,13 @@ def observer(world: World, agent: Agent) -> Callable[[Cell], Observation]:
         return Observation(cell, world.features(), visible,
                            tuple(instance_feature(here, centres[s.id]) for s in visible))
 
-    if not isinstance(world, GridWorld):
-        return observe  # physics: the raycasts see from the base's actual pose
+    if per_cell is None:
+        per_cell = isinstance(world, GridWorld)  # physics: rays from the base's actual pose
+    if not per_cell:
+        return observe
     # The grid senses from the cell's centre, so an observation is a function of the cell
-    # (for the task this observer serves, as `centres` already assumes): built once per cell.
+    # (for the task this observer serves, as `centres` already assumes): built once per cell
+    # (`per_cell=False` builds every one afresh: the reference, tested equal).
     seen: dict[Cell, Observation] = {}
 
     def observe_cached(cell: Cell) -> Observation:

@@ -39,6 +39,7 @@ import numpy as np
 
 import tdrl_mj
 from tdrl_mj.agents.base import Observation
+from tdrl_mj.agents.manifest import read_manifest as read_versioned_manifest
 from tdrl_mj.agents.sb3.config import DQNConfig
 from tdrl_mj.agents.tdrl.priors import encode_state
 
@@ -300,16 +301,10 @@ class PretrainedModel:
 
 def read_manifest(path: Path) -> dict[str, Any]:
     """The manifest of a model directory, checked for format (`PretrainedError`)."""
-    manifest_path = path / "manifest.json"
-    if not manifest_path.is_file():
-        raise PretrainedError(f"{path}: no manifest.json (not an sb3 model; make one with "
-                              "tdrl-mj train-sb3 --out DIR)")
-    manifest = json.loads(manifest_path.read_text())
-    if manifest.get("format") != FORMAT or manifest.get("format_version") != FORMAT_VERSION:
-        raise PretrainedError(f"{path}: model format {manifest.get('format')!r} version "
-                              f"{manifest.get('format_version')!r}, this build reads {FORMAT!r} "
-                              f"version {FORMAT_VERSION} (pretrain it again: tdrl-mj train-sb3)")
-    return manifest
+    return read_versioned_manifest(path, format=FORMAT, version=FORMAT_VERSION,
+                                   what="an sb3 model", make="tdrl-mj train-sb3 --out DIR",
+                                   fix="pretrain it again: tdrl-mj train-sb3",
+                                   error=PretrainedError)
 
 
 def _norm(value: Any) -> Any:

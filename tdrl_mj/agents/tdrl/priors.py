@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 import tdrl_mj
+from tdrl_mj.agents.manifest import read_manifest
 from tdrl_mj.agents.tdrl.achievability import Achievability
 
 FORMAT = "tdrl_mj.priors"
@@ -219,15 +220,9 @@ class Priors:
     @classmethod
     def load(cls, directory: str | Path) -> Priors:
         path = Path(directory)
-        manifest_path = path / "manifest.json"
-        if not manifest_path.is_file():
-            raise PriorsError(f"{path}: no manifest.json (not a prior set; make one with "
-                              "tdrl-mj train-priors --out DIR)")
-        manifest = json.loads(manifest_path.read_text())
-        if manifest.get("format") != FORMAT or manifest.get("format_version") != FORMAT_VERSION:
-            raise PriorsError(f"{path}: prior format {manifest.get('format')!r} version "
-                              f"{manifest.get('format_version')!r}, this build reads "
-                              f"{FORMAT!r} version {FORMAT_VERSION} (retrain the priors)")
+        manifest = read_manifest(path, format=FORMAT, version=FORMAT_VERSION,
+                                 what="a prior set", make="tdrl-mj train-priors --out DIR",
+                                 fix="retrain the priors", error=PriorsError)
         with np.load(path / "weights.npz", allow_pickle=False) as arrays:
             nets = {name: Net.from_arrays(arrays, name, info.get("fit"))
                     for name, info in manifest["nets"].items()}

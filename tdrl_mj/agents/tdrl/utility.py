@@ -106,7 +106,8 @@ class ExperiencedGraph:
 
     MAX_CACHED = 128
     """Cached distance arrays at most (each repaired on every new edge); beyond it the
-    cache starts afresh."""
+    arrays *from* sources are dropped (one per cell the agent stood on), those *to* a
+    target (the gold, asked for at every step) kept unless they alone fill it."""
 
     def __init__(self, num_nodes: int) -> None:
         self.num_nodes = num_nodes
@@ -170,7 +171,9 @@ class ExperiencedGraph:
         hit = self._cache.get(key)
         if hit is None:
             if len(self._cache) >= self.MAX_CACHED:
-                self._cache.clear()
+                self._cache = {k: v for k, v in self._cache.items() if k[0]}
+                if len(self._cache) >= self.MAX_CACHED:
+                    self._cache.clear()
             hit = self._cache[key] = self._bfs(node, reverse)
         return hit
 
