@@ -187,3 +187,60 @@ def test_the_manifest_counts_every_primitive_the_training_executes(
     assert set(detail["achievability"]) == {"unsplit"}
     assert 0 < detail["achievability"]["unsplit"] < steps[0]
     assert detail["learning"] + detail["achievability"]["unsplit"] == steps[0]
+
+
+def _learned_m1():
+    from tdrl_mj.experiments.training import learn_task
+
+    return learn_task(Task("M1", 5).layout(), np.random.default_rng(0), QUICK)
+
+
+@pytest.mark.parametrize("split", [False])
+def test_in_sight_gold_samples_teach_the_gold_only_where_it_is_visible(split: bool) -> None:
+    """`gold_samples`: with ``in_sight`` every Q⁻_G sample has the gold's instance code
+    flagged visible and H⁻_a has one sample per such state; ``everywhere`` has more of both
+    (states with the gold out of sight); every other net's samples are the same."""
+    from tdrl_mj.experiments.training import Samples, task_samples
+
+    learned = _learned_m1()
+    got = {}
+    for setting in ("in_sight", "everywhere"):
+        samples = Samples()
+        task_samples(learned, split, 0, samples, replace(QUICK, gold_samples=setting))
+        got[setting] = {n: samples.arrays(n) for n in samples.names()}
+    x_in, _, _ = got["in_sight"]["q.gold"]
+    assert len(x_in) > 0 and np.all(x_in[:, -4] == 1.0)          # the gold in sight
+    assert len(got["in_sight"]["ha"][0]) == len(x_in)
+    x_all, _, _ = got["everywhere"]["q.gold"]
+    assert len(x_all) > len(x_in) and np.any(x_all[:, -4] == 0.0)
+    assert len(got["everywhere"]["ha"][0]) > len(got["in_sight"]["ha"][0])
+    for name, (x, y, _) in got["everywhere"].items():
+        if name not in ("q.gold", "ha"):
+            np.testing.assert_array_equal(x, got["in_sight"][name][0])
+            np.testing.assert_array_equal(y, got["in_sight"][name][1])
+
+
+def test_gold_samples_round_trip_and_older_sets_read_as_everywhere(tmp_path: Path) -> None:
+    priors = replace(_tiny_priors(), gold_samples="in_sight")
+    loaded = Priors.load(priors.save(tmp_path / "a"))
+    assert loaded.gold_samples == "in_sight"
+    assert not loaded.gold_prior_defined(False) and loaded.gold_prior_defined(True)
+    manifest = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    del manifest["gold_samples"]
+    (tmp_path / "a" / "manifest.json").write_text(json.dumps(manifest))
+    older = Priors.load(tmp_path / "a")
+    assert older.gold_samples == "everywhere" and older.gold_prior_defined(False)
+
+
+def test_bad_gold_samples_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                      ) -> None:
+    from tdrl_mj.cli import main
+
+    with pytest.raises(ValueError, match="gold_samples must be one of in_sight, everywhere"):
+        train_priors([Task("M1", 5).layout()], seed=0,
+                     cfg=replace(QUICK, gold_samples="nearby"))
+    assert main(["train-priors", "--tasks", "1", "--out", str(tmp_path / "p"),
+                 "--gold-samples", "nearby"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown --gold-samples 'nearby' (use one of in_sight, everywhere)" in err
+    assert not (tmp_path / "p").exists()

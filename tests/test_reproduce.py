@@ -14,6 +14,7 @@ from scipy import stats
 
 from tdrl_mj.cli import main
 from tdrl_mj.experiments.repro_figures import FIGURES
+from tdrl_mj.experiments.repro_gold import GOLD_METHODS
 from tdrl_mj.experiments.repro_sizes import cap_for
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
@@ -131,6 +132,7 @@ def test_rerun_resumes_without_new_runs(quick: Path, capsys: pytest.CaptureFixtu
     paths = sorted((quick / "sweep" / "runs").glob("*/*.json"))
     paths += sorted((quick / "table1" / "runs").glob("*/*.json"))
     paths += sorted((quick / "maps" / "runs").glob("*/*.json"))
+    paths += sorted((quick / "gold").glob("*/runs/*/*.json"))
     before = {p: p.stat().st_mtime_ns for p in paths}
     capsys.readouterr()
     assert main(_args(quick)) == 0
@@ -139,6 +141,8 @@ def test_rerun_resumes_without_new_runs(quick: Path, capsys: pytest.CaptureFixtu
     assert f"0 runs done now, {2 * len(SWEEP_METHODS)} kept from before" in printed
     assert f"0 runs on thesis_table1 done now, {2 * len(TABLE1_METHODS)} kept" in printed
     assert "0 value-map runs done now, 2 kept from before" in printed
+    assert (f"gold priors on in_sight states cached (same training spec, not retrained); "
+            f"0 runs done now, {2 * len(GOLD_METHODS)} kept from before") in printed
     assert {p: p.stat().st_mtime_ns for p in paths} == before
 
 
@@ -285,3 +289,36 @@ def test_size_sweep_rows_are_in_the_report_and_claims(quick: Path) -> None:
         assert row["ratio"]["point"] == pytest.approx(
             stats.trim_mean(first[row["method"]], 0.25) / stats.trim_mean(first["ql"], 0.25))
     assert cap_for(17) == 6_000 and cap_for(34) == 24_000
+
+
+def test_gold_step_reruns_the_gold_methods_with_the_other_prior_set(quick: Path) -> None:
+    """Step g: a prior set that differs from step a's only in `gold_samples`, the methods
+    that use it on the sweep's very run slots, and the report's section from them."""
+    from tdrl_mj.agents.tdrl.priors import Priors
+
+    main_set = Priors.load(quick / "priors" / "unsplit")
+    other = Priors.load(quick / "priors_gold_in_sight" / "unsplit")
+    assert (main_set.gold_samples, other.gold_samples) == ("everywhere", "in_sight")
+    spec = json.loads((quick / "priors" / "reproduce_priors.json").read_text())
+    gold_spec = json.loads((quick / "priors_gold_in_sight" / "reproduce_priors.json").read_text())
+    spec["train_config"]["gold_samples"], spec["variants"] = "in_sight", ["unsplit"]
+    assert gold_spec == spec
+    for name in ("h.door", "h.corner"):   # the H nets learn from the same samples
+        np.testing.assert_array_equal(main_set.nets[name].w1, other.nets[name].w1)
+    gold, sweep = _records(quick, "gold/in_sight"), _records(quick)
+    assert sorted(gold) == sorted(GOLD_METHODS)
+    for method, runs in gold.items():
+        assert [(r["task_id"], r["agent_seed"]) for r in runs] == [
+            (r["task_id"], r["agent_seed"]) for r in sweep[method]]
+        assert all("priors_gold_in_sight" in r["agent_config"]["priors"] for r in runs)
+    report = (quick / "REPORT.md").read_text()
+    assert "## What the gold's priors know (C4)" in report
+    x = np.array([r["episodes"][0]["primitives"] / r["optimal"] for r in gold["tdrl"]])
+    y = np.array([r["episodes"][0]["primitives"] / r["optimal"] for r in sweep["ql"]])
+    point = stats.trim_mean(x, 0.25) / stats.trim_mean(y, 0.25)
+    row = [ln for ln in report.splitlines() if ln.startswith("| TDRL | `in_sight` |")]
+    assert row and f"| {point:.3f} [" in row[0]
+    claims = json.loads((quick / "claims.json").read_text())["gold"]
+    assert (claims["default"], claims["other"]) == ("everywhere", "in_sight")
+    assert set(claims["claims"]["in_sight"]["faithful · executed"]) == {"C1", "C2", "C3",
+                                                                       "C4", "C5"}

@@ -105,6 +105,37 @@ def test_without_shaping_tables_start_at_zero(m1_priors) -> None:
     assert np.any(table.q[start] != 0.0)          # primed from Q⁻ (exploration shaping)
 
 
+def _two_rooms(start: tuple[int, int], gold: tuple[int, int]) -> str:
+    """TWO_ROOMS with the start and the gold moved."""
+    rows = [list(r.replace("S", ".").replace("G", ".")) for r in TWO_ROOMS.strip().splitlines()]
+    rows[start[0]][start[1]], rows[gold[0]][gold[1]] = "S", "G"
+    return "\n".join("".join(r) for r in rows)
+
+
+def test_in_sight_gold_priors_say_nothing_with_the_gold_out_of_sight(m1_priors) -> None:
+    """`gold_samples='in_sight'` priors: out of the gold's sight the gold's table has no
+    prior row (it starts at 0) and H⁻_a is 0; in sight both are the nets' values."""
+    from dataclasses import replace as dc_replace
+
+    blind = dc_replace(m1_priors, gold_samples="in_sight")
+    hidden = _two_rooms(start=(1, 14), gold=(14, 14))  # the wall between them
+    for priors, primed in ((m1_priors, True), (blind, False)):
+        agent, obs = _agent_at_start(hidden, priors, decomposition=False)
+        assert not any(sg.kind.value == "gold" for sg in obs.visible)  # another room
+        view = agent.view(obs)
+        assert ("gold" in view.q_type) is primed
+        assert any(h != 0.0 for h in view.h_action) is primed
+        agent.begin_episode(obs)
+        assert bool(np.any(agent._ep.table.q[view.index] != 0.0)) is primed
+    in_sight = _two_rooms(start=(9, 1), gold=(14, 14))
+    agent, obs = _agent_at_start(in_sight, blind, decomposition=False)
+    assert any(sg.kind.value == "gold" for sg in obs.visible)
+    view = agent.view(obs)
+    assert any(h != 0.0 for h in view.h_action)
+    agent.begin_episode(obs)
+    assert np.any(agent._ep.table.q[view.index] != 0.0)
+
+
 def test_episode_logs_are_compact_json(m1_priors) -> None:
     world = make_world(Task("M1", 11).layout())
     agent = TDRLAgent(TDRLConfig(), priors=m1_priors)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError
+from tdrl_mj.experiments import repro_gold
 from tdrl_mj.experiments.reproduce import (
     BASELINE_DIR,
     DEFAULT_OUT,
@@ -25,6 +26,7 @@ from tdrl_mj.experiments.reproduce import (
     Settings,
     reproduce,
 )
+from tdrl_mj.experiments.training import GOLD_SAMPLES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -92,7 +94,8 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
 
 REPRODUCTION_ENTRIES = frozenset({"REPORT.md", "claims.json", "figures", "maps", "priors",
                                   "sweep", GRID_SWEEP, "sizes", "baseline", BASELINE_DIR,
-                                  "table1", "table2.md", "timing.json"})
+                                  "table1", "table2.md", "timing.json", "gold",
+                                  *(repro_gold.priors_dir(g) for g in GOLD_SAMPLES)})
 """What `reproduce` writes at the top of --out: a folder holding only these (and hidden
 temporaries) is an earlier reproduction, which a rerun resumes and redraws."""
 

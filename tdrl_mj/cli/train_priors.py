@@ -22,12 +22,13 @@ from tqdm import tqdm
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError, reported
 from tdrl_mj.experiments.tasks import make_tasks
-from tdrl_mj.experiments.training import TrainConfig, format_fit, train_priors
+from tdrl_mj.experiments.training import GOLD_SAMPLES, TrainConfig, format_fit, train_priors
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.layout import Layout
 from tdrl_mj.world.subgoals import SubgoalType, extract_subgoals, subgoal_types
 
 VARIANT_CHOICES = ("both", "unsplit", "split")
+DEFAULT_GOLD_SAMPLES = TrainConfig.gold_samples
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,6 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--epochs", default=None, help="training passes per net")
     p.add_argument("--size", default=str(DEFAULT_SIZE),
                    help=f"map side in cells (default: {DEFAULT_SIZE})")
+    p.add_argument("--gold-samples", default=DEFAULT_GOLD_SAMPLES,
+                   help="states that teach the gold's priors Q⁻_G and H⁻_a: everywhere | "
+                        "in_sight (none with the gold out of sight; docs/ALGORITHM.md) "
+                        f"(default: {DEFAULT_GOLD_SAMPLES})")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=train_command)
 
@@ -55,7 +60,8 @@ def train_command(args: argparse.Namespace) -> int:
     tasks = validate.runs(args.tasks, "--tasks")
     seed = validate.seed(args.seed)
     size = validate.map_size(args.size)
-    cfg = TrainConfig()
+    validate.choice(args.gold_samples, "--gold-samples", GOLD_SAMPLES)
+    cfg = replace(TrainConfig(), gold_samples=args.gold_samples)
     if args.hidden is not None:
         cfg = replace(cfg, hidden=validate.count(args.hidden, "--hidden", maximum=18))
     if args.epochs is not None:

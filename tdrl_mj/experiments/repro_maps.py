@@ -213,6 +213,8 @@ def prior_maps(priors: Priors, layout: Layout) -> PriorMaps:
         r, c = cell
         grids["door"][r, c] = max(doors) if doors else np.nan
         grids["rel"][r, c] = 1.0 / max(1.0, max(others, default=1.0))
+        if not priors.gold_prior_defined(gold_pair is not None):
+            continue  # Q⁻_G and H⁻_a learned in sight of the gold only: undefined here
         q = priors.q_minus("gold", state, encode_instance(gold_pair, scale)[None, :])
         grids["q"][r, c] = float(grab_advantage(q)[0])
         grids["ha"][r, c] = float(grab_advantage(priors.h_action(state)[None, :])[0])

@@ -5,7 +5,7 @@ whose options `tdrl_mj.cli.reproduce` turns into `Settings`).
     tdrl-mj reproduce --backend grid        # the same on the exact grid model
     tdrl-mj reproduce --quick --out /tmp/r  # grid, 2 runs, 6 episodes, tiny priors (< 60 s)
 
-Six steps (seven on the physics), each timed and printed:
+Seven steps (more on the physics and with the baseline), each timed and printed:
 
 a. **priors** — `train_priors` on the training families M1–M8 (seeded, small), both corner
    variants, into ``<out>/priors`` (skipped when that directory holds priors of the same
@@ -18,6 +18,10 @@ b. **sweep** — 30 paired runs each on the held-out families M9, M10 (half tran
 b′. **sweep_grid** (physics only) — every method of `SWEEP_METHODS` on the exact grid
    model, same tasks and seeds, into ``<out>/sweep_grid``: C1–C6, the departures and the
    curves are judged there;
+g. **gold** — what the gold's priors know (`repro_gold`): a prior set that differs from
+   step a's only in `TrainConfig.gold_samples` (the other setting, unsplit), trained into
+   ``<out>/priors_gold_<setting>``, and the TDRL methods of C1–C5 rerun with it on the
+   complete sweep's run slots into ``<out>/gold/<setting>`` (grid; skipped under --priors);
 c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own Table 1 world
    (half transposed, the grid model) into ``<out>/table1``;
 c′. **sizes** — the size sweep (`repro_sizes`): `ql`, `tdrl`, `tdrl_plus` on M9/M10 generated
@@ -65,6 +69,7 @@ from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
 from tdrl_mj.experiments import (
     repro_baseline,
     repro_figures,
+    repro_gold,
     repro_maps,
     repro_report,
     repro_sizes,
@@ -224,8 +229,23 @@ def prepare_priors(settings: Settings) -> PriorsInfo:
                 raise PriorsError(f"{settings.priors} holds one prior set; the sweep "
                                   "needs both variants (unsplit/ and split/ subfolders)")
         return PriorsInfo(Path(settings.priors), "given (--priors)", {"dir": settings.priors})
-    root = (settings.out / "priors").resolve()
-    spec = priors_spec(settings)
+    return prepare_trained((settings.out / "priors").resolve(), priors_spec(settings),
+                           settings)
+
+
+def gold_priors_spec(spec: dict[str, Any]) -> dict[str, Any]:
+    """Step g's prior set: step a's training `spec` with the other `gold_samples`
+    (`repro_gold.alternative`), unsplit only."""
+    spec = json.loads(json.dumps(spec))
+    spec["train_config"]["gold_samples"] = repro_gold.alternative(
+        spec["train_config"]["gold_samples"])
+    spec["variants"] = ["unsplit"]
+    return spec
+
+
+def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings) -> PriorsInfo:
+    """The prior set of `spec` at `root`: cached when its spec file matches, refused when
+    the directory holds anything else, else trained there."""
     spec_path = root / PRIORS_SPEC
     if spec_path.is_file():
         if json.loads(spec_path.read_text(encoding="utf-8")) != json.loads(json.dumps(spec)):
@@ -239,7 +259,8 @@ def prepare_priors(settings: Settings) -> PriorsInfo:
 
 
 def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
-    """Train both variants and save them; the spec file is written last (marks success)."""
+    """Train the spec's variants and save them; the spec file is written last (marks
+    success)."""
     slots = make_tasks(spec["families"], spec["tasks"], spec["seed"])
     layouts = [s.task.layout(size=spec["size"]) for s in slots]
     cfg = TrainConfig(**spec["train_config"])
@@ -378,6 +399,37 @@ def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Ex
     return result.completed, result.skipped
 
 
+# --------------------------------------------------------------------------- g. gold
+def gold_setting(priors: PriorsInfo) -> str | None:
+    """The `gold_samples` step g measures: the other one than step a's set was trained
+    with; None under --priors DIR (the two sets must share one training spec, and DIR's is
+    not known)."""
+    if "train_config" not in priors.spec:
+        return None
+    return gold_priors_spec(priors.spec)["train_config"]["gold_samples"]
+
+
+def gold_config(settings: Settings, sweeps: Sweeps, setting: str) -> SweepConfig:
+    """Step g's paired grid sweep (`repro_gold`) with the set in ``<out>/priors_gold_*``."""
+    root = (settings.out / repro_gold.priors_dir(setting)).resolve()
+    kwargs = _priors_kwargs(repro_gold.GOLD_METHODS, root)
+    return repro_gold.gold_config(sweeps.complete[0], kwargs)
+
+
+def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: Executor
+             ) -> str:
+    """Step g: train (or reuse) the other gold-prior set, run its sweep; the step's note."""
+    setting = gold_setting(priors)
+    if setting is None:
+        return "skipped: --priors given (step g trains its set from this invocation's spec)"
+    info = prepare_trained((settings.out / repro_gold.priors_dir(setting)).resolve(),
+                           gold_priors_spec(priors.spec), settings)
+    done, kept = run_reproduction_sweep(settings, gold_config(settings, sweeps, setting),
+                                        executor, repro_gold.gold_dir(setting))
+    return (f"gold priors on {setting} states {info.status}; {done} runs done now, {kept} "
+            "kept from before")
+
+
 # --------------------------------------------------------------------------- c′. sizes
 def size_configs(settings: Settings, priors_dir: Path) -> dict[tuple[int, str], SweepConfig]:
     """The size sweep (`repro_sizes`): every side of the profile, on the grid."""
@@ -507,6 +559,9 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
             {b: load_records(settings, c, repro_baseline.baseline_dir(b))
              for b, c in configs.items()}, seed=settings.seed)
         claims["baseline"] = repro_baseline.baseline_json(baseline)
+    gold = gold_outputs(settings, sweeps, priors, records)
+    if gold is not None:
+        claims["gold"] = repro_gold.gold_json(gold)
     atomic_write_json(settings.out / "claims.json", claims)
     prov = provenance(settings, sweeps, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
@@ -517,12 +572,26 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
         prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
                  physics=physics, sizes=repro_sizes.size_section(sizes),
-                 baseline=repro_baseline.baseline_section(baseline), table2=table2,
+                 baseline=repro_baseline.baseline_section(baseline),
+                 gold=repro_gold.gold_section(gold), table2=table2,
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
     return (f"figures, table2.md, REPORT.md in {settings.out} "
             f"(Table 2 agreement {table2.priors.agree}/{table2.priors.total})")
+
+
+def gold_outputs(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
+                 records: dict[str, list[dict[str, Any]]]) -> repro_gold.GoldResult | None:
+    """Step g's analysis beside the complete sweep's records (None when it was skipped)."""
+    setting = gold_setting(priors)
+    if setting is None:
+        return None
+    other = load_records(settings, gold_config(settings, sweeps, setting),
+                         repro_gold.gold_dir(setting))
+    return repro_gold.analyse_gold(records, other,
+                                   default=priors.spec["train_config"]["gold_samples"],
+                                   seed=settings.seed)
 
 
 @dataclass
@@ -545,7 +614,7 @@ def reproduce(settings: Settings) -> ReproResult:
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
     optional = (settings.backend != "grid", settings.profile.baseline)  # sweep_grid, baseline
-    steps = Steps(6 + sum(optional))
+    steps = Steps(7 + sum(optional))
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with steps.step("priors") as note:
         priors = prepare_priors(settings)
@@ -571,6 +640,8 @@ def reproduce(settings: Settings) -> ReproResult:
                 note["text"] = (f"{gdone} runs of all {len(sweeps.grid.methods)} methods on "
                                 f"the grid done now, {gkept} kept from before")
                 done, kept = done + gdone, kept + gkept
+        with steps.step("gold") as note:
+            note["text"] = run_gold(settings, sweeps, priors, executor)
         with steps.step("table1") as note:
             tdone, tkept = run_reproduction_sweep(settings, table1, executor, "table1")
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "

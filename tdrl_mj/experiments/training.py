@@ -66,6 +66,8 @@ from tdrl_mj.world.subgoals import SubgoalType, subgoal_types
 
 INF = math.inf
 GOLD = SubgoalType.GOLD.value
+GOLD_SAMPLES = ("in_sight", "everywhere")
+"""What the gold's priors (Q⁻_G, H⁻_a) may learn from: see `TrainConfig.gold_samples`."""
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,15 @@ class TrainConfig:
     achievability_mass: float = 20.0
     """Pseudo-pursuits per kind the saved histograms are normalised to."""
     achievability_max_primitives: int = 5_000
+    gold_samples: str = "everywhere"
+    """Which states teach Q⁻_G and H⁻_a, the gold's priors. ``everywhere``: every trajectory
+    state, with the gold out of sight the type-level "search for the gold" entry (empty f_G),
+    which knows where the gold is only as well as f(s) tells — the thesis's ∇ uses "the
+    information about the partial policy towards the final goal type, which is not reliable
+    when the goal is not in the perceptual range. This is done indirectly via priming the
+    QGk function" (§4.3.1): a prior that exists there, unreliably. ``in_sight``: only states
+    with the gold visible; out of sight there is no gold prior (Q_G rows start at 0, H⁻_a is
+    0). Measured against each other by the reproduction (`repro_gold`)."""
 
 
 # --------------------------------------------------------------------------- learning a task
@@ -334,6 +345,8 @@ def task_samples(learned: LearnedTask, split_corners: bool, task_index: int,
         in_sight = world.is_visible(cell, instances.index(gold))
         after = [0.0 if (a == Action.GRAB and cell == gold.cell) else success_steps(o)
                  for a, o in enumerate(outcomes)]
+        if not in_sight and cfg.gold_samples == "in_sight":
+            continue  # the thesis: no gold information out of its perceptual range
         if all(math.isfinite(v) for v in after):
             y = np.array([1.0 + v if v > 0 else 1.0 for v in after])
             codes = ([encode_instance(gold_pair, scale)] if in_sight else
@@ -420,6 +433,9 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
     import torch
 
     cfg = cfg or TrainConfig()
+    if cfg.gold_samples not in GOLD_SAMPLES:
+        raise ValueError(f"gold_samples must be one of {', '.join(GOLD_SAMPLES)}, "
+                         f"got {cfg.gold_samples!r}")
     began = time.perf_counter()
     bar = progress or (lambda it, **_: it)
     learned: list[LearnedTask] = []
@@ -440,6 +456,7 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
                         types=tuple(t.value for t in subgoal_types(split)), split_corners=split,
                         nets=nets, achievability=Achievability(),
                         distance_scale=cfg.distance_scale, p_prior=cfg.p,
+                        gold_samples=cfg.gold_samples,
                         meta={**(meta or {}), "train_config": asdict(cfg),
                               "tasks": len(layouts), "seed": seed,
                               "torch_version": torch.__version__,

@@ -415,13 +415,16 @@ class TDRLAgent:
             for sg, pair in zip(obs.visible, obs.subgoal_features, strict=True):
                 if sg.kind.value == GOLD:
                     gold_pair = (float(pair[0]), float(pair[1]))
-            enc = encode_instance(gold_pair, scale)[None, :]
-            row = priors.q_minus(GOLD, view.state_enc, enc)[0]
-            if gold_pair is None:
-                view.q_type[GOLD] = row     # the gold out of sight: the empty-slot prior
-            else:
-                view.q_rows[GOLD_KEY] = row
-            view.h_action = priors.h_action(view.state_enc).tolist()
+            defined = priors.gold_prior_defined(gold_pair is not None)
+            if defined:  # in-sight-only priors say nothing with the gold out of sight
+                enc = encode_instance(gold_pair, scale)[None, :]
+                row = priors.q_minus(GOLD, view.state_enc, enc)[0]
+                if gold_pair is None:
+                    view.q_type[GOLD] = row     # the gold out of sight: the empty-slot prior
+                else:
+                    view.q_rows[GOLD_KEY] = row
+            view.h_action = (priors.h_action(view.state_enc).tolist() if defined
+                             else [0.0] * self._shape.actions)
         else:
             view.h_action = [0.0] * self._shape.actions
 

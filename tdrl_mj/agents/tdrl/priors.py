@@ -150,6 +150,14 @@ class Priors:
     p_prior: float = 2.0
     meta: dict[str, Any] = field(default_factory=dict)
     source: str = "<memory>"
+    gold_samples: str = "everywhere"
+    """What Q⁻_G and H⁻_a were trained on (`TrainConfig.gold_samples`); sets saved before
+    the option existed were trained ``everywhere``."""
+
+    def gold_prior_defined(self, gold_in_sight: bool) -> bool:
+        """Whether Q⁻_G and H⁻_a may be used at a state: always when trained everywhere,
+        else only with the gold in sight (thesis §4.3.3: "undefined for other regions")."""
+        return gold_in_sight or self.gold_samples == "everywhere"
 
     # ----------------------------------------------------------------- queries
     def h_minus(self, kind: str, state_enc: np.ndarray, inst_enc: np.ndarray) -> np.ndarray:
@@ -198,7 +206,7 @@ class Priors:
                 "slot_counts": {t: n for t, n in self.feature_layout.get("slots", [])},
                 "types": list(self.types), "split_corners": self.split_corners,
                 "encoding": ENCODING, "distance_scale": self.distance_scale,
-                "p_prior": self.p_prior,
+                "p_prior": self.p_prior, "gold_samples": self.gold_samples,
                 "nets": {name: {"inputs": net.inputs, "hidden": net.hidden,
                                 "outputs": net.outputs, "fit": net.fit}
                          for name, net in sorted(self.nets.items())},
@@ -235,7 +243,8 @@ class Priors:
                    split_corners=bool(manifest["split_corners"]), nets=nets,
                    achievability=achievability,
                    distance_scale=float(manifest["distance_scale"]),
-                   p_prior=float(manifest["p_prior"]), meta=meta, source=str(path))
+                   p_prior=float(manifest["p_prior"]), meta=meta, source=str(path),
+                   gold_samples=str(manifest.get("gold_samples", "everywhere")))
 
 
 def _norm(layout: dict[str, Any]) -> Any:
