@@ -195,8 +195,7 @@ def _learned_m1():
     return learn_task(Task("M1", 5).layout(), np.random.default_rng(0), QUICK)
 
 
-@pytest.mark.parametrize("split", [False])
-def test_in_sight_gold_samples_teach_the_gold_only_where_it_is_visible(split: bool) -> None:
+def test_in_sight_gold_samples_teach_the_gold_only_where_it_is_visible() -> None:
     """`gold_samples`: with ``in_sight`` every Q⁻_G sample has the gold's instance code
     flagged visible and H⁻_a has one sample per such state; ``everywhere`` has more of both
     (states with the gold out of sight); every other net's samples are the same."""
@@ -206,7 +205,7 @@ def test_in_sight_gold_samples_teach_the_gold_only_where_it_is_visible(split: bo
     got = {}
     for setting in ("in_sight", "everywhere"):
         samples = Samples()
-        task_samples(learned, split, 0, samples, replace(QUICK, gold_samples=setting))
+        task_samples(learned, False, 0, samples, replace(QUICK, gold_samples=setting))
         got[setting] = {n: samples.arrays(n) for n in samples.names()}
     x_in, _, _ = got["in_sight"]["q.gold"]
     assert len(x_in) > 0 and np.all(x_in[:, -4] == 1.0)          # the gold in sight

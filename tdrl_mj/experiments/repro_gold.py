@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from tdrl_mj.experiments.metrics import Interval
+from tdrl_mj.experiments.repro_report import CLAIM_MARK
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
     LABELS,
@@ -97,10 +98,12 @@ class GoldResult:
 def gold_rows(setting: str, records: Mapping[str, Sequence[Mapping[str, Any]]], *,
               seed: int = 0) -> list[GoldRow]:
     scores = score_runs(records)
+    if "ql" not in scores:
+        return []
     rows = []
     for method in GOLD_METHODS:
         mine = scores.get(method)
-        if not mine or "ql" not in scores:
+        if not mine:
             continue
         ratio = {m: compare(scores, method, "ql", m, seed=seed) for m in
                  ("first", "total", "total_t")}
@@ -142,11 +145,6 @@ def analyse_gold(default_records: Mapping[str, Sequence[Mapping[str, Any]]],
     return GoldResult(default, other, rows, claims)
 
 
-def _verdict(result: ClaimResult) -> str:
-    mark = {"held": "✔"}.get(result.verdict, "✘")
-    return f"{mark} {result.verdict}"
-
-
 def gold_section(result: GoldResult | None) -> list[str]:
     """REPORT.md's section "What the gold's priors know"."""
     if result is None:
@@ -174,7 +172,7 @@ def gold_section(result: GoldResult | None) -> list[str]:
             "|---|---|" + "---|" * len(cols)]
     for claim in GOLD_CLAIMS:
         for setting in (d, o):
-            cells = [_verdict(result.claims[setting][c][claim]) for c in cols]
+            cells = [CLAIM_MARK[result.claims[setting][c][claim].verdict] for c in cols]
             out.append(f"| {claim} | `{setting}` | " + " | ".join(cells) + " |")
     c4 = {s: result.claims[s]["faithful · executed"]["C4"].parts[0] for s in (d, o)}
     out += ["", "C4 (Δ ÷ ∇, primitives executed): " + "; ".join(
@@ -186,9 +184,6 @@ def gold_json(result: GoldResult | None) -> dict[str, Any]:
     if result is None:
         return {}
     return {"default": result.default, "other": result.other,
-            "rows": [{"setting": r.setting, "method": r.method, "runs": r.runs,
-                      "first": asdict(r.first), "total": asdict(r.total),
-                      "total_t": asdict(r.total_t), "near_runs": r.near_runs,
-                      "near_t_runs": r.near_t_runs} for r in result.rows],
+            "rows": [asdict(r) for r in result.rows],
             "claims": {s: {k: {c: v.verdict for c, v in d.items()} for k, d in by.items()}
                        for s, by in result.claims.items()}}

@@ -52,6 +52,7 @@ twice the 10-minute budget; hence steps b and b′.
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import sys
 import time
@@ -236,7 +237,7 @@ def prepare_priors(settings: Settings) -> PriorsInfo:
 def gold_priors_spec(spec: dict[str, Any]) -> dict[str, Any]:
     """Step g's prior set: step a's training `spec` with the other `gold_samples`
     (`repro_gold.alternative`), unsplit only."""
-    spec = json.loads(json.dumps(spec))
+    spec = copy.deepcopy(spec)
     spec["train_config"]["gold_samples"] = repro_gold.alternative(
         spec["train_config"]["gold_samples"])
     spec["variants"] = ["unsplit"]
@@ -409,10 +410,14 @@ def gold_setting(priors: PriorsInfo) -> str | None:
     return gold_priors_spec(priors.spec)["train_config"]["gold_samples"]
 
 
+def gold_priors_root(settings: Settings, setting: str) -> Path:
+    """``<out>/priors_gold_<setting>``, resolved: where step g's prior set lives."""
+    return (settings.out / repro_gold.priors_dir(setting)).resolve()
+
+
 def gold_config(settings: Settings, sweeps: Sweeps, setting: str) -> SweepConfig:
-    """Step g's paired grid sweep (`repro_gold`) with the set in ``<out>/priors_gold_*``."""
-    root = (settings.out / repro_gold.priors_dir(setting)).resolve()
-    kwargs = _priors_kwargs(repro_gold.GOLD_METHODS, root)
+    """Step g's paired grid sweep (`repro_gold`) with the set at `gold_priors_root`."""
+    kwargs = _priors_kwargs(repro_gold.GOLD_METHODS, gold_priors_root(settings, setting))
     return repro_gold.gold_config(sweeps.complete[0], kwargs)
 
 
@@ -422,7 +427,7 @@ def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: E
     setting = gold_setting(priors)
     if setting is None:
         return "skipped: --priors given (step g trains its set from this invocation's spec)"
-    info = prepare_trained((settings.out / repro_gold.priors_dir(setting)).resolve(),
+    info = prepare_trained(gold_priors_root(settings, setting),
                            gold_priors_spec(priors.spec), settings)
     done, kept = run_reproduction_sweep(settings, gold_config(settings, sweeps, setting),
                                         executor, repro_gold.gold_dir(setting))

@@ -346,7 +346,7 @@ def task_samples(learned: LearnedTask, split_corners: bool, task_index: int,
         after = [0.0 if (a == Action.GRAB and cell == gold.cell) else success_steps(o)
                  for a, o in enumerate(outcomes)]
         if not in_sight and cfg.gold_samples == "in_sight":
-            continue  # the thesis: no gold information out of its perceptual range
+            continue  # in_sight: the gold's priors learn nothing out of its sight
         if all(math.isfinite(v) for v in after):
             y = np.array([1.0 + v if v > 0 else 1.0 for v in after])
             codes = ([encode_instance(gold_pair, scale)] if in_sight else
