@@ -150,6 +150,16 @@ def test_graph_cache_follows_new_edges() -> None:
     assert graph.distances_from(0)[3] == 1.0
 
 
+def test_h_plus_caches_only_distances_to_targets() -> None:
+    """H⁺ is asked from every cell the agent stands on; its cache must grow with the
+    targets (the gold, the instances), not with the sources, or a big map thrashes it."""
+    graph = _line_graph(40)
+    for s in range(40):
+        for g in (5, 10, 20):
+            h_plus(graph, s, g, 39)
+    assert {key for key in graph._cache} == {(True, 39), (True, 5), (True, 10), (True, 20)}
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_repaired_distances_equal_a_fresh_bfs_after_every_edge(seed: int) -> None:
     """The cached arrays are repaired edge by edge; after each edge every one of them must

@@ -385,6 +385,7 @@ def test_bench_world_reports_every_family_and_the_grid():
     names = [name for name, _, _ in rows]
     assert names[:10] == [f"generate {name}" for name in FAMILIES]
     assert "gridworld step" in names and "gridworld step + features" in names
+    assert "visibility 33x33, lookup speed-up" in names
     assert all(value > 0 for _, value, _ in rows)
 
 

@@ -9,6 +9,7 @@ from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, feature_vec
 from tdrl_mj.world.geometry import (
     cell_center,
     cell_centers,
+    cell_visibility,
     line_of_sight_reference,
     segment_square_chord,
     visibility_matrix,
@@ -71,6 +72,42 @@ def test_line_of_sight_is_symmetric_and_fast_equals_reference():
         for i, a in enumerate(free):
             for j, b in enumerate(free):
                 assert fast[i, j] == _sees(walls, a, b), (a, b)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_cell_visibility_equals_the_point_path_and_the_reference(seed):
+    """The per-offset lookup against the Liang–Barsky paths, wall cells as ends included,
+    on maps of odd shapes (the offset table is cached per shape)."""
+    rng = np.random.default_rng(seed)
+    rows, cols = (int(v) for v in rng.integers(4, 13, size=2))
+    walls = rng.random((rows, cols)) < 0.3
+    cells = [(r, c) for r in range(rows) for c in range(cols)]
+    targets = [cells[int(i)] for i in rng.choice(len(cells), size=12, replace=False)]
+    fast = cell_visibility(walls, cells, targets)
+    points = visibility_matrix(walls, cell_centers(cells, rows), cell_centers(targets, rows))
+    np.testing.assert_array_equal(fast, points)
+    for i, a in enumerate(cells[::5]):
+        for j, b in enumerate(targets):
+            assert fast[5 * i, j] == _sees(walls, a, b), (a, b)
+
+
+def test_cell_visibility_on_a_big_generated_map():
+    from tdrl_mj.world.generate import generate
+    from tdrl_mj.world.subgoals import extract_subgoals
+    layout = generate("M10", 1, size=33)
+    rows = layout.shape[0]
+    subgoal_cells = [s.cell for s in extract_subgoals(layout)]
+    fast = cell_visibility(layout.walls, layout.free_cells, subgoal_cells)
+    slow = visibility_matrix(layout.walls, cell_centers(layout.free_cells, rows),
+                             cell_centers(subgoal_cells, rows))
+    np.testing.assert_array_equal(fast, slow)
+    assert 0 < fast.sum() < fast.size
+
+
+def test_cell_visibility_of_nothing():
+    walls = np.zeros((5, 5), dtype=bool)
+    assert cell_visibility(walls, [], [(1, 1)]).shape == (0, 1)
+    assert cell_visibility(walls, [(1, 1)], []).shape == (1, 0)
 
 
 def test_placeholders_when_nothing_is_visible():

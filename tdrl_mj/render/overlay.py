@@ -36,7 +36,7 @@ import numpy as np
 
 from tdrl_mj.sim.mjcf import cell_center_xy, cell_of_xy
 from tdrl_mj.sim.sensors import SubgoalSensor
-from tdrl_mj.world.geometry import cell_centers, visibility_matrix
+from tdrl_mj.world.geometry import cell_visibility
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.subgoals import Subgoal, SubgoalType
 
@@ -156,8 +156,7 @@ class OverlayPainter:
         cells = layout.free_cells
         table = np.zeros((rows, cols, len(subgoals)), dtype=bool)
         if cells and subgoals:
-            seen = visibility_matrix(layout.walls, cell_centers(cells, rows),
-                                     cell_centers([s.cell for s in subgoals], rows))
+            seen = cell_visibility(layout.walls, cells, [s.cell for s in subgoals])
             index = np.array(cells)
             table[index[:, 0], index[:, 1]] = seen
         return table

@@ -15,7 +15,9 @@ more than 0.01 (the smallest nonzero offset of a lattice vertex from such a line
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -109,6 +111,70 @@ def visibility_matrix(walls: np.ndarray, sources: np.ndarray, targets: np.ndarra
         length = np.hypot(d[..., 0], d[..., 1])             # (s, t, 1)
         chord = np.where(miss, 0.0, np.clip(t_out - t_in, 0.0, None) * length)
         visible[lo:lo + chunk] = ~(chord > GRAZE_TOLERANCE).any(axis=-1)
+    return visible
+
+
+@functools.lru_cache(maxsize=8)
+def _crossed_squares(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every cell offset (dr, dc) of a rows x cols map: the squares, as (row, col)
+    offsets from the source cell, that the segment between the two cells' centres cuts by
+    more than `GRAZE_TOLERANCE`.
+
+    Line of sight between cell centres is translation invariant: which squares a segment
+    crosses, and by how much, depends only on the offset between its ends. So the chords
+    are computed once per offset (cells and lengths of the pieces between consecutive
+    crossings of the lattice lines, the pieces that `segment_square_chord` measures), and a
+    map's visibility is a lookup of its walls at those squares. Returns (row offsets,
+    col offsets, keep mask), each (offsets, width), row-major over dr in -(rows-1)..rows-1,
+    dc in -(cols-1)..cols-1; slots past an offset's last square have keep False.
+    """
+    dr, dc = np.meshgrid(np.arange(1 - rows, rows), np.arange(1 - cols, cols), indexing="ij")
+    dx = dc.reshape(-1, 1).astype(np.float64)
+    dy = -dr.reshape(-1, 1).astype(np.float64)      # rows grow southwards, y northwards
+    lines_x = np.arange(1 - cols, cols + 1, dtype=np.float64)
+    lines_y = np.arange(1 - rows, rows + 1, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):   # flat axes cross no line
+        cuts = np.concatenate([(lines_x - 0.5) / dx, (lines_y - 0.5) / dy], axis=1)
+    cuts = np.where((cuts > 0.0) & (cuts < 1.0), cuts, 1.0)
+    cuts.sort(axis=1)
+    ends = np.ones((len(dx), 1))
+    t_lo = np.concatenate([0.0 * ends, cuts], axis=1)
+    t_hi = np.concatenate([cuts, ends], axis=1)
+    mid = 0.5 * (t_lo + t_hi)
+    square_c = np.floor(0.5 + mid * dx).astype(np.int64)
+    square_r = -np.floor(0.5 + mid * dy).astype(np.int64)
+    cut = (t_hi - t_lo) * np.hypot(dx, dy) > GRAZE_TOLERANCE
+    width = int(cut.sum(axis=1).max())
+    order = np.argsort(~cut, axis=1, kind="stable")[:, :width]   # the cut squares first
+    return (np.take_along_axis(square_r, order, 1), np.take_along_axis(square_c, order, 1),
+            np.take_along_axis(cut, order, 1))
+
+
+def cell_visibility(walls: np.ndarray, sources: Sequence[Cell],
+                    targets: Sequence[Cell]) -> np.ndarray:
+    """visible[i, j]: line of sight between the centres of cells sources[i] and targets[j].
+
+    The grid's fast path (`GridWorld`, the overlay): a gather of the walls at the squares
+    each offset's segment cuts (`_crossed_squares`, cached per map shape), about ten times
+    faster than `visibility_matrix` on a 33 x 33 map and tested equal to it and to
+    `line_of_sight_reference`. Exact because chords between cell centres are either
+    grazes (0 up to rounding) or at least ~0.02 (module doc), far from the tolerance, so
+    computing them from the source cell instead of the map's origin cannot flip a verdict.
+    """
+    rows, cols = walls.shape
+    square_r, square_c, keep = _crossed_squares(rows, cols)
+    src = np.asarray(sources, dtype=np.int64).reshape(-1, 2)
+    tgt = np.asarray(targets, dtype=np.int64).reshape(-1, 2)
+    wall_at = np.append(np.asarray(walls, dtype=bool).ravel(), False)   # [-1]: "no square"
+    visible = np.empty((len(src), len(tgt)), dtype=bool)
+    chunk = max(1, 400_000 // max(1, len(tgt) * square_r.shape[1]))
+    for lo in range(0, len(src), chunk):
+        s = src[lo:lo + chunk, None, :]                                 # (s, 1, 2)
+        offset = ((tgt[None, :, 0] - s[..., 0] + rows - 1) * (2 * cols - 1)
+                  + tgt[None, :, 1] - s[..., 1] + cols - 1)             # (s, t)
+        square = (s[..., 0:1] + square_r[offset]) * cols + s[..., 1:2] + square_c[offset]
+        blocked = wall_at[np.where(keep[offset], square, rows * cols)].any(axis=-1)
+        visible[lo:lo + chunk] = ~blocked
     return visible
 
 

@@ -17,10 +17,9 @@ from tdrl_mj.world.actions import MOVES, NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, feature_vector, max_distance
 from tdrl_mj.world.geometry import (
     cell_center,
-    cell_centers,
+    cell_visibility,
     ray_distances,
     scan_angles,
-    visibility_matrix,
 )
 from tdrl_mj.world.layout import Cell, Layout
 from tdrl_mj.world.paths import optimal_primitives
@@ -62,8 +61,8 @@ class GridWorld:
         self._gold_index = self.index[layout.gold]
         rows = layout.shape[0]
         self._points = [cell_center(s.cell, rows) for s in self.subgoals]
-        self._visible = visibility_matrix(layout.walls, cell_centers(self.cells, rows),
-                                          cell_centers([s.cell for s in self.subgoals], rows))
+        self._visible = cell_visibility(layout.walls, self.cells,
+                                        [s.cell for s in self.subgoals])
         self._features: dict[int, np.ndarray] = {}
         self.state: int = self.index[layout.start] if layout.start is not None else 0
 

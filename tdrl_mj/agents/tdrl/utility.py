@@ -104,10 +104,11 @@ class ExperiencedGraph:
     the from-scratch search the repairs are tested against; `version` counts the edges.
     """
 
-    MAX_CACHED = 128
+    MAX_CACHED = 512
     """Cached distance arrays at most (each repaired on every new edge); beyond it the
-    arrays *from* sources are dropped (one per cell the agent stood on), those *to* a
-    target (the gold, asked for at every step) kept unless they alone fill it."""
+    arrays *from* sources are dropped (one per cell a caller stood on), those *to* a
+    target kept unless they alone fill it. `h_plus` asks only for arrays *to* targets (the
+    gold and the subgoal instances: ~160 on a 33 × 33 map), so they all stay."""
 
     def __init__(self, num_nodes: int) -> None:
         self.num_nodes = num_nodes
@@ -199,7 +200,9 @@ def h_plus(graph: ExperiencedGraph, s: int, g: int, goal: int, p: float = 1.0,
     d3 = to_goal[s] + 1.0
     if g_is_goal:
         return 1.0 if math.isfinite(d3) else None
-    d1 = graph.distances_from(s)[g]
+    # = distances_from(s)[g]; asked as a distance *to* g, because the targets (the gold and
+    # the instances) are few while the sources are every cell stood on: their caches stay.
+    d1 = graph.distances_to(g)[s]
     d2 = to_goal[g] + 1.0
     if not (math.isfinite(d1) and math.isfinite(d2) and math.isfinite(d3)):
         return None
