@@ -64,6 +64,23 @@ def test_fit_is_deterministic_and_restores_torch_settings() -> None:
         fit_net(x, y, hidden=19, seed=0)
 
 
+def test_paired_rows_do_not_depend_on_the_batch() -> None:
+    """`Net.paired`: a row's float is the same alone, in any batch and at any place in it
+    (the agent batches its queries freely), and equals the BLAS path up to rounding."""
+    priors = _tiny_priors()
+    net = priors.nets["q.door"]
+    rng = np.random.default_rng(5)
+    state = rng.normal(size=net.inputs - 4)
+    items = rng.normal(size=(70, 4))
+    batch = net.paired(state, items)
+    alone = np.vstack([net.paired(state, items[i:i + 1]) for i in range(len(items))])
+    np.testing.assert_array_equal(batch, alone)
+    for lo, hi in ((0, 1), (3, 11), (20, 57), (69, 70)):
+        np.testing.assert_array_equal(net.paired(state, items[lo:hi]), batch[lo:hi])
+    full = np.concatenate([np.broadcast_to(state, (len(items), state.size)), items], axis=1)
+    np.testing.assert_allclose(batch, net(full), rtol=1e-12, atol=1e-12)
+
+
 def test_save_load_round_trip(tmp_path: Path) -> None:
     priors = _tiny_priors()
     priors.save(tmp_path / "p")

@@ -323,6 +323,36 @@ def test_only_the_pursued_table_learns_unless_offpolicy(m1_priors) -> None:
             assert changed <= pursued
 
 
+def test_batched_rows_equal_the_one_by_one_loop(m1_priors) -> None:
+    """`_ensure_rows` batches the remembered instances' Q⁻ per type; every table's rows and
+    masks must come out bit for bit as the one-table-at-a-time reference gives them."""
+    import copy
+
+    layout = make_tasks("M10", 1, 2)[0].task.layout()
+    world = make_world(layout)
+    agent = TDRLAgent(TDRLConfig(offpolicy_updates=True), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(4))
+    run_episode(world, agent, max_primitives=3_000)
+    observe = observer(world, agent)
+    keys = list(agent._task.tables)
+    assert len(keys) > 3
+    remembered = 0
+    for cell in layout.free_cells[::17]:
+        view = agent.view(observe(world.reset(cell)))
+        remembered += sum(agent._remembered_cell(k, view) is not None for k in keys)
+        bank = agent._task.tables
+        for k in keys:                       # forget the rows here, then fill them again
+            bank._seen[bank.slot(k), view.index] = False
+        batched, reference = copy.deepcopy(agent), copy.deepcopy(agent)
+        batched._ensure_rows(keys, batched.view(observe(world.reset(cell))))
+        reference._ensure_rows_reference(keys, reference.view(observe(world.reset(cell))))
+        for k in keys:
+            np.testing.assert_array_equal(batched._task.tables[k].q, reference._task.tables[k].q)
+            np.testing.assert_array_equal(batched._task.tables.seen_mask(k),
+                                          reference._task.tables.seen_mask(k))
+    assert remembered > 10      # the batched path was exercised
+
+
 def test_dp_path_is_logged_and_never_exceeds_the_episode(m1_priors) -> None:
     world = make_world(parse_layout(TWO_ROOMS))
     agent = TDRLAgent(TDRLConfig(), priors=m1_priors)

@@ -54,6 +54,7 @@ as ``dp_path``.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
@@ -441,30 +442,67 @@ class TDRLAgent:
         row = view.q_rows.get(key)
         if row is not None:
             return row
-        if key.search:
+        cell = self._remembered_cell(key, view)
+        if cell is None:
             return view.q_type.get(key.kind)
-        cell = self._task.known.get(key)
-        if cell is None or key == GOLD_KEY:  # the gold out of sight: its empty-slot prior
-            return view.q_type.get(key.kind)
-        return self._remembered_row(key.kind, view, cell)
+        return self._remembered_rows(key.kind, view, [cell])[0]
 
-    def _remembered_row(self, kind: str, view: CellView, cell: int) -> np.ndarray:
-        """Q⁻ at `view` for an instance of `kind` out of sight at a known `cell`."""
+    def _remembered_cell(self, key: TableKey, view: CellView) -> int | None:
+        """The cell of `key`'s instance when its Q⁻ at `view` is worked out from memory
+        (not in sight from here, but seen before); None when `_prior_row` needs no net."""
+        if key in view.q_rows or key.search or key == GOLD_KEY:
+            return None  # in sight; a search; the gold out of sight: its empty-slot prior
+        return self._task.known.get(key)
+
+    def _remembered_rows(self, kind: str, view: CellView, cells: Sequence[int]) -> np.ndarray:
+        """Q⁻ at `view` for instances of `kind` out of sight at known `cells`, one net
+        call for all of them (a row is what it would be alone: `Net.paired`)."""
         cols, rows = self._shape.cols, self._shape.rows
-        here = cell_center((view.index // cols, view.index % cols), rows)
-        pair = instance_feature(here, cell_center((cell // cols, cell % cols), rows))
-        enc = encode_instance(pair, self._shape.scale, in_sight=False)[None, :]
-        return self.priors.q_minus(kind, view.state_enc, enc)[0]
+        here = cell_center(divmod(view.index, cols), rows)
+        enc = np.array([encode_instance(instance_feature(here, cell_center(divmod(c, cols), rows)),
+                                        self._shape.scale, in_sight=False) for c in cells])
+        return self.priors.q_minus(kind, view.state_enc, enc)
 
-    def _ensure_row(self, key: TableKey, table: QLambdaTable, view: CellView) -> None:
+    def _ensure_row(self, key: TableKey, view: CellView) -> None:
+        """Initialise `key`'s row at `view` (from Q⁻ with shaping, else 0) if it has none."""
+        self._ensure_rows((key,), view)
+
+    def _ensure_rows(self, keys: Iterable[TableKey], view: CellView) -> None:
+        """`_ensure_row` for many tables at one cell (`tdrl_plus`'s off-policy update needs
+        a row in every table), the remembered instances' Q⁻ batched per type. Rows are
+        independent and a batched row equals a lone one, so this is the one-by-one loop
+        (`_ensure_rows_reference`, tested equal) at a fraction of the net calls."""
         tables = self._task.tables
-        if tables.seen(key, view.index):
-            return
-        tables.mark(key, view.index)
-        if self.config.shaping:
+        remembered: dict[str, list[tuple[TableKey, int]]] = {}
+        for key in keys:
+            if tables.seen(key, view.index):
+                continue
+            tables.mark(key, view.index)
+            if not self.config.shaping:
+                continue
+            cell = self._remembered_cell(key, view)
+            if cell is not None:
+                remembered.setdefault(key.kind, []).append((key, cell))
+                continue
             row = self._prior_row(key, view)
             if row is not None:
-                table.q[view.index] = row
+                tables[key].q[view.index] = row
+        for kind, items in remembered.items():
+            rows = self._remembered_rows(kind, view, [cell for _, cell in items])
+            for (key, _), row in zip(items, rows, strict=True):
+                tables[key].q[view.index] = row
+
+    def _ensure_rows_reference(self, keys: Iterable[TableKey], view: CellView) -> None:
+        """The obvious loop `_ensure_rows` batches: one table, one `_prior_row`, at a time."""
+        tables = self._task.tables
+        for key in keys:
+            if tables.seen(key, view.index):
+                continue
+            tables.mark(key, view.index)
+            if self.config.shaping:
+                row = self._prior_row(key, view)
+                if row is not None:
+                    tables[key].q[view.index] = row
 
     def _reaches(self, key: TableKey, view: CellView, terminated: bool) -> bool:
         """Whether arriving at `view` completes the pursuit of `key`."""
@@ -540,14 +578,14 @@ class TDRLAgent:
                terminated: bool) -> None:
         s, s2 = prev.index, view.index
         current = self._ep.table
-        self._ensure_row(key, current, view)
+        self._ensure_row(key, view)
         current.update(s, action, REACH_REWARD if reached else STEP_REWARD, s2, reached)
         if not self.config.offpolicy_updates:
             return  # the thesis: only "the Q value function for the selected subgoal" learns
         tables = self._task.tables
-        for other in tables.unseen(key, (s, s2)):
-            self._ensure_row(other, tables[other], prev)
-            self._ensure_row(other, tables[other], view)
+        others = tables.unseen(key, (s, s2))
+        self._ensure_rows(others, prev)
+        self._ensure_rows(others, view)
         tables.offpolicy_update(key, s, action, s2, self._reached_mask(view, terminated),
                                 REACH_REWARD, STEP_REWARD)
 
@@ -668,7 +706,7 @@ class TDRLAgent:
                              start_cell=view.index, known_goal=best.on_path,
                              h_star=best.h_star)
         table = self._table(cand.key)
-        self._ensure_row(cand.key, table, view)
+        self._ensure_row(cand.key, view)
         table.reset_traces()
         ep.table = table
 

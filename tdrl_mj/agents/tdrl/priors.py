@@ -107,6 +107,7 @@ class Net:
     def __post_init__(self) -> None:
         for name in ("w1", "b1", "w2", "b2", "x_mean", "x_std", "y_mean", "y_std"):
             setattr(self, name, np.asarray(getattr(self, name), dtype=np.float64))
+        self._w2_by_output = np.ascontiguousarray(self.w2.T)   # (outputs, hidden)
 
     @property
     def inputs(self) -> int:
@@ -121,9 +122,32 @@ class Net:
         return self.w1.shape[1]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
+        """The net on rows of x (BLAS products: for training checks and whole sample sets;
+        a row's rounding depends on the rows beside it, see `paired`)."""
         z = (np.atleast_2d(x) - self.x_mean) / self.x_std
         h = np.tanh(z @ self.w1 + self.b1)
         return (h @ self.w2 + self.b2) * self.y_std + self.y_mean
+
+    def paired(self, state: np.ndarray, items: np.ndarray) -> np.ndarray:
+        """The net on [state, item] for every row of `items` (n, m): what the agent asks.
+
+        Each row's float does not depend on the rows evaluated with it, so the agent may
+        batch its queries as it likes (`TDRLAgent._ensure_rows`) and get what one-by-one
+        queries give, bit for bit. BLAS's blocked products round a row differently with
+        the batch's size and the row's place in it; here the state's share of the first
+        layer is one fixed-shape product, each item's share is added input by input, and
+        the second layer sums every output over the hidden units in one fixed order.
+        Equal to `__call__` on the concatenated rows up to rounding (tested).
+        """
+        k = state.size
+        z_state = (np.ravel(state) - self.x_mean[:k]) / self.x_std[:k]
+        pre = z_state @ self.w1[:k] + self.b1                      # (hidden,): the shared part
+        z_items = (np.atleast_2d(items) - self.x_mean[k:]) / self.x_std[k:]
+        for j, weights in enumerate(self.w1[k:]):
+            pre = pre + z_items[:, j:j + 1] * weights               # (n, hidden)
+        h = np.tanh(np.broadcast_to(pre, (len(z_items), self.hidden)))
+        out = (h[:, None, :] * self._w2_by_output).sum(axis=-1)   # (n, outputs)
+        return (out + self.b2) * self.y_std + self.y_mean
 
     def arrays(self, prefix: str) -> dict[str, np.ndarray]:
         return {f"{prefix}.{k}": getattr(self, k).astype(np.float32)
@@ -162,19 +186,15 @@ class Priors:
     # ----------------------------------------------------------------- queries
     def h_minus(self, kind: str, state_enc: np.ndarray, inst_enc: np.ndarray) -> np.ndarray:
         """H⁻ of type `kind` for rows of instance encodings (shape (n, 4)); gold → 1."""
-        n = inst_enc.shape[0]
         net = self.nets.get(f"h.{kind}")
         if net is None:
-            return np.ones(n)
-        x = np.concatenate([np.broadcast_to(state_enc, (n, state_enc.size)), inst_enc], 1)
-        return np.exp(net(x)[:, 0])
+            return np.ones(inst_enc.shape[0])
+        return np.exp(net.paired(state_enc, inst_enc)[:, 0])
 
     def q_minus(self, kind: str, state_enc: np.ndarray, inst_enc: np.ndarray) -> np.ndarray:
-        """Q⁻ rows (n, 5) = 1 − 0.01 · predicted steps until success after each primitive."""
-        n = inst_enc.shape[0]
-        net = self.nets[f"q.{kind}"]
-        x = np.concatenate([np.broadcast_to(state_enc, (n, state_enc.size)), inst_enc], 1)
-        return 1.0 - STEP_COST * net(x)
+        """Q⁻ rows (n, 5) = 1 − 0.01 · predicted steps until success after each primitive.
+        A row does not depend on the rows queried with it (`Net.paired`)."""
+        return 1.0 - STEP_COST * self.nets[f"q.{kind}"].paired(state_enc, inst_enc)
 
     def h_action(self, state_enc: np.ndarray) -> np.ndarray:
         """H⁻_a(f(s)): five utilities of the primitives' outcomes as relative subgoals."""
