@@ -21,7 +21,7 @@ from tdrl_mj.agents.tdrl.priors import (
     resolve_priors,
 )
 from tdrl_mj.experiments.tasks import Task
-from tdrl_mj.experiments.training import TrainConfig, train_priors
+from tdrl_mj.experiments.training import TrainConfig, format_fit, train_priors
 from tdrl_mj.world.features import PLACEHOLDER_ANGLE, FeatureLayout, max_distance
 
 QUICK = TrainConfig(hidden=4, epochs=2, extra_starts=2, max_episodes=40,
@@ -162,6 +162,27 @@ def test_training_pipeline_is_reproducible() -> None:
     assert one.achievability.to_dict() == two.achievability.to_dict()
 
 
+def test_held_out_families_score_the_nets_and_change_nothing_else() -> None:
+    """Held-out tasks are learned and sampled only to score the finished nets: the nets,
+    the achievability and the sb3 baseline's primitive budget are what they are without."""
+    layouts = [Task("M1", 5).layout(), Task("M2", 6, True).layout()]
+    held = [Task("M9", 1).layout(), Task("M10", 2).layout()]
+    cfg = replace(QUICK, val_every=2)
+    plain = train_priors(layouts, seed=3, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
+    scored = train_priors(layouts, seed=3, cfg=cfg, variants=("unsplit",),
+                          heldout=held).priors["unsplit"]
+    for name, net in plain.nets.items():
+        np.testing.assert_array_equal(net.w1, scored.nets[name].w1)
+        fit = scored.nets[name].fit
+        assert "heldout_r2" not in net.fit and fit["n_heldout"] > 0
+        assert np.isfinite(fit["heldout_mse"]) and fit["heldout_r2"] <= 1.0
+        assert ("heldout_rank_accuracy" in fit) == name.startswith("q.")
+    assert plain.achievability.to_dict() == scored.achievability.to_dict()
+    assert plain.meta["primitives"] == scored.meta["primitives"]
+    assert scored.meta["heldout_tasks"] == 2 and scored.meta["heldout_primitives"] > 0
+    assert "held-out R²" in format_fit(scored) and "held-out R²" not in format_fit(plain)
+
+
 def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                               monkeypatch: pytest.MonkeyPatch) -> None:
     from tdrl_mj.cli import main, train_priors
@@ -169,14 +190,21 @@ def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     monkeypatch.setattr(train_priors, "TrainConfig", lambda: QUICK)
     out = tmp_path / "pri"
     argv = ["train-priors", "--families", "M1", "--tasks", "2", "--out", str(out), "--seed",
-            "1", "--variant", "unsplit", "--no-progress"]
+            "1", "--variant", "unsplit", "--heldout-tasks", "2", "--no-progress"]
     assert main(argv) == 0
     text = capsys.readouterr().out
-    assert "val R²" in text and "h.door" in text
-    assert (out / "unsplit" / "manifest.json").is_file()
-    assert "train-priors" in (out / "COMMAND.txt").read_text()
+    assert "val R²" in text and "h.door" in text and "held-out R²" in text
+    manifest = json.loads((out / "unsplit" / "manifest.json").read_text())
+    assert manifest["meta"]["heldout_families"] == ["M9", "M10"]
+    assert len(manifest["meta"]["heldout_task_ids"]) == 2
+    assert "--heldout-tasks 2" in (out / "COMMAND.txt").read_text()
     assert main(["train-priors", "--tasks", "0", "--out", str(out)]) == 2
     assert "--tasks" in capsys.readouterr().err
+    bad = tmp_path / "bad"
+    assert main(["train-priors", "--families", "M1,M9", "--out", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "--heldout-families M9 is also in --families" in err and len(err.splitlines()) == 1
+    assert not bad.exists()
 
 
 def test_the_manifest_counts_every_primitive_the_training_executes(

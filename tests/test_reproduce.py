@@ -86,6 +86,12 @@ def test_quick_profile_writes_every_output(quick: Path) -> None:
     assert sorted(table1) == sorted(TABLE1_METHODS)
     assert {r["task"]["family"] for v in table1.values() for r in v} == {"thesis_table1"}
     assert "## The thesis's own world" in report and "## What each departure buys" in report
+    manifest = json.loads((quick / "priors" / "unsplit" / "manifest.json").read_text())
+    assert manifest["meta"]["heldout_families"] == ["M9", "M10"]
+    assert manifest["meta"]["heldout_tasks"] == 2
+    for name, net in manifest["nets"].items():     # every held-out R² is in the report's row
+        row = next(ln for ln in report.splitlines() if ln.startswith(f"| {name} |"))
+        assert f"{net['fit']['heldout_r2']:.3f}" in row and net["fit"]["n_heldout"] > 0
     for method in ("ql", "tdrl"):
         assert len(list((quick / "maps" / "runs" / method).glob("*.json"))) == 1
 

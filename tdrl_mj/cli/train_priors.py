@@ -4,8 +4,11 @@
 
 Writes one prior set per variant under DIR (``DIR/unsplit`` for the thesis's corner type,
 ``DIR/split`` for convex/concave corners; `--variant` picks one or both) and DIR/COMMAND.txt
-with the command line, then prints the fit quality of every net (MSE and R² on the training
-tasks and on held-out validation tasks). `tdrl-mj run --priors DIR` uses such a directory.
+with the command line, then prints the fit quality of every net: MSE and R² on the training
+tasks, on validation tasks of the same families, and on tasks of families never trained on
+(`--heldout-families`, default M9,M10: the transfer the priors are for; Q⁻ nets also get the
+share of states whose best primitive they pick). `tdrl-mj run --priors DIR` uses such a
+directory.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError, reported
-from tdrl_mj.experiments.tasks import make_tasks
+from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, make_tasks
 from tdrl_mj.experiments.training import GOLD_SAMPLES, TrainConfig, format_fit, train_priors
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.layout import Layout
@@ -29,6 +32,7 @@ from tdrl_mj.world.subgoals import SubgoalType, extract_subgoals, subgoal_types
 
 VARIANT_CHOICES = ("both", "unsplit", "split")
 DEFAULT_GOLD_SAMPLES = TrainConfig.gold_samples
+DEFAULT_HELDOUT_TASKS = 8
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -49,6 +53,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="states that teach the gold's priors Q⁻_G and H⁻_a: everywhere | "
                         "in_sight (none with the gold out of sight; docs/ALGORITHM.md) "
                         f"(default: {DEFAULT_GOLD_SAMPLES})")
+    p.add_argument("--heldout-families", default=",".join(HELD_OUT_FAMILIES),
+                   help="families never trained on, whose tasks score the finished nets "
+                        f"(default: {','.join(HELD_OUT_FAMILIES)})")
+    p.add_argument("--heldout-tasks", default=str(DEFAULT_HELDOUT_TASKS),
+                   help=f"tasks of those families (default: {DEFAULT_HELDOUT_TASKS}; 0: none)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=train_command)
 
@@ -67,10 +76,12 @@ def train_command(args: argparse.Namespace) -> int:
     if args.epochs is not None:
         cfg = replace(cfg, epochs=validate.count(args.epochs, "--epochs", maximum=100_000,
                                                  reason="more would train for days"))
+    heldout_families, heldout_slots = heldout_tasks(args, families, seed)
     out = validate.out_dir(args.out)
     slots = make_tasks(families, tasks, seed)
     with reported(ValueError):
         layouts = [slot.task.layout(size=size) for slot in slots]
+        heldout = [slot.task.layout(size=size) for slot in heldout_slots]
     variants = trainable_variants(args.variant, layouts, families)
 
     def bar(items: Iterable[Any], **kwargs: Any) -> tqdm:
@@ -80,8 +91,11 @@ def train_command(args: argparse.Namespace) -> int:
     command = command_line(args)
     with validate.no_debris(out):
         result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
+                              heldout=heldout,
                               meta={"command": command, "families": list(families),
-                                    "task_ids": [s.task.id for s in slots], "size": size})
+                                    "task_ids": [s.task.id for s in slots], "size": size,
+                                    "heldout_families": list(heldout_families),
+                                    "heldout_task_ids": [s.task.id for s in heldout_slots]})
         out.mkdir(parents=True, exist_ok=True)
         (out / "COMMAND.txt").write_text(command + "\n")
     learned = result.learned
@@ -95,6 +109,23 @@ def train_command(args: argparse.Namespace) -> int:
         print(f"\n{variant}: {where}")
         print(format_fit(priors))
     return 0
+
+
+def heldout_tasks(args: argparse.Namespace, families: tuple[str, ...], seed: int
+                  ) -> tuple[tuple[str, ...], list[Any]]:
+    """`--heldout-families` and `--heldout-tasks` as (families, run slots); a family that is
+    also trained on is refused (it would not be held out)."""
+    count = validate.count(args.heldout_tasks, "--heldout-tasks", minimum=0,
+                           maximum=validate.MAX_RUNS, reason="every task is generated up front")
+    if count == 0:
+        return (), []
+    chosen = validate.families(args.heldout_families)
+    shared = [f for f in chosen if f in families]
+    if shared:
+        raise CliError(f"--heldout-families {','.join(shared)} is also in --families: a "
+                       "held-out family must not be trained on (pick others, or "
+                       "--heldout-tasks 0)")
+    return chosen, make_tasks(chosen, count, seed)
 
 
 def trainable_variants(variant: str, layouts: list[Layout], families: tuple[str, ...]
@@ -132,7 +163,8 @@ def command_line(args: argparse.Namespace) -> str:
     it reproduces the prior set, whatever defaults change later."""
     words = ["tdrl-mj", "train-priors", "--families", args.families, "--tasks", args.tasks,
              "--out", args.out, "--seed", args.seed, "--variant", args.variant,
-             "--size", args.size]
+             "--size", args.size, "--gold-samples", args.gold_samples,
+             "--heldout-families", args.heldout_families, "--heldout-tasks", args.heldout_tasks]
     for flag, value in (("--hidden", args.hidden), ("--epochs", args.epochs)):
         if value is not None:
             words += [flag, value]

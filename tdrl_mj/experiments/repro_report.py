@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tdrl_mj.agents.tdrl.priors import Priors
 from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO, NEAR_OPTIMAL_WINDOW
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_maps import Table2Eval, Table2Report
@@ -37,6 +38,7 @@ from tdrl_mj.experiments.repro_stats import (
     pursuit_stats,
     ratio_verdict,
 )
+from tdrl_mj.experiments.training import fit_rows
 from tdrl_mj.world.layout import Cell, Layout
 
 CLAIM_MARK = {"held": "✔ held", "weaker": "◐ partly", "not shown": "✘ not shown",
@@ -506,7 +508,7 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analy
                  table2: Table2Report, map_runs: Mapping[str, int],
                  map_seconds: float, physics: Analysis | None = None,
                  sizes: list[str] | None = None, baseline: list[str] | None = None,
-                 gold: list[str] | None = None) -> Path:
+                 gold: list[str] | None = None, priors_fit: list[str] | None = None) -> Path:
     runs = "; ".join(f"{LABELS[m]} {s.runs} runs" for m, s in analysis.stats.items())
     maps = ", ".join(f"{LABELS[m]} {n}" for m, n in map_runs.items())
     lines = ["# Reproduction of the thesis's experiments (§4.2–4.3)", "",
@@ -526,7 +528,7 @@ def write_report(path: Path, analysis: Analysis, p: Provenance, *, table1: Analy
              *mechanisms_section(analysis), "",
              *figures_section(f"curves: {runs}; value maps: runs on thesis_table1 of {maps}",
                               analysis),
-             "", *table2_section(table2), "",
+             "", *(priors_fit or []), "", *table2_section(table2), "",
              "## Notes", "",
              "- Note: the *near* score of a run that never became near-optimal is the "
              "budget's total primitives (censored); P(A < B) on *near* treats such runs as "
@@ -602,6 +604,32 @@ def table2_section(report: Table2Report) -> list[str]:
             "scorer here can agree there. The last column is the regret: eq. (1)'s true H of "
             "the pick ÷ the best visible instance's, averaged over cells (1: no regret). "
             "Grids side by side in [table2.md](table2.md)."]
+
+
+PRIOR_FIT_COLUMNS = ("net", "n val", "n held-out", "val R²", "held-out R²", "val rank acc",
+                     "held-out rank acc")
+
+
+def priors_fit_section(priors: Priors, label: str) -> list[str]:
+    """How well each prior net fits, from its manifest (`training.fit_rows`): on validation
+    tasks of the training families and on tasks of families it never saw. `label` names the
+    set as the reader finds it (a path relative to the report)."""
+    rows = fit_rows(priors)
+    keep = [i for i, name in enumerate(rows[0]) if name in PRIOR_FIT_COLUMNS]
+    table = [[row[i] for i in keep] for row in rows]
+    held = ", ".join(priors.meta.get("heldout_families", []))
+    where = (f" and on {priors.meta.get('heldout_tasks', 0)} tasks of families never "
+             f"trained on ({held}; `training.heldout_fit`)" if held else
+             " (this set was not scored on held-out families)")
+    return ["## The prior nets", "",
+            f"Fit of the nets in `{label}`: R² on validation tasks of the training "
+            f"families (every fifth task, not trained on){where}; for the Q⁻ nets "
+            "also the share of states "
+            "whose best primitive the net picks (rank acc). H⁻ nets predict log H, Q⁻ nets "
+            "the steps until success after each primitive, H⁻_a (`ha`) log H of each "
+            "primitive's outcome.", "",
+            "| " + " | ".join(table[0]) + " |", "|" + "---|" * len(table[0]),
+            *("| " + " | ".join(r) + " |" for r in table[1:])]
 
 
 def _grid_text(layout: Layout, labels: Mapping[Cell, int]) -> list[str]:

@@ -77,7 +77,12 @@ from tdrl_mj.experiments import (
 )
 from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.pretrain_sb3 import prepare_pretrained, pretrain_spec
-from tdrl_mj.experiments.repro_report import Provenance, claims_json, write_report
+from tdrl_mj.experiments.repro_report import (
+    Provenance,
+    claims_json,
+    priors_fit_section,
+    write_report,
+)
 from tdrl_mj.experiments.repro_stats import METHODS, analyse
 from tdrl_mj.experiments.store import (
     SweepConfig,
@@ -136,6 +141,8 @@ class Profile:
     """Run the deep-RL baseline (`repro_baseline`): its pretraining alone costs minutes."""
     train: dict[str, Any] = field(default_factory=dict)
     """`TrainConfig` overrides."""
+    prior_heldout_tasks: int = 8
+    """Tasks of the held-out families that score the trained nets (`training.heldout_fit`)."""
 
 
 PROFILES = {
@@ -144,7 +151,7 @@ PROFILES = {
     "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2, size_runs=2, sizes=(17, 21),
                      train={"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
                       "achievability_tasks": 2, "achievability_episodes": 1,
-                      "achievability_max_primitives": 2_000}),
+                      "achievability_max_primitives": 2_000}, prior_heldout_tasks=2),
 }
 
 
@@ -218,7 +225,9 @@ def priors_spec(settings: Settings) -> dict[str, Any]:
              if k not in ("priors", "split_corners")}
     return {"families": list(TRAIN_FAMILIES), "tasks": settings.profile.prior_tasks,
             "seed": settings.seed, "size": DEFAULT_SIZE, "variants": ["unsplit", "split"],
-            "train_config": asdict(cfg), "achievability_agent": agent}
+            "train_config": asdict(cfg), "achievability_agent": agent,
+            "heldout_families": list(HELD_OUT_FAMILIES),
+            "heldout_tasks": settings.profile.prior_heldout_tasks}
 
 
 def prepare_priors(settings: Settings) -> PriorsInfo:
@@ -264,10 +273,15 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
     success)."""
     slots = make_tasks(spec["families"], spec["tasks"], spec["seed"])
     layouts = [s.task.layout(size=spec["size"]) for s in slots]
+    held = (make_tasks(spec["heldout_families"], spec["heldout_tasks"], spec["seed"])
+            if spec.get("heldout_tasks") else [])
     cfg = TrainConfig(**spec["train_config"])
     result = train_priors(layouts, seed=spec["seed"], cfg=cfg, variants=spec["variants"],
+                          heldout=[s.task.layout(size=spec["size"]) for s in held],
                           meta={"command": settings.command, "families": spec["families"],
-                                "task_ids": [s.task.id for s in slots], "size": spec["size"]})
+                                "task_ids": [s.task.id for s in slots], "size": spec["size"],
+                                "heldout_families": spec.get("heldout_families", []),
+                                "heldout_task_ids": [s.task.id for s in held]})
     for variant, priors in result.priors.items():
         priors.save(root / variant)
     (root / "COMMAND.txt").write_text(settings.command + "\n", encoding="utf-8")
@@ -579,11 +593,22 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                  physics=physics, sizes=repro_sizes.size_section(sizes),
                  baseline=repro_baseline.baseline_section(baseline),
                  gold=repro_gold.gold_section(gold), table2=table2,
+                 priors_fit=priors_fit_section(resolve_priors(priors.dir, False),
+                                               _shown_path(priors.dir / "unsplit", settings.out)),
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
     return (f"figures, table2.md, REPORT.md in {settings.out} "
             f"(Table 2 agreement {table2.priors.agree}/{table2.priors.total})")
+
+
+def _shown_path(path: Path, out: Path) -> str:
+    """`path` relative to the output directory when it lies inside it (the report's own
+    links), else as given."""
+    try:
+        return str(path.resolve().relative_to(out.resolve()))
+    except ValueError:
+        return str(path)
 
 
 def gold_outputs(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,

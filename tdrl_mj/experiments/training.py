@@ -385,6 +385,22 @@ def fit_all(samples: Samples, cfg: TrainConfig, seed: int, *,
     return nets
 
 
+def heldout_fit(nets: dict[str, Net], samples: Samples) -> None:
+    """Score every net on samples of families it never saw: the transfer priors exist for
+    (validation tasks of the training families say how well a net fits its own kind of map,
+    not whether it carries over). Adds ``heldout_mse``, ``heldout_r2`` and ``n_heldout``
+    (Q⁻ nets: ``heldout_rank_accuracy``) to each net's fit; the nets are not changed."""
+    known = set(samples.names())
+    empty = (np.zeros((0, 1)), np.zeros((0, 1)), np.zeros(0, dtype=np.int64))
+    for name, net in nets.items():
+        x, y, _ = samples.arrays(name) if name in known else empty
+        quality = fit_quality(net, x, y)
+        net.fit.update(heldout_mse=quality["mse"], heldout_r2=quality["r2"],
+                       n_heldout=quality["n"])
+        if name.startswith("q."):
+            net.fit["heldout_rank_accuracy"] = rank_accuracy(net, x, y)
+
+
 def rank_accuracy(net: Net, x: np.ndarray, y: np.ndarray) -> float:
     """Fraction of states where the net's best primitive is one of the truly best: what
     exploration shaping relies on."""
@@ -428,8 +444,13 @@ class TrainResult:
 def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | None = None,
                  variants: Sequence[str] = ("unsplit", "split"),
                  meta: dict[str, Any] | None = None,
-                 progress: Callable[..., Any] | None = None) -> TrainResult:
-    """The whole pipeline over `layouts` (training tasks, start and gold placed)."""
+                 progress: Callable[..., Any] | None = None,
+                 heldout: Sequence[Layout] = ()) -> TrainResult:
+    """The whole pipeline over `layouts` (training tasks, start and gold placed).
+
+    `heldout`: tasks of families kept out of training, learned and sampled the same way
+    only to score the finished nets on them (`heldout_fit`); they change neither the nets,
+    nor the achievability, nor the primitive budget (`meta['primitives']`)."""
     import torch
 
     cfg = cfg or TrainConfig()
@@ -442,6 +463,9 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
     achievability: dict[str, int] = {}
     for i, layout in bar(list(enumerate(layouts)), desc="learn tasks", unit="task"):
         learned.append(learn_task(layout, np.random.default_rng([seed, i]), cfg))
+    held = [learn_task(layout, np.random.default_rng([seed, i, 1]), cfg)   # own streams
+            for i, layout in bar(list(enumerate(heldout)), desc="learn held-out tasks",
+                                 unit="task")]
     out: dict[str, Priors] = {}
     for variant in variants:
         split = variant == "split"
@@ -451,6 +475,11 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
         nets = fit_all(samples, cfg, seed,
                        progress=lambda names, v=variant: bar(names, desc=f"fit {v}",
                                                               unit="net"))
+        if held:
+            held_samples = Samples()
+            for i, task in enumerate(held):
+                task_samples(task, split, i, held_samples, cfg)
+            heldout_fit(nets, held_samples)
         layout_desc = FeatureLayout.for_corners(split).describe()
         priors = Priors(feature_layout=layout_desc,
                         types=tuple(t.value for t in subgoal_types(split)), split_corners=split,
@@ -475,6 +504,9 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
     for priors in out.values():
         priors.meta["primitives"] = count["primitives"]
         priors.meta["primitives_detail"] = count
+        if held:   # spent on scoring only: not part of the budget above
+            priors.meta["heldout_tasks"] = len(held)
+            priors.meta["heldout_primitives"] = sum(t.primitives for t in held)
     return TrainResult(out, learned, time.perf_counter() - began)
 
 
@@ -488,19 +520,36 @@ def primitive_count(learned: Sequence[LearnedTask], achievability: dict[str, int
             "achievability": dict(achievability)}
 
 
+FIT_COLUMNS = (("net", None), ("n train", "n_train"), ("n val", "n_val"),
+               ("n held-out", "n_heldout"), ("train MSE", "train_mse"), ("val MSE", "val_mse"),
+               ("held-out MSE", "heldout_mse"), ("train R²", "train_r2"), ("val R²", "val_r2"),
+               ("held-out R²", "heldout_r2"), ("val rank acc", "val_rank_accuracy"),
+               ("held-out rank acc", "heldout_rank_accuracy"))
+"""The fit table's columns and the `Net.fit` keys behind them: val = validation tasks of
+the training families, held-out = tasks of families never trained on."""
+
+
+def _fit_cell(key: str, value: Any) -> str:
+    if value is None:
+        return ""
+    if key.startswith("n_"):
+        return str(value)
+    return f"{value:.4g}" if key.endswith("mse") else f"{value:.3f}"
+
+
+def fit_rows(priors: Priors) -> list[tuple[str, ...]]:
+    """One row per net under `FIT_COLUMNS` (columns no net has are left out)."""
+    keys = [k for _, k in FIT_COLUMNS[1:]
+            if any(k in net.fit for net in priors.nets.values())]
+    head = ("net", *(label for label, k in FIT_COLUMNS[1:] if k in keys))
+    return [head, *((name, *(_fit_cell(k, net.fit.get(k)) for k in keys))
+                    for name, net in sorted(priors.nets.items()))]
+
+
 def format_fit(priors: Priors) -> str:
     """The fit-quality table printed by `train-priors`."""
-    head = ("net", "n train", "n val", "train MSE", "val MSE", "train R²", "val R²", "rank acc")
-    rows = [head]
-    for name, net in sorted(priors.nets.items()):
-        f = net.fit
-        rank = f.get("val_rank_accuracy")
-        rows.append((name, str(f.get("n_train")), str(f.get("n_val")),
-                     f"{f.get('train_mse', float('nan')):.4g}",
-                     f"{f.get('val_mse', float('nan')):.4g}",
-                     f"{f.get('train_r2', float('nan')):.3f}",
-                     f"{f.get('val_r2', float('nan')):.3f}",
-                     "" if rank is None else f"{rank:.3f}"))
+    rows = fit_rows(priors)
+    head = rows[0]
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
                      for r in rows)
