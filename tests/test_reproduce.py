@@ -37,6 +37,7 @@ from tdrl_mj.experiments.reproduce import (
     compact_record,
     sweeps_for,
 )
+from tdrl_mj.experiments.runner import strip_timing
 
 
 def _args(out: Path, *extra: str) -> list[str]:
@@ -328,3 +329,61 @@ def test_gold_step_reruns_the_gold_methods_with_the_other_prior_set(quick: Path)
     assert (claims["default"], claims["other"]) == ("everywhere", "in_sight")
     assert set(claims["claims"]["in_sight"]["faithful · executed"]) == {"C1", "C2", "C3",
                                                                        "C4", "C5"}
+
+
+def test_background_jobs_run_elsewhere_raise_their_errors_and_stop_on_close() -> None:
+    import os
+    import time
+
+    from tdrl_mj.experiments.reproduce import Background
+
+    background = Background(True)
+    background.start("pid", os.getpid)
+    background.start("bad", int, "not a number")
+    assert background.take("pid") != os.getpid()
+    with pytest.raises(ValueError, match="not a number"):
+        background.take("bad")
+    background.start("slow", time.sleep, 60)
+    began = time.perf_counter()
+    background.close()                       # pending: terminated, not waited for
+    assert time.perf_counter() - began < 20
+    inline = Background(False)
+    inline.start("pid", os.getpid)
+    assert inline.take("pid") == os.getpid()
+    inline.close()
+
+
+def test_atomic_directory_is_all_or_nothing(tmp_path: Path) -> None:
+    from tdrl_mj.experiments.store import atomic_directory
+
+    target = tmp_path / "set"
+    with pytest.raises(RuntimeError), atomic_directory(target) as staging:
+        (staging / "half.npz").write_text("x")
+        raise RuntimeError("killed mid-write")
+    assert not target.exists() and list(tmp_path.iterdir()) == []
+    target.mkdir()                                   # an empty directory may be filled
+    with atomic_directory(target) as staging:
+        (staging / "whole.npz").write_text("y")
+    assert [p.name for p in target.iterdir()] == ["whole.npz"]
+    assert [p.name for p in tmp_path.iterdir()] == ["set"]
+
+
+def test_two_workers_overlap_the_preparations_and_change_no_record(quick: Path,
+                                                                   tmp_path: Path) -> None:
+    """With two workers step g's prior set and the sweeps' preparations run in a background
+    process: every record, and the gold prior set, equal the one-worker run's."""
+    out = tmp_path / "two"
+    assert main(_args(out, "--workers", "2")) == 0
+    def text(records: list[dict], root: Path) -> list[str]:   # prior paths name their root
+        return [json.dumps(strip_timing(r), sort_keys=True).replace(str(root), "OUT")
+                for r in records]
+
+    for name in ("sweep", "gold/in_sight", "table1"):
+        one, two = _records(quick, name), _records(out, name)
+        assert sorted(one) == sorted(two)
+        for method in one:
+            assert text(one[method], quick) == text(two[method], out), (name, method)
+    for path in sorted((quick / "priors_gold_in_sight").rglob("weights.npz")):
+        twin = out / path.relative_to(quick)
+        assert twin.read_bytes() == path.read_bytes(), path
+    assert not list(out.glob(".*.partial"))

@@ -43,6 +43,7 @@ from tdrl_mj.agents.sb3.model import (
     spec_hash,
 )
 from tdrl_mj.experiments.runner import start_run, task_info
+from tdrl_mj.experiments.store import atomic_directory
 from tdrl_mj.experiments.tasks import TRAIN_FAMILIES, make_tasks
 from tdrl_mj.world.actions import NUM_ACTIONS
 from tdrl_mj.world.features import FeatureLayout
@@ -201,5 +202,6 @@ def prepare_pretrained(root: Path, spec: dict[str, Any], *,
     result.model.meta["seconds"] = round(result.seconds, 1)
     if command is not None:
         result.model.meta["command"] = command
-    result.model.save(root)
+    with atomic_directory(root) as staging:   # a killed save leaves no half model
+        result.model.save(staging)
     return PretrainedModel.load(root), f"pretrained now ({result.seconds:.0f} s)"

@@ -53,10 +53,12 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import json
+import multiprocessing
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -87,6 +89,7 @@ from tdrl_mj.experiments.repro_stats import METHODS, analyse
 from tdrl_mj.experiments.store import (
     SweepConfig,
     SweepStore,
+    atomic_directory,
     atomic_write_json,
     git_commit,
     git_dirty,
@@ -282,10 +285,11 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
                                 "task_ids": [s.task.id for s in slots], "size": spec["size"],
                                 "heldout_families": spec.get("heldout_families", []),
                                 "heldout_task_ids": [s.task.id for s in held]})
-    for variant, priors in result.priors.items():
-        priors.save(root / variant)
-    (root / "COMMAND.txt").write_text(settings.command + "\n", encoding="utf-8")
-    atomic_write_json(root / PRIORS_SPEC, spec)
+    with atomic_directory(root) as staging:   # a killed training leaves no half set
+        for variant, priors in result.priors.items():
+            priors.save(staging / variant)
+        (staging / "COMMAND.txt").write_text(settings.command + "\n", encoding="utf-8")
+        atomic_write_json(staging / PRIORS_SPEC, spec)
 
 
 # --------------------------------------------------------------------------- baseline
@@ -435,14 +439,22 @@ def gold_config(settings: Settings, sweeps: Sweeps, setting: str) -> SweepConfig
     return repro_gold.gold_config(sweeps.complete[0], kwargs)
 
 
-def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: Executor
-             ) -> str:
-    """Step g: train (or reuse) the other gold-prior set, run its sweep; the step's note."""
+def start_gold_priors(settings: Settings, priors: PriorsInfo, background: Background) -> None:
+    """Step g's prior set, started in the background (nothing under --priors DIR)."""
+    setting = gold_setting(priors)
+    if setting is not None:
+        background.start("gold priors", prepare_trained, gold_priors_root(settings, setting),
+                         gold_priors_spec(priors.spec), settings)
+
+
+def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: Executor,
+             background: Background) -> str:
+    """Step g: take the other gold-prior set (`start_gold_priors`), run its sweep; the
+    step's note."""
     setting = gold_setting(priors)
     if setting is None:
         return "skipped: --priors given (step g trains its set from this invocation's spec)"
-    info = prepare_trained(gold_priors_root(settings, setting),
-                           gold_priors_spec(priors.spec), settings)
+    info: PriorsInfo = background.take("gold priors")
     done, kept = run_reproduction_sweep(settings, gold_config(settings, sweeps, setting),
                                         executor, repro_gold.gold_dir(setting))
     return (f"gold priors on {setting} states {info.status}; {done} runs done now, {kept} "
@@ -624,6 +636,38 @@ def gold_outputs(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
                                    seed=settings.seed)
 
 
+class Background:
+    """Single-threaded preparations started as soon as their inputs exist, in one spawned
+    process, so that they overlap the sweeps: step g's prior set and the baseline's sb3
+    pretraining (together ~2 minutes of one core). Beside a sweep that keeps every core
+    busy they cost half their time instead of all of it. Jobs run in the order started;
+    `take(name)` waits for one and re-raises its error (the same one-line errors as when
+    run in place). Disabled (Ray, or one worker), every job runs in place when taken. Both
+    jobs write their directories atomically (`store.atomic_directory`), so closing early
+    (an error, Ctrl-C) kills the process without leaving half a directory behind."""
+
+    def __init__(self, enabled: bool) -> None:
+        self._pool = multiprocessing.get_context("spawn").Pool(1) if enabled else None
+        self._jobs: dict[str, Any] = {}
+
+    def start(self, name: str, job: Callable[..., Any], *args: Any) -> None:
+        self._jobs[name] = (self._pool.apply_async(job, args) if self._pool is not None
+                            else functools.partial(job, *args))
+
+    def take(self, name: str) -> Any:
+        job = self._jobs.pop(name)
+        return job() if isinstance(job, functools.partial) else job.get()
+
+    def close(self) -> None:
+        if self._pool is None:
+            return
+        if self._jobs:           # left unfinished: an earlier step failed
+            self._pool.terminate()
+        else:
+            self._pool.close()
+        self._pool.join()
+
+
 @dataclass
 class ReproResult:
     """What an invocation did, for callers from Python (the command prints it instead)."""
@@ -658,6 +702,10 @@ def reproduce(settings: Settings) -> ReproResult:
             check_tasks(config)
     executor = make_executor(settings.executor, workers=settings.workers,
                              address=settings.ray_address)
+    background = Background(settings.executor == "local" and settings.workers > 1)
+    start_gold_priors(settings, priors, background)
+    if settings.profile.baseline:
+        background.start("sb3 model", prepare_baseline, settings, priors)
     try:
         with steps.step("sweep") as note:
             done, kept = run_reproduction_sweep(settings, sweeps.main, executor)
@@ -671,7 +719,7 @@ def reproduce(settings: Settings) -> ReproResult:
                                 f"the grid done now, {gkept} kept from before")
                 done, kept = done + gdone, kept + gkept
         with steps.step("gold") as note:
-            note["text"] = run_gold(settings, sweeps, priors, executor)
+            note["text"] = run_gold(settings, sweeps, priors, executor, background)
         with steps.step("table1") as note:
             tdone, tkept = run_reproduction_sweep(settings, table1, executor, "table1")
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
@@ -683,7 +731,7 @@ def reproduce(settings: Settings) -> ReproResult:
                             "kept from before")
         if settings.profile.baseline:
             with steps.step("baseline") as note:
-                model_dir, status = prepare_baseline(settings, priors)
+                model_dir, status = background.take("sb3 model")
                 bdone = bkept = 0
                 for backend, config in baseline_configs(settings, priors.dir,
                                                         model_dir).items():
@@ -697,6 +745,7 @@ def reproduce(settings: Settings) -> ReproResult:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
     finally:
+        background.close()
         executor.close()
     with steps.step("outputs") as note:
         note["text"] = write_outputs(settings, sweeps, table1, priors, map_config, steps)

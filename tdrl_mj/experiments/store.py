@@ -23,11 +23,12 @@ import importlib.util
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, TypeVar
@@ -240,6 +241,27 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+@contextlib.contextmanager
+def atomic_directory(path: Path) -> Iterator[Path]:
+    """Fill a directory so that `path` is either absent (or empty) or complete: the body
+    writes into a hidden sibling, renamed onto `path` when it returns. An interrupted body
+    (a kill, an error) leaves only the sibling, removed by the next attempt, so a resumed
+    run finds nothing half-written to refuse. `path` must be absent or an empty directory."""
+    path = Path(path)
+    staging = path.parent / f".{path.name}.partial"
+    if staging.exists():
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    try:
+        yield staging
+        if path.is_dir():
+            path.rmdir()          # empty (the caller checked); rename needs it gone
+        os.replace(staging, path)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
 
 
 def atomic_write_json(path: Path, data: Any) -> None:
