@@ -464,8 +464,10 @@ class TDRLAgent:
         return self.priors.q_minus(kind, view.state_enc, enc)
 
     def _ensure_row(self, key: TableKey, view: CellView) -> None:
-        """Initialise `key`'s row at `view` (from Q⁻ with shaping, else 0) if it has none."""
-        self._ensure_rows((key,), view)
+        """Initialise `key`'s row at `view` (from Q⁻ with shaping, else 0) if it has none
+        (asked after every primitive: the common case, a row already there, returns at once)."""
+        if not self._task.tables.seen(key, view.index):
+            self._ensure_rows((key,), view)
 
     def _ensure_rows(self, keys: Iterable[TableKey], view: CellView) -> None:
         """`_ensure_row` for many tables at one cell (`tdrl_plus`'s off-policy update needs
