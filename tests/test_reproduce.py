@@ -337,7 +337,11 @@ def test_background_jobs_run_elsewhere_raise_their_errors_and_stop_on_close() ->
 
     from tdrl_mj.experiments.reproduce import Background
 
+    before = os.environ.get("OPENBLAS_NUM_THREADS")
     background = Background(True)
+    assert os.environ.get("OPENBLAS_NUM_THREADS") == before     # ours is left as it was
+    background.start("threads", os.getenv, "OPENBLAS_NUM_THREADS")
+    assert background.take("threads") == "1"            # the process runs single-threaded
     background.start("pid", os.getpid)
     background.start("bad", int, "not a number")
     assert background.take("pid") != os.getpid()

@@ -56,6 +56,7 @@ import copy
 import functools
 import json
 import multiprocessing
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -636,6 +637,13 @@ def gold_outputs(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
                                    seed=settings.seed)
 
 
+BACKGROUND_ENV: dict[str, str] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                  "MKL_NUM_THREADS": "1"}
+"""`Background`'s process environment on top of ours: one thread per library. A BLAS or
+torch thread pool of its own spins on the cores the sweep's workers need (measured: the
+physics sweep's runs took a median 1.4 × as long beside a background with default threads)."""
+
+
 class Background:
     """Single-threaded preparations started as soon as their inputs exist, in one spawned
     process, so that they overlap the sweeps: step g's prior set and the baseline's sb3
@@ -647,7 +655,18 @@ class Background:
     (an error, Ctrl-C) kills the process without leaving half a directory behind."""
 
     def __init__(self, enabled: bool) -> None:
-        self._pool = multiprocessing.get_context("spawn").Pool(1) if enabled else None
+        self._pool = None
+        if enabled:
+            saved = {k: os.environ.get(k) for k in BACKGROUND_ENV}
+            os.environ.update(BACKGROUND_ENV)   # inherited when the process spawns
+            try:
+                self._pool = multiprocessing.get_context("spawn").Pool(1)
+            finally:
+                for key, value in saved.items():
+                    if value is None:
+                        os.environ.pop(key, None)
+                    else:
+                        os.environ[key] = value
         self._jobs: dict[str, Any] = {}
 
     def start(self, name: str, job: Callable[..., Any], *args: Any) -> None:
