@@ -79,6 +79,9 @@ def test_paired_rows_do_not_depend_on_the_batch() -> None:
         np.testing.assert_array_equal(net.paired(state, items[lo:hi]), batch[lo:hi])
     full = np.concatenate([np.broadcast_to(state, (len(items), state.size)), items], axis=1)
     np.testing.assert_allclose(batch, net(full), rtol=1e-12, atol=1e-12)
+    for n in (1, 2, 7, 70):                      # the fast path is the plain one, bit for bit
+        np.testing.assert_array_equal(net.paired(state, items[:n]),
+                                      net.paired_reference(state, items[:n]))
 
 
 def test_save_load_round_trip(tmp_path: Path) -> None:

@@ -374,8 +374,9 @@ def test_atomic_directory_is_all_or_nothing(tmp_path: Path) -> None:
 
 def test_two_workers_overlap_the_preparations_and_change_no_record(quick: Path,
                                                                    tmp_path: Path) -> None:
-    """With two workers step g's prior set and the sweeps' preparations run in a background
-    process: every record, and the gold prior set, equal the one-worker run's."""
+    """With two workers step g's prior set (and, in the full profile, the sb3 pretraining)
+    is prepared in a background process beside the sweeps: every record, and the gold prior
+    set, equal the one-worker run's, and no staging directory is left behind."""
     out = tmp_path / "two"
     assert main(_args(out, "--workers", "2")) == 0
     def text(records: list[dict], root: Path) -> list[str]:   # prior paths name their root

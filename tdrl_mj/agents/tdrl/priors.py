@@ -108,6 +108,7 @@ class Net:
         for name in ("w1", "b1", "w2", "b2", "x_mean", "x_std", "y_mean", "y_std"):
             setattr(self, name, np.asarray(getattr(self, name), dtype=np.float64))
         self._w2_by_output = np.ascontiguousarray(self.w2.T)   # (outputs, hidden)
+        self._splits: dict[int, tuple[np.ndarray, ...]] = {}   # `paired`'s views, per k
 
     @property
     def inputs(self) -> int:
@@ -137,16 +138,35 @@ class Net:
         the batch's size and the row's place in it; here the state's share of the first
         layer is one fixed-shape product, each item's share is added input by input, and
         the second layer sums every output over the hidden units in one fixed order.
-        Equal to `__call__` on the concatenated rows up to rounding (tested).
+        Equal to `__call__` on the concatenated rows up to rounding, and bit for bit to
+        `paired_reference`, the same arithmetic written plainly (both tested); this one
+        keeps the input split per state size and forms the items' products in one step,
+        since the agent asks after every new cell.
         """
         k = state.size
+        split = self._splits.get(k)
+        if split is None:
+            split = self._splits[k] = (self.x_mean[:k], self.x_std[:k], self.w1[:k],
+                                       self.x_mean[k:], self.x_std[k:], self.w1[k:])
+        mean_s, std_s, w_s, mean_i, std_i, w_i = split
+        pre = ((np.ravel(state) - mean_s) / std_s) @ w_s + self.b1    # (hidden,): shared
+        shares = ((np.atleast_2d(items) - mean_i) / std_i)[:, :, None] * w_i   # (n, m, hidden)
+        for j in range(shares.shape[1]):
+            pre = pre + shares[:, j]                                   # input by input
+        h = np.tanh(np.broadcast_to(pre, (len(shares), self.hidden)))
+        out = (h[:, None, :] * self._w2_by_output).sum(axis=-1)       # (n, outputs)
+        return (out + self.b2) * self.y_std + self.y_mean
+
+    def paired_reference(self, state: np.ndarray, items: np.ndarray) -> np.ndarray:
+        """`paired` written plainly: the same operations in the same order."""
+        k = state.size
         z_state = (np.ravel(state) - self.x_mean[:k]) / self.x_std[:k]
-        pre = z_state @ self.w1[:k] + self.b1                      # (hidden,): the shared part
+        pre = z_state @ self.w1[:k] + self.b1
         z_items = (np.atleast_2d(items) - self.x_mean[k:]) / self.x_std[k:]
         for j, weights in enumerate(self.w1[k:]):
-            pre = pre + z_items[:, j:j + 1] * weights               # (n, hidden)
+            pre = pre + z_items[:, j:j + 1] * weights
         h = np.tanh(np.broadcast_to(pre, (len(z_items), self.hidden)))
-        out = (h[:, None, :] * self._w2_by_output).sum(axis=-1)   # (n, outputs)
+        out = (h[:, None, :] * self._w2_by_output).sum(axis=-1)
         return (out + self.b2) * self.y_std + self.y_mean
 
     def arrays(self, prefix: str) -> dict[str, np.ndarray]:
