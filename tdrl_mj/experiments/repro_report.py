@@ -606,7 +606,7 @@ def table2_section(report: Table2Report) -> list[str]:
             "Grids side by side in [table2.md](table2.md)."]
 
 
-PRIOR_FIT_COLUMNS = ("net", "n val", "n held-out", "val R²", "held-out R²", "val rank acc",
+PRIOR_FIT_COLUMNS = ("n val", "n held-out", "val R²", "held-out R²", "val rank acc",
                      "held-out rank acc")
 
 
@@ -614,9 +614,7 @@ def priors_fit_section(priors: Priors, label: str) -> list[str]:
     """How well each prior net fits, from its manifest (`training.fit_rows`): on validation
     tasks of the training families and on tasks of families it never saw. `label` names the
     set as the reader finds it (a path relative to the report)."""
-    rows = fit_rows(priors)
-    keep = [i for i, name in enumerate(rows[0]) if name in PRIOR_FIT_COLUMNS]
-    table = [[row[i] for i in keep] for row in rows]
+    table = fit_rows(priors, PRIOR_FIT_COLUMNS)
     held = ", ".join(priors.meta.get("heldout_families", []))
     where = (f" and on {priors.meta.get('heldout_tasks', 0)} tasks of families never "
              f"trained on ({held}; `training.heldout_fit`)" if held else

@@ -278,13 +278,13 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
     slots = make_tasks(spec["families"], spec["tasks"], spec["seed"])
     layouts = [s.task.layout(size=spec["size"]) for s in slots]
     held = (make_tasks(spec["heldout_families"], spec["heldout_tasks"], spec["seed"])
-            if spec.get("heldout_tasks") else [])
+            if spec["heldout_tasks"] else [])
     cfg = TrainConfig(**spec["train_config"])
     result = train_priors(layouts, seed=spec["seed"], cfg=cfg, variants=spec["variants"],
                           heldout=[s.task.layout(size=spec["size"]) for s in held],
                           meta={"command": settings.command, "families": spec["families"],
                                 "task_ids": [s.task.id for s in slots], "size": spec["size"],
-                                "heldout_families": spec.get("heldout_families", []),
+                                "heldout_families": spec["heldout_families"],
                                 "heldout_task_ids": [s.task.id for s in held]})
     with atomic_directory(root) as staging:   # a killed training leaves no half set
         for variant, priors in result.priors.items():
@@ -330,12 +330,13 @@ def baseline_configs(settings: Settings, priors_dir: Path, model_dir: Path
 
 
 # --------------------------------------------------------------------------- b. sweep
-def portable_path(path: Path) -> str:
-    """`path` relative to the working directory when it lies below it, so a committed
-    manifest (results/) resumes from any checkout run from its root."""
+def portable_path(path: Path, base: Path | None = None) -> str:
+    """`path` relative to `base` (default: the working directory) when it lies below it, so
+    a committed manifest (results/) resumes from any checkout run from its root, and the
+    report names files as seen from its own directory."""
     resolved = Path(path).resolve()
     try:
-        return str(resolved.relative_to(Path.cwd().resolve()))
+        return str(resolved.relative_to(Path(base or Path.cwd()).resolve()))
     except ValueError:
         return str(resolved)
 
@@ -426,7 +427,7 @@ def gold_setting(priors: PriorsInfo) -> str | None:
     not known)."""
     if "train_config" not in priors.spec:
         return None
-    return gold_priors_spec(priors.spec)["train_config"]["gold_samples"]
+    return repro_gold.alternative(priors.spec["train_config"]["gold_samples"])
 
 
 def gold_priors_root(settings: Settings, setting: str) -> Path:
@@ -607,21 +608,13 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                  baseline=repro_baseline.baseline_section(baseline),
                  gold=repro_gold.gold_section(gold), table2=table2,
                  priors_fit=priors_fit_section(resolve_priors(priors.dir, False),
-                                               _shown_path(priors.dir / "unsplit", settings.out)),
+                                               portable_path(priors.dir / "unsplit",
+                                                             settings.out)),
                  map_runs={m: len(v) for m, v in map_recs.items()},
                  map_seconds=sum(r.get("wall_time", 0.0) for v in map_recs.values()
                                  for r in v))
     return (f"figures, table2.md, REPORT.md in {settings.out} "
             f"(Table 2 agreement {table2.priors.agree}/{table2.priors.total})")
-
-
-def _shown_path(path: Path, out: Path) -> str:
-    """`path` relative to the output directory when it lies inside it (the report's own
-    links), else as given."""
-    try:
-        return str(path.resolve().relative_to(out.resolve()))
-    except ValueError:
-        return str(path)
 
 
 def gold_outputs(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
@@ -644,6 +637,21 @@ torch thread pool of its own spins on the cores the sweep's workers need (measur
 physics sweep's runs took a median 1.4 × as long beside a background with default threads)."""
 
 
+@contextlib.contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    """`values` set in os.environ for the block, every variable restored after it."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 class Background:
     """Single-threaded preparations started as soon as their inputs exist, in one spawned
     process, so that they overlap the sweeps: step g's prior set and the baseline's sb3
@@ -657,25 +665,17 @@ class Background:
     def __init__(self, enabled: bool) -> None:
         self._pool = None
         if enabled:
-            saved = {k: os.environ.get(k) for k in BACKGROUND_ENV}
-            os.environ.update(BACKGROUND_ENV)   # inherited when the process spawns
-            try:
+            with _environment(BACKGROUND_ENV):   # inherited when the process spawns
                 self._pool = multiprocessing.get_context("spawn").Pool(1)
-            finally:
-                for key, value in saved.items():
-                    if value is None:
-                        os.environ.pop(key, None)
-                    else:
-                        os.environ[key] = value
-        self._jobs: dict[str, Any] = {}
+        self._jobs: dict[str, Callable[[], Any]] = {}
+        """Started, not yet taken: each gives the job's result when called."""
 
     def start(self, name: str, job: Callable[..., Any], *args: Any) -> None:
-        self._jobs[name] = (self._pool.apply_async(job, args) if self._pool is not None
+        self._jobs[name] = (self._pool.apply_async(job, args).get if self._pool is not None
                             else functools.partial(job, *args))
 
     def take(self, name: str) -> Any:
-        job = self._jobs.pop(name)
-        return job() if isinstance(job, functools.partial) else job.get()
+        return self._jobs.pop(name)()
 
     def close(self) -> None:
         if self._pool is None:

@@ -537,11 +537,12 @@ def _fit_cell(key: str, value: Any) -> str:
     return f"{value:.4g}" if key.endswith("mse") else f"{value:.3f}"
 
 
-def fit_rows(priors: Priors) -> list[tuple[str, ...]]:
-    """One row per net under `FIT_COLUMNS` (columns no net has are left out)."""
-    keys = [k for _, k in FIT_COLUMNS[1:]
-            if any(k in net.fit for net in priors.nets.values())]
-    head = ("net", *(label for label, k in FIT_COLUMNS[1:] if k in keys))
+def fit_rows(priors: Priors, labels: Sequence[str] | None = None) -> list[tuple[str, ...]]:
+    """One row per net under `FIT_COLUMNS`, or those of them named in `labels` (columns no
+    net has are left out)."""
+    wanted = [(label, k) for label, k in FIT_COLUMNS[1:] if labels is None or label in labels]
+    keys = [k for _, k in wanted if any(k in net.fit for net in priors.nets.values())]
+    head = ("net", *(label for label, k in wanted if k in keys))
     return [head, *((name, *(_fit_cell(k, net.fit.get(k)) for k in keys))
                     for name, net in sorted(priors.nets.items()))]
 

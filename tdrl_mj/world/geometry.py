@@ -138,7 +138,7 @@ def _crossed_squares(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.n
     cuts = np.where((cuts > 0.0) & (cuts < 1.0), cuts, 1.0)
     cuts.sort(axis=1)
     ends = np.ones((len(dx), 1))
-    t_lo = np.concatenate([0.0 * ends, cuts], axis=1)
+    t_lo = np.concatenate([np.zeros_like(ends), cuts], axis=1)
     t_hi = np.concatenate([cuts, ends], axis=1)
     mid = 0.5 * (t_lo + t_hi)
     square_c = np.floor(0.5 + mid * dx).astype(np.int64)
@@ -146,8 +146,10 @@ def _crossed_squares(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.n
     cut = (t_hi - t_lo) * np.hypot(dx, dy) > GRAZE_TOLERANCE
     width = int(cut.sum(axis=1).max())
     order = np.argsort(~cut, axis=1, kind="stable")[:, :width]   # the cut squares first
-    return (np.take_along_axis(square_r, order, 1), np.take_along_axis(square_c, order, 1),
-            np.take_along_axis(cut, order, 1))
+    tables = tuple(np.take_along_axis(a, order, 1) for a in (square_r, square_c, cut))
+    for table in tables:
+        table.flags.writeable = False   # shared by every caller through the cache
+    return tables
 
 
 def cell_visibility(walls: np.ndarray, sources: Sequence[Cell],

@@ -439,13 +439,17 @@ class TDRLAgent:
     def _prior_row(self, key: TableKey, view: CellView) -> np.ndarray | None:
         """Q⁻ for table `key` at a cell: with f_g in sight, remembered (the instance's cell
         is known but it is out of sight from here), or the type-level empty f_g."""
-        row = view.q_rows.get(key)
-        if row is not None:
-            return row
         cell = self._remembered_cell(key, view)
         if cell is None:
-            return view.q_type.get(key.kind)
+            return self._netless_row(key, view)
         return self._remembered_rows(key.kind, view, [cell])[0]
+
+    @staticmethod
+    def _netless_row(key: TableKey, view: CellView) -> np.ndarray | None:
+        """`_prior_row` where no net is needed: the view's own row (in sight), else the
+        type-level empty-slot prior (a search, the gold out of sight, an unseen instance)."""
+        row = view.q_rows.get(key)
+        return row if row is not None else view.q_type.get(key.kind)
 
     def _remembered_cell(self, key: TableKey, view: CellView) -> int | None:
         """The cell of `key`'s instance when its Q⁻ at `view` is worked out from memory
@@ -486,7 +490,7 @@ class TDRLAgent:
             if cell is not None:
                 remembered.setdefault(key.kind, []).append((key, cell))
                 continue
-            row = self._prior_row(key, view)
+            row = self._netless_row(key, view)
             if row is not None:
                 tables[key].q[view.index] = row
         for kind, items in remembered.items():
