@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from tdrl_mj.agents.tdrl.priors import resolve_priors
 from tdrl_mj.cli import main
+from tdrl_mj.experiments import repro_maps
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_gold import GOLD_METHODS
 from tdrl_mj.experiments.repro_sizes import cap_for
@@ -95,6 +97,12 @@ def test_quick_profile_writes_every_output(quick: Path) -> None:
         assert f"{net['fit']['heldout_r2']:.3f}" in row and net["fit"]["n_heldout"] > 0
     for method in ("ql", "tdrl"):
         assert len(list((quick / "maps" / "runs" / method).glob("*.json"))) == 1
+    learned = repro_maps.map_records(quick / "maps", "tdrl")
+    assert all(repro_maps.TABLE2_KEY in r for r in learned)
+    again = repro_maps.table2_report(resolve_priors(quick / "priors", False),
+                                     repro_maps.map_layout(0), learned)
+    row = next(ln for ln in table2.splitlines() if "learned H*" in ln)
+    assert f"**{again.learned.agree} / 178 " in row and "capacity:" in table2
 
 
 def test_report_numbers_equal_numbers_recomputed_from_records(quick: Path) -> None:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,10 +33,10 @@ from tdrl_mj.agents.base import Agent
 from tdrl_mj.agents.tdrl.priors import Priors, encode_instance, encode_state
 from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
 from tdrl_mj.experiments.executor import Executor
-from tdrl_mj.experiments.runner import start_run
+from tdrl_mj.experiments.runner import observer, start_run
 from tdrl_mj.experiments.store import ResultsStore
 from tdrl_mj.experiments.tasks import Task, agent_seed
-from tdrl_mj.experiments.training import reverse_bfs
+from tdrl_mj.experiments.training import TrainConfig, reverse_bfs, train_priors
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
 from tdrl_mj.world.geometry import cell_center
@@ -96,13 +96,17 @@ def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
         episodes = [r.to_dict() for r in run.episodes(spec.episodes,
                                                        max_primitives=spec.max_primitives)]
         maps = learned_maps(run.agent)
+        utilities = learned_table2(run.agent, spec.task.layout())
     finally:
         run.close()
-    return {"method": spec.method, "task_id": spec.task.id, "task": spec.task.to_dict(),
-            "run_index": spec.run_index, "agent_seed": spec.agent_seed,
-            "backend": spec.backend, "optimal": run.optimal, "episodes": episodes,
-            "maps": {k: grid_to_json(v) for k, v in maps.items()},
-            "wall_time": time.perf_counter() - began}
+    record = {"method": spec.method, "task_id": spec.task.id, "task": spec.task.to_dict(),
+              "run_index": spec.run_index, "agent_seed": spec.agent_seed,
+              "backend": spec.backend, "optimal": run.optimal, "episodes": episodes,
+              "maps": {k: grid_to_json(v) for k, v in maps.items()}}
+    if utilities is not None:
+        record[TABLE2_KEY] = utilities
+    record["wall_time"] = time.perf_counter() - began
+    return record
 
 
 def learned_maps(agent: Agent) -> dict[str, np.ndarray]:
@@ -123,6 +127,60 @@ def learned_maps(agent: Agent) -> dict[str, np.ndarray]:
         out["grab_adv_G"] = np.where(seen, grab_advantage(q), np.nan).reshape(-1, cols)
         return out
     return {"V": np.asarray(agent.values(), dtype=float)}
+
+
+TABLE2_KEY = "table2_h_star"
+"""A TDRL map record's learned subgoal utilities: {"r,c": {instance label: H*}}."""
+
+
+def learned_table2(agent: Agent, layout: Layout) -> dict[str, dict[str, float]] | None:
+    """H* (eq. 4) of every Table 2 candidate of every cell, as the agent holds it after its
+    episodes (`TDRLAgent.subgoal_utilities`); None for agents without a subgoal level.
+
+    The agent is asked at each free cell with the grid's exact sensors at the cell's centre,
+    as the priors are (`prior_scores`); it learned on whichever backend the run used.
+    """
+    utilities = getattr(agent, "subgoal_utilities", None)
+    if utilities is None:
+        return None
+    world = GridWorld(layout, split_corners=agent.config.split_corners,
+                      feature_layout=FeatureLayout.for_corners(agent.config.split_corners))
+    observe = observer(world, agent, per_cell=False)
+    out: dict[str, dict[str, float]] = {}
+    for cell, cand in table2_candidates(layout,
+                                        split_corners=agent.config.split_corners).items():
+        world.reset(cell)
+        h = utilities(observe(cell))
+        keys = [candidate_key(kind, ident) for kind, ident in zip(cand.kinds, cand.ids,
+                                                                   strict=True)]
+        missing = [k for k in keys if k not in h]
+        if missing:
+            raise ValueError(f"Table 2 cell {cell}: the agent has no utility for {missing}")
+        out[f"{cell[0]},{cell[1]}"] = {str(ident): h[k] for ident, k in zip(cand.ids, keys,
+                                                                            strict=True)}
+    return out
+
+
+def candidate_key(kind: str, ident: int) -> str:
+    """The agent's printed table key (`TableKey`) of a Table 2 candidate."""
+    return "gold" if kind == SubgoalType.GOLD.value else f"{kind}:{ident}"
+
+
+def learned_scores(records: list[dict[str, Any]], candidates: dict[Cell, Candidates]
+                   ) -> tuple[Scores | None, list[Scores]]:
+    """(mean over runs, each run's) learned H* per candidate, in the `Candidates` order, from
+    the map records that hold them (`TABLE2_KEY`); (None, []) when none does."""
+    each: list[Scores] = []
+    for record in records:
+        held = record.get(TABLE2_KEY)
+        if held is None:
+            continue
+        each.append({cell: np.array([held[f"{cell[0]},{cell[1]}"][str(i)] for i in c.ids])
+                     for cell, c in candidates.items()})
+    if not each:
+        return None, []
+    mean = {cell: np.mean([run[cell] for run in each], axis=0) for cell in candidates}
+    return mean, each
 
 
 def grab_advantage(rows: np.ndarray) -> np.ndarray:
@@ -307,6 +365,29 @@ def prior_scores(priors: Priors, layout: Layout, candidates: dict[Cell, Candidat
     return out
 
 
+def straight_line_scores(layout: Layout, candidates: dict[Cell, Candidates],
+                         p: float = 2.0) -> Scores:
+    """Eq. (1) with straight-line distances and the gold's exact position, walls ignored
+    (one segment g → G): what geometry alone supports. A prior over the features can know no
+    more than this about the paths — less, since f(s) holds the gold only while it is in
+    sight — so where this scorer fails, the walls decide the thesis's pick."""
+    rows = layout.shape[0]
+    gx, gy = cell_center(layout.gold, rows)
+    out: Scores = {}
+    for cell, cand in candidates.items():
+        sx, sy = cell_center(cell, rows)
+        to_gold = math.hypot(gx - sx, gy - sy)
+        row = []
+        for kind, (d, theta) in zip(cand.kinds, cand.pairs, strict=True):
+            if kind == SubgoalType.GOLD.value:
+                row.append(1.0)
+                continue
+            ix, iy = sx + d * math.cos(theta), sy + d * math.sin(theta)
+            row.append(to_gold ** p / (d ** p + math.hypot(gx - ix, gy - iy) ** p))
+        out[cell] = np.array(row)
+    return out
+
+
 def oracle_scores(candidates: dict[Cell, Candidates]) -> Scores:
     """The ceiling: eq. (1)'s true H (what a perfect prior would predict)."""
     return {cell: np.array(c.true_h) for cell, c in candidates.items()}
@@ -400,21 +481,54 @@ def thesis_table2(layout: Layout) -> dict[Cell, int]:
 
 @dataclass(frozen=True)
 class Table2Report:
-    """Table 2 measured three ways by one code path: the priors, the eq.-(1) oracle
-    (ceiling) and the nearest visible instance (floor)."""
+    """Table 2 measured by one code path: the priors, the eq.-(1) oracle (ceiling), the
+    nearest visible instance (floor), straight-line eq. (1) (what geometry without walls
+    supports) and, when the map runs hold it, TDRL's learned H* after its episodes."""
 
     priors: Table2Eval
     oracle: Table2Eval
     nearest: Table2Eval
+    straight: Table2Eval
     thesis: dict[Cell, int]
+    learned: Table2Eval | None = None
+    """Argmax of the runs' mean H* (None: no map record holds one)."""
+    learned_each: tuple[Table2Eval, ...] = ()
+    """Each run's own H*, in run order."""
+    in_world: Table2Eval | None = None
+    """The priors' training run on this world itself (`in_world_priors`): what the nets can
+    represent when transfer is taken out of the question."""
 
 
-def table2_report(priors: Priors, layout: Layout) -> Table2Report:
-    """Score the priors, the ceiling and the floor on `layout` against its [table2]."""
+IN_WORLD_STARTS = 8
+"""Start cells (`map_layout(0..7)`) of the in-world training: the gold stays at 15."""
+
+
+def in_world_priors(cfg: TrainConfig, seed: int, starts: int = IN_WORLD_STARTS) -> Priors:
+    """The prior nets trained exactly as `cfg` says, but on the Table 1 world itself (every
+    task one of its starts; no validation split, no achievability runs): a capacity bound.
+    Where even these nets miss the thesis's pick, no better transfer would find it."""
+    layouts = [map_layout(i) for i in range(starts)]
+    cfg = replace(cfg, val_every=1, achievability_tasks=0)
+    return train_priors(layouts, seed=seed, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
+
+
+def table2_report(priors: Priors, layout: Layout,
+                  learned_records: list[dict[str, Any]] = (),
+                  in_world: Priors | None = None) -> Table2Report:
+    """Score the priors, the ceiling, the floor and straight-line eq. (1) on `layout`
+    against its [table2]; TDRL's learned H* too when `learned_records` (map records of
+    `execute_map_run`) hold it, and `in_world` priors (`in_world_priors`) when given."""
     thesis = thesis_table2(layout)
     cands = table2_candidates(layout, split_corners=priors.split_corners)
-    return Table2Report(*(table2_eval(s, cands, thesis, layout) for s in (
-        prior_scores(priors, layout, cands), oracle_scores(cands), nearest_scores(cands))), thesis)
+    priors_e, oracle, nearest, straight = (table2_eval(s, cands, thesis, layout) for s in (
+        prior_scores(priors, layout, cands), oracle_scores(cands), nearest_scores(cands),
+        straight_line_scores(layout, cands)))
+    mean, each = learned_scores(list(learned_records), cands)
+    own = (None if in_world is None else
+           table2_eval(prior_scores(in_world, layout, cands), cands, thesis, layout))
+    return Table2Report(priors_e, oracle, nearest, straight, thesis,
+                        None if mean is None else table2_eval(mean, cands, thesis, layout),
+                        tuple(table2_eval(run, cands, thesis, layout) for run in each), own)
 
 
 def table2_agreement(ours: dict[Cell, int], thesis: dict[Cell, int]) -> tuple[int, int]:

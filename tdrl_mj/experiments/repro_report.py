@@ -18,7 +18,7 @@ from typing import Any
 from tdrl_mj.agents.tdrl.priors import Priors
 from tdrl_mj.experiments.metrics import NEAR_OPTIMAL_RATIO, NEAR_OPTIMAL_WINDOW
 from tdrl_mj.experiments.repro_figures import FIGURES
-from tdrl_mj.experiments.repro_maps import Table2Eval, Table2Report
+from tdrl_mj.experiments.repro_maps import IN_WORLD_STARTS, Table2Eval, Table2Report
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
     EARLY_EPISODES,
@@ -576,34 +576,56 @@ def claims_json(analysis: Analysis) -> dict[str, Any]:
 # --------------------------------------------------------------------------- Table 2
 TABLE2_ROWS = (("priors", "ours: the priors' H⁻"),
                ("oracle", "ceiling: eq. (1), p = 2, true shortest paths"),
-               ("nearest", "floor: the nearest visible instance"))
+               ("nearest", "floor: the nearest visible instance"),
+               ("straight", "geometry: eq. (1), p = 2, straight lines to the gold's exact "
+                            "position, walls ignored"))
 
 
 def table2_table(report: Table2Report) -> list[str]:
-    """Agreement (tie-aware and strict) and regret of the priors, the ceiling and the floor,
-    all from `repro_maps.table2_eval`."""
+    """Agreement (tie-aware and strict) and regret of every scorer, all from
+    `repro_maps.table2_eval`; TDRL's learned H* last when the map runs hold it."""
     out = ["| scorer | agreement (ties count) | strict | mean H(pick) ÷ best H |",
            "|---|---:|---:|---:|"]
-    for key, label in TABLE2_ROWS:
-        e: Table2Eval = getattr(report, key)
+    rows = [(label, getattr(report, key)) for key, label in TABLE2_ROWS]
+    if report.in_world is not None:
+        rows.append((f"capacity: the same nets and training on this world itself "
+                     f"({IN_WORLD_STARTS} starts)", report.in_world))
+    if report.learned is not None:
+        each = sorted(e.agree for e in report.learned_each)
+        rows.append((f"TDRL's learned H* (eq. 4) after the map runs' episodes: argmax of the "
+                     f"mean of {len(each)} runs (each run alone: {each[0]}–{each[-1]})",
+                     report.learned))
+    for label, e in rows:
         out.append(f"| {label} | **{e.agree} / {e.total} ({e.percent:.1f} %)** | "
                    f"{e.strict} | {e.ratio:.3f} |")
     return out
+
+
+TABLE2_READING = (
+    "The geometry row gives eq. (1) everything a prior over (distance, bearing) features "
+    "could know and more — the gold's exact position even out of sight — but not the "
+    "walls; where it fails, the walls of this world decide the thesis's pick, and a prior "
+    "learned in other worlds cannot know them. The capacity row trains the priors' nets, "
+    "with the same settings, on this world: what they can represent once transfer is out "
+    "of the question (`repro_maps.in_world_priors`). The learned row is the thesis's \"H function "
+    "in the subgoal level\" (§4.2) after learning here: H* = Conf·H⁺ + (1 − Conf)·H⁻, "
+    "H⁺ from the transitions each run executed, evaluated at every cell.")
 
 
 def table2_section(report: Table2Report) -> list[str]:
     n_inv = len(report.priors.invisible)
     return ["## Table 2", "",
             "The argmax-H⁻ subgoal of every free cell of the Table 1 world against the "
-            "thesis's Table 2, beside the eq. (1) oracle (what perfect priors would pick) and "
-            "the nearest visible instance, scored by the same code "
+            "thesis's Table 2, beside the eq. (1) oracle (what perfect priors would pick), "
+            "the nearest visible instance, eq. (1) over straight lines, and TDRL's own H* "
+            "after learning this world, scored by the same code "
             "(`repro_maps.table2_eval`):", "", *table2_table(report), "",
             f"A cell agrees when the labels match or the thesis's pick ties ours within "
             f"1e-9 in the scorer's own score. In {n_inv} cells the thesis's pick is not "
             "visible under our occlusion (or is the instance the cell stands on), so no "
             "scorer here can agree there. The last column is the regret: eq. (1)'s true H of "
             "the pick ÷ the best visible instance's, averaged over cells (1: no regret). "
-            "Grids side by side in [table2.md](table2.md)."]
+            "Grids side by side in [table2.md](table2.md).", "", TABLE2_READING]
 
 
 PRIOR_FIT_COLUMNS = ("n val", "n held-out", "val R²", "held-out R²", "val rank acc",
@@ -659,7 +681,7 @@ def write_table2(path: Path, layout: Layout, report: Table2Report, *, command: s
              "27 = grab on the gold's cell. Labels are the thesis's instance numbers.", "",
              f"**Agreement: {e.agree} of {e.total} free cells ({e.percent:.1f} %)**, ties in "
              f"our score counting ({e.strict} with the same label).", "",
-             *table2_table(report), "",
+             *table2_table(report), "", TABLE2_READING, "",
              f"Thesis picks not visible under our occlusion: {len(e.invisible)} cells "
              f"(marked ! below).", "",
              "Left: ours; middle: the thesis's Table 2; right: agreement (= same, ~ tie in "

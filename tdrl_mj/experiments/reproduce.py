@@ -69,7 +69,7 @@ from tqdm import tqdm
 from tdrl_mj.agents.sb3.model import PretrainedError
 from tdrl_mj.agents.tdrl import plus_ablation
 from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
-from tdrl_mj.agents.tdrl.priors import PriorsError, resolve_priors
+from tdrl_mj.agents.tdrl.priors import Priors, PriorsError, resolve_priors
 from tdrl_mj.experiments import (
     repro_baseline,
     repro_figures,
@@ -519,6 +519,12 @@ def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]],
     repro_figures.curve_figures(settings.out / "figures", records, footer)
 
 
+def in_world_table2_priors(settings: Settings) -> Priors:
+    """Table 2's capacity row: step a's training settings, on the Table 1 world itself."""
+    spec = priors_spec(settings)
+    return repro_maps.in_world_priors(TrainConfig(**spec["train_config"]), settings.seed)
+
+
 def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, Any]
                 ) -> tuple[repro_maps.Table2Report, dict[str, list[dict[str, Any]]]]:
     """Figs. 19–24 and table2.md; returns (Table 2 measured, the map runs' records)."""
@@ -538,7 +544,9 @@ def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, An
                          "(no runs)"}
     repro_figures.map_figures(settings.out / "figures", layout, learned, pmaps, footers)
     table2 = repro_report.write_table2(settings.out / "table2.md", layout,
-                                       repro_maps.table2_report(unsplit, layout),
+                                       repro_maps.table2_report(
+                                           unsplit, layout, recs["tdrl"],
+                                           in_world_table2_priors(settings)),
                                        command=settings.command,
                                        priors_dir=portable_path(priors.dir))
     return table2, recs

@@ -812,6 +812,15 @@ class TDRLAgent:
                for c in self.candidates(view)]
         return sorted(out, key=lambda t: (-t[1], t[0]))
 
+    def subgoal_utilities(self, obs: Observation) -> dict[str, float]:
+        """H* (eq. 4) of every instance a decision at `obs` could pick by name (the visible
+        ones, and the gold when in sight), without InvFreq or any other side effect: "the H
+        function in the subgoal level" whose argmax the thesis's Table 2 shows (§4.2).
+        Search entries are left out: they have no instance number to show."""
+        view = self._view(obs)
+        return {str(c.key): self.score(view, c).h_star
+                for c in self.candidates(view) if not c.search}
+
     def table_values(self, key: str | TableKey = GOLD) -> np.ndarray | None:
         """V(s) = max_a Q_key(s, a) over the rows the table has seen (NaN elsewhere)."""
         if not isinstance(key, TableKey):
