@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from tdrl_mj.agents.base import Agent
+from tdrl_mj.agents.tdrl.agent import GOLD_KEY, instance_key
 from tdrl_mj.agents.tdrl.priors import Priors, encode_instance, encode_state
 from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
 from tdrl_mj.experiments.executor import Executor
@@ -163,7 +164,7 @@ def learned_table2(agent: Agent, layout: Layout) -> dict[str, dict[str, float]] 
 
 def candidate_key(kind: str, ident: int) -> str:
     """The agent's printed table key (`TableKey`) of a Table 2 candidate."""
-    return "gold" if kind == SubgoalType.GOLD.value else f"{kind}:{ident}"
+    return str(GOLD_KEY if kind == SubgoalType.GOLD.value else instance_key(kind, ident))
 
 
 def learned_scores(records: list[dict[str, Any]], candidates: dict[Cell, Candidates]
@@ -368,9 +369,9 @@ def prior_scores(priors: Priors, layout: Layout, candidates: dict[Cell, Candidat
 def straight_line_scores(layout: Layout, candidates: dict[Cell, Candidates],
                          p: float = 2.0) -> Scores:
     """Eq. (1) with straight-line distances and the gold's exact position, walls ignored
-    (one segment g → G): what geometry alone supports. A prior over the features can know no
-    more than this about the paths — less, since f(s) holds the gold only while it is in
-    sight — so where this scorer fails, the walls decide the thesis's pick."""
+    (one segment g → G): what geometry alone supports. It is told more than f(s) holds (the
+    gold's position even out of sight) and nothing of the walls, so where it fails, this
+    world's walls decide the thesis's pick."""
     rows = layout.shape[0]
     gx, gy = cell_center(layout.gold, rows)
     out: Scores = {}

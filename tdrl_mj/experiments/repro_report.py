@@ -602,10 +602,10 @@ def table2_table(report: Table2Report) -> list[str]:
 
 
 TABLE2_READING = (
-    "The geometry row gives eq. (1) everything a prior over (distance, bearing) features "
-    "could know and more — the gold's exact position even out of sight — but not the "
-    "walls; where it fails, the walls of this world decide the thesis's pick, and a prior "
-    "learned in other worlds cannot know them. The capacity row trains the priors' nets, "
+    "The geometry row tells eq. (1) more than f(s) holds — the gold's exact position, even "
+    "out of sight — and nothing of the walls; that it agrees less often than the priors says "
+    "the thesis's picks follow this world's walls, which a prior learned in other worlds "
+    "cannot see. The capacity row trains the priors' nets, "
     "with the same settings, on this world: what they can represent once transfer is out "
     "of the question (`repro_maps.in_world_priors`). The learned row is the thesis's \"H function "
     "in the subgoal level\" (§4.2) after learning here: H* = Conf·H⁺ + (1 − Conf)·H⁻, "
