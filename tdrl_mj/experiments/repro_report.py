@@ -37,6 +37,7 @@ from tdrl_mj.experiments.repro_stats import (
     poi_verdict,
     pursuit_stats,
     ratio_verdict,
+    unconverged,
 )
 from tdrl_mj.experiments.training import fit_rows
 from tdrl_mj.world.layout import Cell, Layout
@@ -323,8 +324,34 @@ def mechanisms_section(analysis: Analysis) -> list[str]:
         out.append(f"| {LABELS.get(m, m)} | {fmt(st.early_ratio, 2)} | {per} | "
                    f"{_pct(st.goal_share_first)} | {_pct(st.goal_share_later)} | {late} | "
                    f"{conf} |")
-    findings = _mechanism_findings(stats, analysis.stats)
+    findings = [*_mechanism_findings(stats, analysis.stats), *lock_in_findings(analysis)]
     return out + (["", *findings] if findings else [])
+
+
+def lock_in_findings(analysis: Analysis) -> list[str]:
+    """Why faithful TDRL runs miss near-optimality, when the records say they lock in: a
+    sentence printed only if some missed run is near-optimal by the thesis's score."""
+    if "tdrl" not in analysis.records:
+        return []
+    tdrl = unconverged(analysis.records["tdrl"], analysis.scores["tdrl"])
+    if not tdrl.near_by_thesis or tdrl.worst_late is None:
+        return []
+    line = (f"- {tdrl.missed} of TDRL's {tdrl.runs} runs never became near-optimal by "
+            f"executed primitives (≤ {NEAR_OPTIMAL_RATIO} × optimal in "
+            f"{NEAR_OPTIMAL_WINDOW} successive episodes), yet all end within "
+            f"{fmt(tdrl.worst_late, 2)} × optimal (late median), and {tdrl.steady} repeat "
+            f"one route in each of their last {LAST_EPISODES} episodes. {tdrl.near_by_thesis} "
+            "of them are near-optimal by the thesis's score: a near-optimal route is among the "
+            "transitions they executed, and they do not take it, because only the pursued "
+            "subgoal's table learns (§3.4.2): a shorter way walked "
+            "while another subgoal was pursued is not in the table that would need it, and "
+            "with the action temperature decayed as Q(λ)'s nothing tries it again "
+            "(docs/ALGORITHM.md, \"Why some runs lock in\").")
+    if "ql" in analysis.records:
+        flat = unconverged(analysis.records["ql"], analysis.scores["ql"])
+        line += (f" Q(λ), whose one table learns from every step, misses in {flat.missed} "
+                 f"of {flat.runs} runs ({flat.steady} on one repeated route).")
+    return [line]
 
 
 def _mechanism_findings(stats: Mapping[str, PursuitStats],
@@ -450,8 +477,10 @@ def physics_section(physics: Analysis | None, cfg: Mapping[str, Any]) -> list[st
              "above, the primitives run by the physics and the subgoals sensed by its "
              "raycasts from the base's actual pose (so TDRL's features, and its runs, differ "
              "from the grid's in detail). The claims that need only these methods:")
-    return subset_section("## On the physics (MuJoCo)", intro, physics,
-                          "### Per method on the physics")
+    lock_in = lock_in_findings(physics)
+    return [*subset_section("## On the physics (MuJoCo)", intro, physics,
+                            "### Per method on the physics"),
+            *(["", *lock_in] if lock_in else [])]
 
 
 def subset_section(title: str, intro: str, analysis: Analysis, method_title: str

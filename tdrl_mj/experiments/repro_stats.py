@@ -135,6 +135,34 @@ def score_runs(records: Mapping[str, Sequence[Mapping[str, Any]]]
             for m, rs in records.items() if rs}
 
 
+@dataclass(frozen=True)
+class Unconverged:
+    """How the runs of one method that never became near-optimal (by executed primitives)
+    end: what the report's lock-in finding reads."""
+
+    runs: int
+    missed: int
+    steady: int
+    """Of the missed, runs whose last `LAST_EPISODES` episodes all executed the same number
+    of primitives: one route, repeated."""
+    near_by_thesis: int
+    """Of the missed, runs near-optimal under the thesis's score: the DP over their best
+    executed sub-paths is near-optimal, so such a route is among what they executed."""
+    worst_late: float | None
+    """The highest late median among the missed (None when every run converged)."""
+
+
+def unconverged(records: Sequence[Mapping[str, Any]], scores: Sequence[RunScore]
+                ) -> Unconverged:
+    """`Unconverged` of one method from its records and their scores (the same order)."""
+    missed = [(r, s) for r, s in zip(records, scores, strict=True) if not s.near_reached]
+    steady = sum(len({int(e["primitives"]) for e in r["episodes"][-LAST_EPISODES:]}) == 1
+                 for r, _ in missed)
+    return Unconverged(runs=len(scores), missed=len(missed), steady=steady,
+                       near_by_thesis=sum(s.near_t_reached for _, s in missed),
+                       worst_late=max((s.late_ratio for _, s in missed), default=None))
+
+
 def ratio_matrix(records: Sequence[Mapping[str, Any]]) -> np.ndarray:
     """(runs, episodes) relative path lengths; runs of unequal length are cut to the
     shortest (a sweep in progress never has them: all runs share E)."""
