@@ -516,7 +516,8 @@ def timing_section(p: Provenance, analysis: Analysis, map_seconds: float) -> lis
                        f"{entry.get('total', float('nan')):.1f} |")
     stored = sum(r["wall_time"] for rs in analysis.records.values() for r in rs)
     out += ["", f"Compute time stored in the records (sum over runs, any number of workers, "
-                f"also counts runs finished by earlier invocations): sweep {stored:.1f} s, "
+                f"also counts runs finished by earlier invocations): `{p.sweep_dir}/` "
+                f"{stored:.1f} s, "
                 f"value-map runs {map_seconds:.1f} s."]
     return out
 
