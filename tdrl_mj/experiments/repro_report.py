@@ -272,8 +272,9 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
         if a.method == "tdrl" and lock_in_findings(analysis):
             u = unconverged(analysis.records["tdrl"], analysis.scores["tdrl"])
             out.append(f"{u.near_by_thesis} of those {u.missed} runs executed a near-optimal "
-                       "route (by the thesis's score) and repeat a longer one: only the pursued "
-                       "subgoal's table learns (the lock-in finding under \"Mechanisms\").")
+                       "route (by the thesis's score) and keep walking longer ones: only the "
+                       "pursued subgoal's table learns (the lock-in finding under "
+                       "\"Mechanisms\").")
     first = _find(analysis, comp.a, comp.b, "first")
     if not comp.metric.startswith("first") and first is not None and first.ratio.high < 1.0:
         out.append(f"On the first episode alone {LABELS[comp.a]} is cheaper (ratio "
