@@ -653,8 +653,8 @@ def table2_section(report: Table2Report) -> list[str]:
     return ["## Table 2", "",
             "The argmax-H⁻ subgoal of every free cell of the Table 1 world against the "
             "thesis's Table 2, beside the eq. (1) oracle (what perfect priors would pick), "
-            "the nearest visible instance, eq. (1) over straight lines, and TDRL's own H* "
-            "after learning this world, scored by the same code "
+            "the nearest visible instance, eq. (1) over straight lines, the same nets "
+            "trained on this world, and TDRL's own H* after learning it, scored by the same code "
             "(`repro_maps.table2_eval`):", "", *table2_table(report), "",
             f"A cell agrees when the labels match or the thesis's pick ties ours within "
             f"1e-9 in the scorer's own score. In {n_inv} cells the thesis's pick is not "
