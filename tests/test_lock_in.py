@@ -53,3 +53,25 @@ def test_the_finding_needs_a_missed_run_that_the_thesis_calls_near_optimal() -> 
     analysis.scores["tdrl"] = [replace(locked[0], near_t_reached=False), locked[1]]
     assert lock_in_findings(analysis) == []
     assert lock_in_findings(SimpleNamespace(records={}, scores={})) == []
+
+
+def test_c2s_observation_counts_the_locked_runs() -> None:
+    """The *near* comparison's observations say how many of TDRL's unconverged runs executed
+    a near-optimal route, and only when the lock-in finding holds."""
+    from tdrl_mj.experiments.repro_report import _conditions
+    from tdrl_mj.experiments.repro_stats import Comparison, Interval
+
+    records = [_record(STEADY), _record(STEADY)]
+    scores = [_score(0, near=False, near_t=True, late=1.19),
+              _score(1, near=True, near_t=True, late=1.0)]
+    analysis = SimpleNamespace(records={"tdrl": records}, scores={"tdrl": scores},
+                               supporting=[])
+    comp = Comparison("tdrl", "ql", "near", 2, 5.0, 6.0, Interval(0.8, 0.6, 1.1),
+                      Interval(0.5, 0.4, 0.6))
+    a = SimpleNamespace(method="tdrl", near_fraction=0.5, capped_episodes=0, episodes=15)
+    b = SimpleNamespace(method="ql", near_fraction=1.0, capped_episodes=0, episodes=15)
+    lines = _conditions(comp, "not shown", a, b, analysis)
+    assert any(ln.startswith("1 of those 1 runs executed a near-optimal route") for ln in lines)
+    analysis.scores["tdrl"] = [replace(scores[0], near_t_reached=False), scores[1]]
+    assert not any("executed a near-optimal route" in ln
+                   for ln in _conditions(comp, "not shown", a, b, analysis))
