@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -167,7 +167,7 @@ def candidate_key(kind: str, ident: int) -> str:
     return str(GOLD_KEY if kind == SubgoalType.GOLD.value else instance_key(kind, ident))
 
 
-def learned_scores(records: list[dict[str, Any]], candidates: dict[Cell, Candidates]
+def learned_scores(records: Sequence[dict[str, Any]], candidates: dict[Cell, Candidates]
                    ) -> tuple[Scores | None, list[Scores]]:
     """(mean over runs, each run's) learned H* per candidate, in the `Candidates` order, from
     the map records that hold them (`TABLE2_KEY`); (None, []) when none does."""
@@ -514,7 +514,7 @@ def in_world_priors(cfg: TrainConfig, seed: int, starts: int = IN_WORLD_STARTS) 
 
 
 def table2_report(priors: Priors, layout: Layout,
-                  learned_records: list[dict[str, Any]] = (),
+                  learned_records: Sequence[dict[str, Any]] = (),
                   in_world: Priors | None = None) -> Table2Report:
     """Score the priors, the ceiling, the floor and straight-line eq. (1) on `layout`
     against its [table2]; TDRL's learned H* too when `learned_records` (map records of
@@ -524,7 +524,7 @@ def table2_report(priors: Priors, layout: Layout,
     priors_e, oracle, nearest, straight = (table2_eval(s, cands, thesis, layout) for s in (
         prior_scores(priors, layout, cands), oracle_scores(cands), nearest_scores(cands),
         straight_line_scores(layout, cands)))
-    mean, each = learned_scores(list(learned_records), cands)
+    mean, each = learned_scores(learned_records, cands)
     own = (None if in_world is None else
            table2_eval(prior_scores(in_world, layout, cands), cands, thesis, layout))
     return Table2Report(priors_e, oracle, nearest, straight, thesis,

@@ -33,6 +33,7 @@ from tdrl_mj.experiments.repro_stats import (
     Comparison,
     MethodStats,
     PursuitStats,
+    Unconverged,
     part_verdict,
     poi_verdict,
     pursuit_stats,
@@ -269,8 +270,8 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
         out.append(f"{round(100 * (1 - a.near_fraction))} % of {LABELS[a.method]}'s runs never "
                    "became near-optimal; their *near* score is the whole budget's primitives, "
                    "a lower bound on the true cost.")
-        if a.method == "tdrl" and lock_in_findings(analysis):
-            u = unconverged(analysis.records["tdrl"], analysis.scores["tdrl"])
+        u = _locked_in(analysis) if a.method == "tdrl" else None
+        if u is not None:
             out.append(f"{u.near_by_thesis} of those {u.missed} runs executed a near-optimal "
                        "route (by the thesis's score) and keep walking longer ones: only the "
                        "pursued subgoal's table learns (the lock-in finding under "
@@ -334,13 +335,20 @@ def mechanisms_section(analysis: Analysis) -> list[str]:
     return out + (["", *findings] if findings else [])
 
 
-def lock_in_findings(analysis: Analysis) -> list[str]:
-    """Why faithful TDRL runs miss near-optimality, when the records say they lock in: a
-    sentence printed only if some missed run is near-optimal by the thesis's score."""
+def _locked_in(analysis: Analysis) -> Unconverged | None:
+    """TDRL's unconverged runs when the records say they lock in (some missed run is
+    near-optimal by the thesis's score), else None: the condition of every lock-in line."""
     if "tdrl" not in analysis.records:
-        return []
+        return None
     tdrl = unconverged(analysis.records["tdrl"], analysis.scores["tdrl"])
-    if not tdrl.near_by_thesis or tdrl.worst_late is None:
+    return tdrl if tdrl.near_by_thesis and tdrl.worst_late is not None else None
+
+
+def lock_in_findings(analysis: Analysis) -> list[str]:
+    """Why faithful TDRL runs miss near-optimality, when the records say they lock in
+    (`_locked_in`)."""
+    tdrl = _locked_in(analysis)
+    if tdrl is None:
         return []
     line = (f"- {tdrl.missed} of TDRL's {tdrl.runs} runs never became near-optimal by "
             f"executed primitives (≤ {NEAR_OPTIMAL_RATIO} × optimal in "
