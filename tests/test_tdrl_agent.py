@@ -284,9 +284,47 @@ def test_eq5_compares_h_plus_so_a_known_goal_is_not_switched(m1_priors, exempt: 
     others = [c for c in TDRLAgent.candidates(agent, view)
               if c.key != GOLD_KEY and not c.search]
     assert all(agent.score(view, c).value <= 1.0 + 1e-12 for c in others)
-    agent._best_switch = lambda view, pursuit: 1e9   # an irresistible encountered subgoal
+    # every eq. (5) value here is an H⁺ ≤ 1, so the switch test is not even run (below) ...
+    assert agent._switch_values_at_most_one(view.index)
+    agent._best_switch = lambda view, pursuit: 1e9   # an impossible encountered subgoal
+    assert agent._abandon_reason(view, agent._ep.pursuit) is None
+    # ... and it would switch only for such an impossible value
+    agent._switch_values_at_most_one = lambda s: False
     reason = agent._abandon_reason(view, agent._ep.pursuit)
     assert reason == (None if exempt else "switch")
+
+
+@pytest.mark.parametrize("method", ["tdrl", "tdrl_no_shaping", "tdrl_split_corners"])
+def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
+                                                                 monkeypatch) -> None:
+    """`_abandon_reason` skips `_best_switch` when its threshold is ≥ 1 and every eq. (5)
+    value is an H⁺ (`_switch_values_at_most_one`): wherever it does so in these runs, every
+    value `_best_switch` would rank is ≤ 1, and the runs are the same as without the
+    shortcut, record for record."""
+    from tdrl_mj.experiments.runner import strip_timing
+
+    shortcut = TDRLAgent._switch_values_at_most_one
+    taken = []
+
+    def checked(agent: TDRLAgent, s: int) -> bool:
+        holds = shortcut(agent, s)
+        if holds:
+            view = agent._ep.view
+            values = [agent._eq5_value(s, c) for c in TDRLAgent.candidates(agent, view)
+                      if not c.search]
+            assert view.index == s and max(values) <= 1.0, values
+            taken.append(s)
+        return holds
+
+    def run() -> dict:
+        return strip_timing(run_task(Task("M9", 3), method, episodes=12, seed=5,
+                                     max_primitives=3_000).to_dict())
+
+    monkeypatch.setattr(TDRLAgent, "_switch_values_at_most_one", checked)
+    with_shortcut = run()
+    assert len(taken) > 100
+    monkeypatch.setattr(TDRLAgent, "_switch_values_at_most_one", lambda agent, s: False)
+    assert run() == with_shortcut
 
 
 def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> None:

@@ -13,9 +13,20 @@ whole sweep to a few minutes; the first episode of a run does not depend on how 
 The cap grows with the area (`cap_for`), so that no first episode of Q(λ) is cut: 6,000 at
 17 (the main sweep's, above every first episode measured there), × (size / 17)² beyond.
 
-The sweep runs on the grid only: on the physics, 4 paired runs of the three methods at side
-33 alone cost 473 s of compute (2026-12-17; Q(λ)'s first episodes there reach 21,632
-primitives, TDRL's hit the 22,612 cap in 2 of 4), most of the reproduction's budget.
+The grid runs 30 paired runs at every side. The physics runs a smaller paired set, because
+a first episode in MuJoCo costs about 1 ms a primitive and the bigger worlds' first episodes
+are long:
+
+- side 17 is the physics sweep itself: a run's first episode does not depend on how many
+  episodes follow it, so where a main sweep has the same tasks, agent seeds, cap and agent
+  settings (`served_by`), its records cut to their first episode (`first_episodes`) *are*
+  the size sweep's runs (tests/test_sizes.py runs both and compares them). The same holds
+  for the grid's side 17 and the grid sweep, which saves rerunning them;
+- side 25 runs `PHYSICS_RUNS` paired runs (4 per family; measured 2026-12-17: 4 paired
+  runs of the three methods cost 60 s of compute there);
+- side 33 is not run on the physics: 4 paired runs there cost 473 s of compute (Q(λ)'s
+  first episodes reach 21,632 primitives, TDRL's hit the 22,612 cap in 2 of 4), most of
+  the reproduction's budget.
 """
 
 from __future__ import annotations
@@ -43,6 +54,10 @@ SIZES: tuple[int, ...] = (17, 25, 33)
 SIZE_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
 EPISODES = 1
 """Runs are first episodes only (module doc)."""
+PHYSICS_SIZES: tuple[int, ...] = (25,)
+"""The sides run on the physics besides 17 (which the physics sweep serves; module doc)."""
+PHYSICS_RUNS = 8
+"""Paired runs per side of `PHYSICS_SIZES` (4 per held-out family, half transposed)."""
 BASE_CAP = 6_000
 FIGURE = "fig_size_transfer.png"
 
@@ -60,6 +75,28 @@ def size_config(size: int, backend: str, runs: int, seed: int,
                        seed=seed, size=size,
                        agent_kwargs={m: dict(k) for m, k in agent_kwargs.items()
                                      if m in SIZE_METHODS})
+
+
+def served_by(sweep: SweepConfig, config: SweepConfig) -> bool:
+    """Whether `sweep`'s records hold every run of the size sweep `config`: the same tasks
+    (families, maps, seed, size) and agent seeds for at least its runs, the same backend and
+    cap, every method of `config` with the same settings, and at least its episodes. A run's
+    first episodes do not depend on how many follow, so those records cut to `config`'s
+    episodes (`first_episodes`) are `config`'s runs."""
+    return (sweep.backend == config.backend and sweep.families == config.families
+            and sweep.maps == config.maps and sweep.seed == config.seed
+            and sweep.size == config.size and sweep.max_primitives == config.max_primitives
+            and sweep.runs >= config.runs and sweep.episodes >= config.episodes
+            and all(m in sweep.methods and sweep.kwargs_for(m) == config.kwargs_for(m)
+                    for m in config.methods))
+
+
+def first_episodes(record: Mapping[str, Any], episodes: int = EPISODES) -> dict[str, Any]:
+    """A run record cut to its first `episodes` episodes (see `served_by`); its wall time
+    is theirs."""
+    kept = list(record["episodes"][:episodes])
+    return {**record, "episodes": kept,
+            "wall_time": sum(float(e.get("wall_time", 0.0)) for e in kept)}
 
 
 def size_dir(size: int, backend: str) -> str:
@@ -129,11 +166,15 @@ def size_figure(rows: Sequence[SizeRow], path: Path, footer: str) -> Path | None
     return finish_figure(fig, path, footer)
 
 
-def size_section(rows: Sequence[SizeRow]) -> list[str]:
-    """REPORT.md's table of the size sweep."""
+def size_section(rows: Sequence[SizeRow], served: Sequence[tuple[int, str, str]] = ()
+                 ) -> list[str]:
+    """REPORT.md's table of the size sweep; `served` names the (side, backend, directory)
+    whose runs are a main sweep's first episodes (`served_by`)."""
     if not rows:
         return []
     sides = sorted({r.size for r in rows})
+    physics = sorted({r.size for r in rows if r.backend == "physics"})
+    missing = [s for s in sides if s not in physics]
     out = ["## Transfer to bigger worlds", "",
            f"Held-out M9/M10 generated at {', '.join(map(str, sides))} cells a side, the "
            "priors trained on "
@@ -141,6 +182,15 @@ def size_section(rows: Sequence[SizeRow]) -> list[str]:
            "cap 6,000 × (side ÷ 17)² primitives. Ratio = IQM(first ÷ optimal) of the method "
            "÷ that of Q(λ), paired by run, 95 % stratified-bootstrap interval "
            f"([{FIGURE}](figures/{FIGURE})).", "",
+           *(["On the physics a smaller paired set (sides "
+              f"{', '.join(map(str, physics))}"
+              + (f"; side {', '.join(map(str, missing))} is not run there, its first "
+                 "episodes are too long for the time budget: `tdrl_mj/experiments/"
+                 "repro_sizes.py`" if missing else "") + ").", ""] if physics else []),
+           *([" ".join(f"Side {side} ({backend}) is read from `{name}/`: its runs' first "
+                       "episodes, the same tasks, agent seeds, cap and settings; a first "
+                       "episode does not depend on how many follow."
+                       for side, backend, name in served), ""] if served else []),
            "| side | backend | method | paired runs | IQM first ÷ optimal | Q(λ)'s | ratio to "
            "Q(λ) [95 % CI] | capped first episodes |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -26,8 +26,9 @@ c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own 
    (half transposed, the grid model) into ``<out>/table1``;
 c′. **sizes** — the size sweep (`repro_sizes`): `ql`, `tdrl`, `tdrl_plus` on M9/M10 generated
    at sides 17, 25 and 33 with the 17 × 17 priors, first episodes only, 30 paired runs on
-   the grid, into ``<out>/sizes/grid-<side>`` (no physics set: see `repro_sizes` for its
-   cost);
+   the grid into ``<out>/sizes/grid-<side>``, and on the physics a smaller paired set at
+   side 25 into ``<out>/sizes/physics-25``; side 17 is read from the main sweeps' first
+   episodes, which are those runs (`repro_sizes.served_by`);
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
 e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
@@ -141,6 +142,10 @@ class Profile:
     """Paired runs per side of the size sweep on the grid (`repro_sizes`)."""
     sizes: tuple[int, ...] = repro_sizes.SIZES
     """The sides of the size sweep."""
+    physics_size_runs: int = 0
+    """Under a physics invocation, paired runs per side of `physics_sizes` on the physics;
+    side 17 on the physics is always the physics sweep's runs (`size_configs`)."""
+    physics_sizes: tuple[int, ...] = ()
     baseline: bool = False
     """Run the deep-RL baseline (`repro_baseline`): its pretraining alone costs minutes."""
     train: dict[str, Any] = field(default_factory=dict)
@@ -151,7 +156,9 @@ class Profile:
 
 PROFILES = {
     "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, size_runs=30,
-                    baseline=True, train={"achievability_tasks": 8}),
+                    physics_size_runs=repro_sizes.PHYSICS_RUNS,
+                    physics_sizes=repro_sizes.PHYSICS_SIZES, baseline=True,
+                    train={"achievability_tasks": 8}),
     "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2, size_runs=2, sizes=(17, 21),
                      train={"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
                       "achievability_tasks": 2, "achievability_episodes": 1,
@@ -465,21 +472,70 @@ def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: E
 
 # --------------------------------------------------------------------------- c′. sizes
 def size_configs(settings: Settings, priors_dir: Path) -> dict[tuple[int, str], SweepConfig]:
-    """The size sweep (`repro_sizes`): every side of the profile, on the grid."""
+    """The size sweep (`repro_sizes`) per (side, backend): every side of the profile on the
+    grid; under a physics invocation also side 17 on the physics, with the physics sweep's
+    runs (it serves them: `size_sources`), and `physics_sizes` with `physics_size_runs`."""
     kwargs = _priors_kwargs(repro_sizes.SIZE_METHODS, priors_dir)
-    runs = settings.profile.size_runs
-    return {(size, "grid"): repro_sizes.size_config(size, "grid", runs, settings.seed, kwargs)
-            for size in settings.profile.sizes if runs > 0}
+    profile = settings.profile
+    wanted = {(size, "grid"): profile.size_runs for size in profile.sizes}
+    if settings.backend == "physics":
+        wanted[DEFAULT_SIZE, "physics"] = settings.runs
+        wanted.update({(size, "physics"): profile.physics_size_runs
+                       for size in profile.physics_sizes})
+    return {(size, backend): repro_sizes.size_config(size, backend, runs, settings.seed, kwargs)
+            for (size, backend), runs in wanted.items() if runs > 0}
 
 
-def run_sizes(settings: Settings, configs: dict[tuple[int, str], SweepConfig],
-              executor: Executor) -> tuple[int, int]:
-    done = kept = 0
-    for (size, backend), config in configs.items():
-        d, k = run_reproduction_sweep(settings, config, executor,
+@dataclass(frozen=True)
+class SizeSource:
+    """Where one (side, backend) of the size sweep comes from: its own runs in
+    ``<out>/sizes/<backend>-<side>``, or a main sweep that holds them (`served_by`)."""
+
+    config: SweepConfig
+    sweep: tuple[SweepConfig, str] | None = None
+    """(config, directory) of the main sweep whose records, cut to their first episode,
+    are this side's runs; None: run them."""
+
+
+def size_sources(settings: Settings, sweeps: Sweeps, priors_dir: Path
+                 ) -> dict[tuple[int, str], SizeSource]:
+    """`size_configs`, each served by the main sweep of its backend where that sweep holds
+    its runs (side 17 in the full profile), else run on its own."""
+    mains = [(c, n) for c, n in ((sweeps.main, "sweep"), (sweeps.grid, GRID_SWEEP))
+             if c is not None]
+    out = {}
+    for key, config in size_configs(settings, priors_dir).items():
+        serving = [m for m in mains if repro_sizes.served_by(m[0], config)]
+        out[key] = SizeSource(config, serving[0] if serving else None)
+    return out
+
+
+def run_sizes(settings: Settings, sources: dict[tuple[int, str], SizeSource],
+              executor: Executor) -> tuple[int, int, int]:
+    """The sides no main sweep serves; returns (runs done now, kept from before, served by
+    a main sweep)."""
+    done = kept = served = 0
+    for (size, backend), source in sources.items():
+        if source.sweep is not None:
+            served += source.config.runs * len(source.config.methods)
+            continue
+        d, k = run_reproduction_sweep(settings, source.config, executor,
                                       repro_sizes.size_dir(size, backend))
         done, kept = done + d, kept + k
-    return done, kept
+    return done, kept, served
+
+
+def load_size_records(settings: Settings, key: tuple[int, str], source: SizeSource
+                      ) -> dict[str, list[dict[str, Any]]]:
+    """One (side, backend)'s first-episode records, from its own store or cut from the
+    main sweep that serves it."""
+    if source.sweep is None:
+        return load_records(settings, source.config, repro_sizes.size_dir(*key))
+    sweep, name = source.sweep
+    records = load_records(settings, sweep, name)
+    wanted = {s.task.id for s in source.config.slots()}
+    return {m: [repro_sizes.first_episodes(r, source.config.episodes) for r in records[m]
+                if r["task_id"] in wanted] for m in source.config.methods}
 
 
 # --------------------------------------------------------------------------- c. maps
@@ -586,9 +642,10 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     claims = {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)}
     if physics is not None:
         claims["physics"] = claims_json(physics)
+    sources = size_sources(settings, sweeps, priors.dir)
     sizes = repro_sizes.size_rows(
-        {key: load_records(settings, config, repro_sizes.size_dir(*key))
-         for key, config in size_configs(settings, priors.dir).items()}, seed=settings.seed)
+        {key: load_size_records(settings, key, source) for key, source in sources.items()},
+        seed=settings.seed)
     repro_sizes.size_figure(sizes, settings.out / "figures" / repro_sizes.FIGURE,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
@@ -612,7 +669,10 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     if sweeps.physics is not None:
         prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
-                 physics=physics, sizes=repro_sizes.size_section(sizes),
+                 physics=physics,
+                 sizes=repro_sizes.size_section(sizes, served=sorted(
+                     (*key, source.sweep[1]) for key, source in sources.items()
+                     if source.sweep is not None)),
                  baseline=repro_baseline.baseline_section(baseline),
                  gold=repro_gold.gold_section(gold), table2=table2,
                  priors_fit=priors_fit_section(resolve_priors(priors.dir, False),
@@ -722,9 +782,9 @@ def reproduce(settings: Settings) -> ReproResult:
         note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
     sweeps = sweeps_for(settings, priors.dir)
     table1 = table1_config(settings, priors.dir)
-    sizes = size_configs(settings, priors.dir)
+    sizes = size_sources(settings, sweeps, priors.dir)
     map_config = maps_config(settings, priors.dir)
-    for config in (sweeps.main, sweeps.grid, table1, *sizes.values()):
+    for config in (sweeps.main, sweeps.grid, table1, *(s.config for s in sizes.values())):
         if config is not None:
             check_tasks(config)
     executor = make_executor(settings.executor, workers=settings.workers,
@@ -752,10 +812,10 @@ def reproduce(settings: Settings) -> ReproResult:
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
                             "before")
         with steps.step("sizes") as note:
-            sdone, skept = run_sizes(settings, sizes, executor)
-            note["text"] = (f"{sdone} first-episode runs at sides "
-                            f"{', '.join(map(str, settings.profile.sizes))} done now, {skept} "
-                            "kept from before")
+            sdone, skept, sserved = run_sizes(settings, sizes, executor)
+            sides = ", ".join(f"{side} ({backend})" for side, backend in sizes)
+            note["text"] = (f"{sdone} first-episode runs at sides {sides} done now, {skept} "
+                            f"kept from before, {sserved} read from the main sweeps")
         if settings.profile.baseline:
             with steps.step("baseline") as note:
                 model_dir, status = background.take("sb3 model")

@@ -738,10 +738,26 @@ class TDRLAgent:
             return "achievability"
         if pursuit.known_goal:
             return None
+        threshold = pursuit.value0 + cfg.k_std * pursuit.std
+        if threshold >= 1.0 and self._switch_values_at_most_one(view.index):
+            return None  # no encountered instance can exceed it
         best = self._best_switch(view, pursuit)
-        if best is not None and best > pursuit.value0 + cfg.k_std * pursuit.std:
+        if best is not None and best > threshold:
             return "switch"
         return None
+
+    def _switch_values_at_most_one(self, s: int) -> bool:
+        """Whether every eq. (5) value at `s` is at most 1, so that a switch threshold ≥ 1
+        is never exceeded and `_best_switch` (after every primitive, the pursuit's main
+        cost) need not run: G reached and an executed way s → G known, so `_h_plus` gives
+        every candidate an H⁺ (0 for a search entry), and at p_online = 1 an H⁺ is
+        D3 / (D1 + D2) with D3 ≤ D1 + D2 on the executed graph — at most 1 exactly, in
+        floating point too. (At p < 1 rounding could lift a tie a hair above 1.)
+        tests/test_tdrl_agent.py checks the shortcut against `_best_switch` itself."""
+        task = self._task
+        return (self.config.p_online == 1.0 and task.gold_cell is not None
+                and (task.conf.goal_reached or self.config.oracle_distances)
+                and math.isfinite(task.graph.distances_to(task.gold_cell)[s]))
 
     def _best_switch(self, view: CellView, pursuit: Pursuit) -> float | None:
         """The best eq. (5) value (`Score.value`) among newly encountered visible instances

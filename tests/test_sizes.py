@@ -1,0 +1,79 @@
+"""The size sweep reads side 17 from the main sweeps: a sweep's records cut to their first
+episode are the size sweep's own runs (run both here, on the physics, and compare), and the
+full profile's plan serves exactly the sides whose tasks, seeds, cap and settings match."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from tdrl_mj.experiments import repro_sizes
+from tdrl_mj.experiments.reproduce import (
+    GRID_SWEEP,
+    PROFILES,
+    Settings,
+    compact_record,
+    size_sources,
+    sweeps_for,
+)
+from tdrl_mj.experiments.runner import strip_timing
+from tdrl_mj.experiments.store import SweepConfig, SweepStore
+from tdrl_mj.experiments.sweep import run_sweep
+
+
+def _records(config: SweepConfig, out: Path) -> dict[str, list[dict]]:
+    store = SweepStore(out, config)
+    return {m: sorted((compact_record(r) for r in store.records(m)),
+                      key=lambda r: r["run_index"]) for m in config.methods}
+
+
+def test_a_sweeps_first_episodes_are_the_size_sweeps_runs_on_the_physics(tmp_path: Path
+                                                                          ) -> None:
+    size = repro_sizes.size_config(17, "physics", 2, 3, {})
+    size = replace(size, methods=("ql", "tdrl"), max_primitives=400)
+    sweep = replace(size, runs=3, episodes=2)
+    assert repro_sizes.served_by(sweep, size)
+    run_sweep(size, tmp_path / "size", transform=compact_record)
+    run_sweep(sweep, tmp_path / "sweep", transform=compact_record)
+    own, main = _records(size, tmp_path / "size"), _records(sweep, tmp_path / "sweep")
+    for method in size.methods:
+        cut = [repro_sizes.first_episodes(r) for r in main[method][:size.runs]]
+        assert [strip_timing(r) for r in cut] == [strip_timing(r) for r in own[method]]
+        assert all(len(r["episodes"]) == 1 for r in cut)
+        assert cut[0]["wall_time"] == main[method][0]["episodes"][0]["wall_time"]
+
+
+def test_served_by_asks_for_the_same_runs() -> None:
+    size = repro_sizes.size_config(17, "grid", 4, 0, {"tdrl": {"priors": "p"}})
+    sweep = replace(size, methods=("ql", "tdrl", "tdrl_plus", "tdrl_no_shaping"), runs=30,
+                    episodes=40)
+    assert repro_sizes.served_by(sweep, size)
+    for other in (replace(sweep, runs=3), replace(sweep, max_primitives=5_000),
+                  replace(sweep, seed=1), replace(sweep, backend="physics"),
+                  replace(sweep, families=("M9",)), replace(sweep, size=25),
+                  replace(sweep, methods=("ql", "tdrl")),
+                  replace(sweep, agent_kwargs={"tdrl": {"priors": "q"}})):
+        assert not repro_sizes.served_by(other, size), other
+
+
+@pytest.mark.parametrize("backend", ["physics", "grid"])
+def test_the_full_profile_reads_side_17_from_its_sweeps(tmp_path: Path, backend: str) -> None:
+    settings = Settings(profile=PROFILES["full"], out=tmp_path, backend=backend, runs=30,
+                        episodes=40, workers=1, executor="local", ray_address=None,
+                        priors=None, seed=0, command="test")
+    sweeps = sweeps_for(settings, tmp_path)
+    sources = size_sources(settings, sweeps, tmp_path)
+    served = {key: s.sweep[1] for key, s in sources.items() if s.sweep is not None}
+    if backend == "physics":
+        assert served == {(17, "grid"): GRID_SWEEP, (17, "physics"): "sweep"}
+        assert sorted(sources) == [(17, "grid"), (17, "physics"), (25, "grid"),
+                                   (25, "physics"), (33, "grid")]
+        assert sources[25, "physics"].config.runs == repro_sizes.PHYSICS_RUNS
+    else:
+        assert served == {(17, "grid"): "sweep"}
+        assert sorted(sources) == [(17, "grid"), (25, "grid"), (33, "grid")]
+    fewer = replace(settings, runs=10)
+    assert (17, "grid") not in {k for k, s in size_sources(fewer, sweeps_for(fewer, tmp_path),
+                                                         tmp_path).items() if s.sweep}
