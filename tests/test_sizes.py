@@ -77,3 +77,20 @@ def test_the_full_profile_reads_side_17_from_its_sweeps(tmp_path: Path, backend:
     fewer = replace(settings, runs=10)
     assert (17, "grid") not in {k for k, s in size_sources(fewer, sweeps_for(fewer, tmp_path),
                                                          tmp_path).items() if s.sweep}
+
+
+def test_the_size_section_names_the_physics_runs_and_what_was_read() -> None:
+    from tdrl_mj.experiments.metrics import Interval
+
+    def row(size: int, backend: str, runs: int) -> repro_sizes.SizeRow:
+        return repro_sizes.SizeRow(size, backend, "tdrl", runs, Interval(0.5, 0.4, 0.6),
+                                   10.0, 20.0, 0)
+
+    rows = [row(17, "grid", 30), row(17, "physics", 30), row(25, "grid", 30),
+            row(25, "physics", 8), row(33, "grid", 30)]
+    text = "\n".join(repro_sizes.size_section(rows, served=[(17, "physics", "sweep")]))
+    assert "On the physics, paired runs per side: 17: 30, 25: 8; side 33 is not run" in text
+    assert "side 17 on the physics from `sweep/`" in text
+    assert text.count("| 25 | physics | TDRL | 8 |") == 1
+    grid_only = "\n".join(repro_sizes.size_section([row(17, "grid", 30)]))
+    assert "On the physics" not in grid_only and "Read from the main sweeps" not in grid_only

@@ -153,8 +153,11 @@ def size_figure(rows: Sequence[SizeRow], path: Path, footer: str) -> Path | None
         y = [r.ratio.point for r in mine]
         err = [[r.ratio.point - r.ratio.low for r in mine],
                [r.ratio.high - r.ratio.point for r in mine]]
+        runs = sorted({r.runs for r in mine}, reverse=True)
+        runs_text = " / ".join(map(str, runs)) if len(runs) > 1 else str(runs[0])
         ax.errorbar(x, y, yerr=err, fmt=style[1], color=style[0], capsize=3,
-                    label=f"{LABELS[method]} ({backend}, {mine[0].runs} runs)")
+                    markerfacecolor="white" if backend == "physics" else style[0],
+                    label=f"{LABELS[method]} ({backend}, {runs_text} runs)")
     ax.axhline(1.0, color="0.5", lw=0.8)
     ax.axvline(DEFAULT_SIZE, color="0.8", lw=0.8, ls=":")
     ax.set_xticks(sorted({r.size for r in rows}))
@@ -173,8 +176,8 @@ def size_section(rows: Sequence[SizeRow], served: Sequence[tuple[int, str, str]]
     if not rows:
         return []
     sides = sorted({r.size for r in rows})
-    physics = sorted({r.size for r in rows if r.backend == "physics"})
-    missing = [s for s in sides if s not in physics]
+    physics = sorted({(r.size, r.runs) for r in rows if r.backend == "physics"})
+    missing = [s for s in sides if s not in {side for side, _ in physics}]
     out = ["## Transfer to bigger worlds", "",
            f"Held-out M9/M10 generated at {', '.join(map(str, sides))} cells a side, the "
            "priors trained on "
@@ -182,15 +185,17 @@ def size_section(rows: Sequence[SizeRow], served: Sequence[tuple[int, str, str]]
            "cap 6,000 × (side ÷ 17)² primitives. Ratio = IQM(first ÷ optimal) of the method "
            "÷ that of Q(λ), paired by run, 95 % stratified-bootstrap interval "
            f"([{FIGURE}](figures/{FIGURE})).", "",
-           *(["On the physics a smaller paired set (sides "
-              f"{', '.join(map(str, physics))}"
+           *(["On the physics, paired runs per side: " + ", ".join(
+               f"{side}: {runs}" for side, runs in physics)
               + (f"; side {', '.join(map(str, missing))} is not run there, its first "
-                 "episodes are too long for the time budget: `tdrl_mj/experiments/"
-                 "repro_sizes.py`" if missing else "") + ").", ""] if physics else []),
-           *([" ".join(f"Side {side} ({backend}) is read from `{name}/`: its runs' first "
-                       "episodes, the same tasks, agent seeds, cap and settings; a first "
-                       "episode does not depend on how many follow."
-                       for side, backend, name in served), ""] if served else []),
+                 "episodes are too long for the time budget (`tdrl_mj/experiments/"
+                 "repro_sizes.py`)" if missing else "") + ".", ""] if physics else []),
+           *(["Read from the main sweeps, not run again: "
+              + ", ".join(f"side {side} on the {backend} from `{name}/`"
+                          for side, backend, name in served)
+              + ". A sweep's first episodes are these runs: the same tasks, agent seeds, cap "
+              "and settings, and a first episode does not depend on how many follow.", ""]
+             if served else []),
            "| side | backend | method | paired runs | IQM first ÷ optimal | Q(λ)'s | ratio to "
            "Q(λ) [95 % CI] | capped first episodes |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
