@@ -350,3 +350,34 @@ def test_grid_observations_built_once_per_cell_equal_fresh_ones() -> None:
             assert (a.cell, a.visible, a.subgoal_features) == (b.cell, b.visible,
                                                                b.subgoal_features)
             assert np.array_equal(a.features, b.features)
+
+
+def test_physics_observer_skips_cells_tdrl_knows_and_changes_nothing() -> None:
+    """On the physics, the default observer gives TDRL the cell alone where it holds its view
+    already (`knows_cell`): the episodes, the agent's learning and the physics state are bit
+    for bit those of sensing at every primitive (`skip_known=False`), with fewer senses."""
+    from tdrl_mj.experiments.runner import run_episode, start_run
+
+    def episodes(skip: bool) -> tuple[list[dict], bytes, int]:
+        run = start_run(generate.generate("M9", 1), "tdrl", rng=4, backend="physics")
+        world, agent = run.world, run.agent
+        senses = 0
+        features = world.features
+
+        def counted():
+            nonlocal senses
+            senses += 1
+            return features()
+
+        world.features = counted
+        observe = observer(world, agent) if skip else observer(world, agent, skip_known=False)
+        recs = [strip_timing({"e": run_episode(world, agent, max_primitives=400,
+                                               observe_fn=observe).__dict__})["e"]
+                for _ in range(3)]
+        state = world.physics.data.qpos.tobytes() + world.physics.data.qvel.tobytes()
+        return recs, state, senses
+
+    lazy, full = episodes(True), episodes(False)
+    assert lazy[0] == full[0] and lazy[1] == full[1]
+    assert sum(r["primitives"] for r in full[0]) + 3 == full[2]
+    assert lazy[2] < full[2] / 2

@@ -146,12 +146,21 @@ def task_info(world: World) -> TaskInfo:
                     split_corners=split)
 
 
-def observer(world: World, agent: Agent, *, per_cell: bool | None = None
-             ) -> Callable[[Cell], Observation]:
+def observer(world: World, agent: Agent, *, per_cell: bool | None = None,
+             skip_known: bool | None = None) -> Callable[[Cell], Observation]:
     """The function that turns the current cell into the agent's `Observation`.
 
     Flat agents get the cell alone; feature agents also get f(s), the visible instances and
     their (distance, bearing) from the cell's centre (the grid convention both backends use).
+
+    On the physics (`per_cell` False: rays from the base's actual pose) an agent with a
+    ``knows_cell(cell)`` that is True there gets the cell alone too (`skip_known`; default:
+    on the physics when `per_cell` is not given, without sensor noise, whose draws would
+    shift; `per_cell=False` alone is the full reference): TDRL reads f(s) only the first time it
+    stands on a cell and keeps that view, so sensing again would be wasted — the rays and
+    the feature vector are a fifth of a TDRL primitive's cost in MuJoCo. The world senses
+    lazily and sensing writes derived quantities only, so the physics and the run are
+    bitwise those of the full observation (tests/test_sweep.py compares them).
     """
     if not agent.needs_features:
         return Observation
@@ -164,10 +173,20 @@ def observer(world: World, agent: Agent, *, per_cell: bool | None = None
         return Observation(cell, world.features(), visible,
                            tuple(instance_feature(here, centres[s.id]) for s in visible))
 
+    if skip_known is None:  # the default path on the physics, noise-free
+        skip_known = (per_cell is None and not isinstance(world, GridWorld)
+                      and getattr(world, "sensor_noise_std", 0.0) == 0.0)
     if per_cell is None:
         per_cell = isinstance(world, GridWorld)  # physics: rays from the base's actual pose
     if not per_cell:
-        return observe
+        knows = getattr(agent, "knows_cell", None)
+        if knows is None or not skip_known:
+            return observe
+
+        def observe_unknown(cell: Cell) -> Observation:
+            return Observation(cell) if knows(cell) else observe(cell)
+
+        return observe_unknown
     # The grid senses from the cell's centre, so an observation is a function of the cell
     # (for the task this observer serves, as `centres` already assumes): built once per cell
     # (`per_cell=False` builds every one afresh: the reference, tested equal).

@@ -77,7 +77,7 @@ from tdrl_mj.agents.tdrl.tables import TableBank
 from tdrl_mj.agents.tdrl.utility import GOAL_NODE, ExperiencedGraph, SubPaths, h_plus
 from tdrl_mj.world.features import instance_feature, max_distance
 from tdrl_mj.world.geometry import cell_center
-from tdrl_mj.world.layout import Layout
+from tdrl_mj.world.layout import Cell, Layout
 
 GOLD = "gold"
 REACH_REWARD = 1.0 - 0.01   # +1 on reaching the subgoal, −0.01 for the primitive itself
@@ -352,6 +352,13 @@ class TDRLAgent:
         return self._oracle.gold[0] * self._shape.cols + self._oracle.gold[1]
 
     # ----------------------------------------------------------------- cell views
+    def knows_cell(self, cell: Cell) -> bool:
+        """Whether the agent holds its view of `cell` already: an observation there is then
+        read for its cell alone (`_view` returns the cached view), so the runner need not
+        sense f(s) for it (`runner.observer`, on the physics)."""
+        return self._task is not None and (
+            cell[0] * self._shape.cols + cell[1]) in self._task.views
+
     def _view(self, obs: Observation) -> CellView:
         r, c = obs.cell
         index = r * self._shape.cols + c
