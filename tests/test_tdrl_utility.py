@@ -402,3 +402,23 @@ def test_subpaths_dijkstra_equals_bellman_ford(seed: int) -> None:
             paths.add(u, v, int(rng.integers(1, 20)))
     for start in range(8):
         assert paths.shortest(start) == subpaths_shortest_reference(paths.best, start)
+
+
+def test_achievability_cached_sums_equal_the_histogram_every_time() -> None:
+    """`p_beyond` keeps its sums per bin between updates; interleaved with random updates,
+    on copies, normalised and reloaded sets, it is bit for bit `p_beyond_reference`."""
+    rng = np.random.default_rng(3)
+    ach = Achievability()
+    kinds = ("door", "corner", "search:door")
+    for _ in range(400):
+        kind = kinds[int(rng.integers(3))]
+        r = float(rng.choice([0.0, 0.3, 1.7, 5.0, 40.0, 300.0]) * rng.random())
+        roll = rng.random()
+        if roll < 0.2:
+            ach.success(kind, r)
+        elif roll < 0.4:
+            ach.failure(kind, r)
+        for other in (ach, ach.copy(), ach.normalized(3.0),
+                      Achievability.from_dict(ach.to_dict())):
+            for k in kinds:
+                assert other.p_beyond(k, r) == other.p_beyond_reference(k, r)

@@ -44,12 +44,23 @@ def r_value(length: int, d0: float) -> float:
     return length / (1.0 + d0)
 
 
+def _beyond(above: float, inside_mass: float, b: int, r: float) -> float:
+    """The histogram mass beyond r in bin b: all of it above the bin, and the bin's share
+    beyond r (linear, or the Pareto tail of the open last bin)."""
+    lo, hi = R_EDGES[b], R_EDGES[b + 1]
+    inside = lo / r if math.isinf(hi) else (hi - r) / (hi - lo)
+    return above + inside_mass * max(0.0, min(1.0, inside))
+
+
 class Achievability:
     """Per-kind histograms over r, with the two update rules."""
 
     def __init__(self) -> None:
         self.nr = len(R_EDGES) - 1
         self._hist: dict[str, np.ndarray] = {}
+        self._sums: dict[str, dict[int, tuple[float, float, float]]] = {}
+        """`p_beyond`'s sums per kind and bin — (total, mass above the bin, the bin) — as
+        `p_beyond_reference` forms them; dropped when the kind's histogram changes."""
 
     # ----------------------------------------------------------------- updates
     def _h(self, kind: Hashable) -> np.ndarray:
@@ -66,6 +77,7 @@ class Achievability:
     def success(self, kind: Hashable, r: float) -> None:
         """The pursuit reached its subgoal at normalised length r."""
         self._h(kind)[self.r_bin(r)] += 1.0
+        self._sums.pop(str(kind), None)
 
     def failure(self, kind: Hashable, r: float) -> None:
         """The pursuit ended otherwise at r: +1 spread over the bins above r's bin (the last
@@ -76,13 +88,34 @@ class Achievability:
             hist[b + 1:] += 1.0 / (self.nr - b - 1)
         else:
             hist[b] += 1.0
+        self._sums.pop(str(kind), None)
 
     # ----------------------------------------------------------------- queries
     def p_beyond(self, kind: Hashable, r: float) -> float:
         """P(R > r) from the histogram; 1 with no data. Linear inside a bounded bin; the
         open last bin [lo, ∞) gets a Pareto tail, P(R > r | R > lo) = lo / r, so that a
         pursuit running ever longer is eventually abandoned (with a flat tail the censored
-        mass every abandonment puts there would keep P above θ for good)."""
+        mass every abandonment puts there would keep P above θ for good).
+
+        Asked after every primitive, while a histogram changes only when a pursuit ends: the
+        sums are kept per bin until then (the same numpy sums, so the value is bit for bit
+        `p_beyond_reference`'s, tested)."""
+        key = str(kind)
+        hist = self._hist.get(key)
+        if hist is None:
+            return 1.0
+        b = self.r_bin(r)
+        sums = self._sums.setdefault(key, {})
+        got = sums.get(b)
+        if got is None:
+            got = sums[b] = (float(hist.sum()), float(hist[b + 1:].sum()), float(hist[b]))
+        total, above, inside_mass = got
+        if total <= 0.0:
+            return 1.0
+        return _beyond(above, inside_mass, b, r) / total
+
+    def p_beyond_reference(self, kind: Hashable, r: float) -> float:
+        """`p_beyond` from the histogram itself, every time."""
         hist = self._hist.get(str(kind))
         if hist is None:
             return 1.0
