@@ -1,6 +1,7 @@
-"""The size sweep reads side 17 from the main sweeps: a sweep's records cut to their first
-episode are the size sweep's own runs (run both here, on the physics, and compare), and the
-full profile's plan serves exactly the sides whose tasks, seeds, cap and settings match."""
+"""The size sweep and the baseline read from the main sweeps what those hold: a sweep's
+records cut to their first episodes are the smaller sweep's own runs (run both here, on the
+physics, and compare), and the full profile's plan serves exactly the sides and methods
+whose tasks, seeds, cap and settings match."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from tdrl_mj.experiments import repro_sizes
+from tdrl_mj.experiments import repro_baseline, repro_sizes
 from tdrl_mj.experiments.reproduce import (
     GRID_SWEEP,
     PROFILES,
     Settings,
+    baseline_sources,
     compact_record,
     size_sources,
     sweeps_for,
@@ -94,3 +96,20 @@ def test_the_size_section_names_the_physics_runs_and_what_was_read() -> None:
     assert text.count("| 25 | physics | TDRL | 8 |") == 1
     grid_only = "\n".join(repro_sizes.size_section([row(17, "grid", 30)]))
     assert "On the physics" not in grid_only and "Read from the main sweeps" not in grid_only
+
+
+def test_the_baseline_reads_ql_and_tdrl_from_the_sweeps_and_runs_sb3_alone(tmp_path: Path
+                                                                          ) -> None:
+    settings = Settings(profile=PROFILES["full"], out=tmp_path, backend="physics", runs=30,
+                        episodes=40, workers=1, executor="local", ray_address=None,
+                        priors=None, seed=0, command="test")
+    sources = baseline_sources(settings, sweeps_for(settings, tmp_path), tmp_path,
+                               tmp_path / "sb3")
+    assert {b: (s.served, s.sweep[1], s.to_run.methods) for b, s in sources.items()} == {
+        "grid": (("ql", "tdrl", "tdrl_plus"), GRID_SWEEP, ("sb3_dqn",)),
+        "physics": (("ql", "tdrl", "tdrl_plus"), "sweep", ("sb3_dqn",))}
+    assert all(s.config.episodes < 40 and s.config.runs < 30 for s in sources.values())
+    text = "\n".join(repro_baseline.baseline_section(
+        [repro_baseline.BaselineRow("grid", "ql", 4, 10, 1.0, None, 1.0, None, 4, 1.0)],
+        [("grid", ("ql", "tdrl"), GRID_SWEEP)]))
+    assert f"On the grid, Q(λ) (flat), TDRL are read from `{GRID_SWEEP}/`" in text

@@ -5,9 +5,12 @@ the priors' training spent, then keeps learning on each held-out task, like TDRL
 priors. It costs about 1.6 ms per primitive (SB3's gradient step), and it mostly hits the
 episode cap, so a run of E = 40 costs close to 240,000 primitives — 30 of them would take
 hours. It therefore runs on the first `GRID_RUNS` (grid) and `PHYSICS_RUNS` (physics) run
-slots of the held-out sweep with fewer episodes, and Q(λ), TDRL and TDRL+ are run again on
-exactly those slots and episodes, so that every comparison stays paired (same task, same
-agent seed, same E). The scores are the sweep's (first, near-optimal within E, total).
+slots of the held-out sweep with fewer episodes, beside Q(λ), TDRL and TDRL+ on exactly
+those slots and episodes, so that every comparison stays paired (same task, same agent
+seed, same E). Those three are the sweeps' own runs (`reproduce.baseline_sources`): a run's
+first episodes do not depend on how many follow, so the sweep's records of the first slots,
+cut to E, are them (`repro_sizes.served_by`, tested). The scores are the sweep's (first,
+near-optimal within E, total).
 """
 
 from __future__ import annotations
@@ -84,7 +87,10 @@ def baseline_rows(records: Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]
     return rows
 
 
-def baseline_section(rows: Sequence[BaselineRow]) -> list[str]:
+def baseline_section(rows: Sequence[BaselineRow],
+                     served: Sequence[tuple[str, Sequence[str], str]] = ()) -> list[str]:
+    """REPORT.md's baseline table; `served` names, per backend, the methods read from a
+    main sweep and its directory."""
     if not rows:
         return []
     out = ["## Deep-RL baseline (stable-baselines3 DQN)", "",
@@ -94,8 +100,13 @@ def baseline_section(rows: Sequence[BaselineRow]) -> list[str]:
            "sweep (about 1.6 ms per primitive, most episodes capped), it runs on the first "
            f"{GRID_RUNS} run slots of M9/M10 for {GRID_EPISODES} episodes on the grid and "
            f"the first {PHYSICS_RUNS} for {PHYSICS_EPISODES} on the physics, with Q(λ), "
-           "TDRL and TDRL+ run again on the same slots and episodes (paired). Scores as in "
-           "the claims (÷ optimal); near-optimal = within those episodes.", "",
+           "TDRL and TDRL+ on the same slots and episodes (paired). Scores as in the claims "
+           "(÷ optimal); near-optimal = within those episodes.", "",
+           *([" ".join(f"On the {backend}, {', '.join(LABELS.get(m, m) for m in methods)} "
+                       f"are read from `{name}/`: its runs of those slots cut to those "
+                       "episodes, which are these runs (a run's first episodes do not "
+                       "depend on how many follow)." for backend, methods, name in served),
+              ""] if served else []),
            "| backend | method | paired runs × episodes | IQM first | ratio to Q(λ) [95 % CI] "
            "| IQM total | ratio to Q(λ) [95 % CI] | near-optimal runs | episodes that found "
            "the gold |", "|---|---|---|---|---|---|---|---|---|"]

@@ -323,6 +323,47 @@ def prepare_baseline(settings: Settings, priors: PriorsInfo) -> tuple[Path, str]
     return root, status
 
 
+@dataclass(frozen=True)
+class BaselineSource:
+    """One backend of the baseline: its paired config, and the methods of it that the main
+    sweep of that backend already holds (their first runs and episodes: `served_by` per
+    method), which are read from there instead of run again."""
+
+    config: SweepConfig
+    sweep: tuple[SweepConfig, str] | None = None
+    served: tuple[str, ...] = ()
+
+    @property
+    def to_run(self) -> SweepConfig:
+        """The config of what ``<out>/baseline/<backend>`` runs: the methods not served."""
+        return replace(self.config, methods=tuple(m for m in self.config.methods
+                                                  if m not in self.served))
+
+
+def baseline_sources(settings: Settings, sweeps: Sweeps, priors_dir: Path, model_dir: Path
+                     ) -> dict[str, BaselineSource]:
+    """`baseline_configs`, Q(λ), TDRL and TDRL+ read from the sweeps where they serve."""
+    out = {}
+    for backend, config in baseline_configs(settings, priors_dir, model_dir).items():
+        found = {m: sweeps.serving(replace(config, methods=(m,))) for m in config.methods}
+        served = tuple(m for m, sweep in found.items() if sweep is not None)
+        sweep = next((found[m] for m in served), None)
+        out[backend] = BaselineSource(config, sweep, served)
+    return out
+
+
+def load_baseline_records(settings: Settings, backend: str, source: BaselineSource
+                          ) -> dict[str, list[dict[str, Any]]]:
+    """One backend's baseline records: the served methods cut from their sweep, the rest
+    from ``<out>/baseline/<backend>``."""
+    records = (load_records(settings, source.to_run, repro_baseline.baseline_dir(backend))
+               if source.to_run.methods else {})
+    if source.sweep is not None:
+        served = replace(source.config, methods=source.served)
+        records.update(load_served(settings, served, source.sweep))
+    return {m: records[m] for m in source.config.methods}
+
+
 def baseline_configs(settings: Settings, priors_dir: Path, model_dir: Path
                      ) -> dict[str, SweepConfig]:
     """The baseline's paired sweeps per backend (`repro_baseline`): the grid, and the
@@ -376,6 +417,16 @@ class Sweeps:
     @property
     def physics(self) -> SweepConfig | None:
         return self.main if self.main.backend == "physics" else None
+
+    def named(self) -> list[tuple[SweepConfig, str]]:
+        """Every sweep of the invocation with its directory name."""
+        return [(c, n) for c, n in ((self.main, "sweep"), (self.grid, GRID_SWEEP))
+                if c is not None]
+
+    def serving(self, config: SweepConfig) -> tuple[SweepConfig, str] | None:
+        """The sweep whose records hold `config`'s runs (`repro_sizes.served_by`), if any."""
+        found = [m for m in self.named() if repro_sizes.served_by(m[0], config)]
+        return found[0] if found else None
 
 
 def sweeps_for(settings: Settings, priors_dir: Path) -> Sweeps:
@@ -501,13 +552,8 @@ def size_sources(settings: Settings, sweeps: Sweeps, priors_dir: Path
                  ) -> dict[tuple[int, str], SizeSource]:
     """`size_configs`, each served by the main sweep of its backend where that sweep holds
     its runs (side 17 in the full profile), else run on its own."""
-    mains = [(c, n) for c, n in ((sweeps.main, "sweep"), (sweeps.grid, GRID_SWEEP))
-             if c is not None]
-    out = {}
-    for key, config in size_configs(settings, priors_dir).items():
-        serving = [m for m in mains if repro_sizes.served_by(m[0], config)]
-        out[key] = SizeSource(config, serving[0] if serving else None)
-    return out
+    return {key: SizeSource(config, sweeps.serving(config))
+            for key, config in size_configs(settings, priors_dir).items()}
 
 
 def run_sizes(settings: Settings, sources: dict[tuple[int, str], SizeSource],
@@ -531,11 +577,17 @@ def load_size_records(settings: Settings, key: tuple[int, str], source: SizeSour
     main sweep that serves it."""
     if source.sweep is None:
         return load_records(settings, source.config, repro_sizes.size_dir(*key))
-    sweep, name = source.sweep
-    records = load_records(settings, sweep, name)
-    wanted = {s.task.id for s in source.config.slots()}
-    return {m: [repro_sizes.first_episodes(r, source.config.episodes) for r in records[m]
-                if r["task_id"] in wanted] for m in source.config.methods}
+    return load_served(settings, source.config, source.sweep)
+
+
+def load_served(settings: Settings, config: SweepConfig, sweep: tuple[SweepConfig, str]
+                ) -> dict[str, list[dict[str, Any]]]:
+    """`config`'s records as the sweep that serves them holds them: its runs of `config`'s
+    slots and methods, cut to `config`'s episodes (`repro_sizes.first_episodes`)."""
+    records = load_records(settings, *sweep)
+    wanted = {s.task.id for s in config.slots()}
+    return {m: [repro_sizes.first_episodes(r, config.episodes) for r in records[m]
+                if r["task_id"] in wanted] for m in config.methods}
 
 
 # --------------------------------------------------------------------------- c. maps
@@ -650,12 +702,14 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
     claims["sizes"] = repro_sizes.size_json(sizes)
-    baseline = []
+    baseline, baseline_served = [], []
     if settings.profile.baseline and (settings.out / BASELINE_DIR).is_dir():
-        configs = baseline_configs(settings, priors.dir, settings.out / BASELINE_DIR)
+        sources = baseline_sources(settings, sweeps, priors.dir, settings.out / BASELINE_DIR)
         baseline = repro_baseline.baseline_rows(
-            {b: load_records(settings, c, repro_baseline.baseline_dir(b))
-             for b, c in configs.items()}, seed=settings.seed)
+            {b: load_baseline_records(settings, b, source) for b, source in sources.items()},
+            seed=settings.seed)
+        baseline_served = [(b, source.served, source.sweep[1])
+                           for b, source in sources.items() if source.sweep is not None]
         claims["baseline"] = repro_baseline.baseline_json(baseline)
     gold = gold_outputs(settings, sweeps, priors, records)
     if gold is not None:
@@ -673,7 +727,7 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                  sizes=repro_sizes.size_section(sizes, served=sorted(
                      (*key, source.sweep[1]) for key, source in sources.items()
                      if source.sweep is not None)),
-                 baseline=repro_baseline.baseline_section(baseline),
+                 baseline=repro_baseline.baseline_section(baseline, baseline_served),
                  gold=repro_gold.gold_section(gold), table2=table2,
                  priors_fit=priors_fit_section(resolve_priors(priors.dir, False),
                                                portable_path(priors.dir / "unsplit",
@@ -819,15 +873,17 @@ def reproduce(settings: Settings) -> ReproResult:
         if settings.profile.baseline:
             with steps.step("baseline") as note:
                 model_dir, status = background.take("sb3 model")
-                bdone = bkept = 0
-                for backend, config in baseline_configs(settings, priors.dir,
+                bdone = bkept = bserved = 0
+                for backend, source in baseline_sources(settings, sweeps, priors.dir,
                                                         model_dir).items():
-                    check_tasks(config)
-                    d, k = run_reproduction_sweep(settings, config, executor,
-                                                  repro_baseline.baseline_dir(backend))
-                    bdone, bkept = bdone + d, bkept + k
+                    check_tasks(source.config)
+                    if source.to_run.methods:
+                        d, k = run_reproduction_sweep(settings, source.to_run, executor,
+                                                      repro_baseline.baseline_dir(backend))
+                        bdone, bkept = bdone + d, bkept + k
+                    bserved += source.config.runs * len(source.served)
                 note["text"] = (f"sb3_dqn model {status}; {bdone} paired runs done now, "
-                                f"{bkept} kept from before")
+                                f"{bkept} kept from before, {bserved} read from the sweeps")
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
