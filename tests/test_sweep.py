@@ -126,6 +126,35 @@ def test_executors_give_identical_records(tmp_path: Path) -> None:
     assert _records(pool) == reference
 
 
+def _worker_pid(_: int) -> int:
+    return os.getpid()
+
+
+def test_a_kept_pool_serves_every_imap_until_closed_or_broken_off(tmp_path: Path) -> None:
+    """`keep_pool`: one pool for every sweep of an invocation (same worker processes, the
+    same records as a pool per sweep), and an imap that does not finish shuts it down."""
+    executor = LocalExecutor(2, keep_pool=True)
+    try:
+        run_sweep(SMALL, tmp_path / "kept", executor=executor)
+        first = {pid for _, pid in executor.imap(_worker_pid, range(8))}
+        again = {pid for _, pid in executor.imap(_worker_pid, range(8))}
+        assert first == again and os.getpid() not in first
+        assert _records(tmp_path / "kept") == _records_of_inline(tmp_path)
+        stream = executor.imap(_worker_pid, range(8))
+        next(stream)
+        stream.close()                       # abandoned mid-way: the pool is shut down
+        assert executor._pool is None
+        assert {pid for _, pid in executor.imap(_worker_pid, range(8))}.isdisjoint(first)
+    finally:
+        executor.close()
+    assert executor._pool is None
+
+
+def _records_of_inline(tmp_path: Path) -> dict:
+    run_sweep(SMALL, tmp_path / "inline", executor=LocalExecutor(1))
+    return _records(tmp_path / "inline")
+
+
 def test_ray_executor_gives_identical_records(tmp_path: Path) -> None:
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'tdrl_mj[ray]')")
     run_sweep(SMALL, tmp_path / "inline", executor=LocalExecutor(1))

@@ -7,8 +7,8 @@ records of all three, minus wall times, for equality.
 
 Local workers are started with the 'spawn' context, never 'fork': a forked child would
 inherit MuJoCo and EGL state (GL contexts do not survive a fork) and any threads of the
-parent. Each spawned worker imports the package afresh, which costs a fraction of a second
-once per worker — negligible against a run.
+parent. Each spawned worker imports the package afresh, which costs about a second and a
+half per pool; `make_executor`'s pool therefore serves every sweep of an invocation.
 
 Workers die with their parent: each watches, from a daemon thread, whether it has been
 re-parented (its parent was killed, say by the OOM killer, without a chance to stop the
@@ -72,25 +72,39 @@ class Executor(Protocol):
 
 
 class LocalExecutor:
-    """`workers` processes from a spawn-context pool; `workers=1` runs inline (no pool)."""
+    """`workers` processes from a spawn-context pool; `workers=1` runs inline (no pool).
 
-    def __init__(self, workers: int = 1, *, context: str = "spawn") -> None:
+    With `keep_pool` the pool outlives an `imap` and serves the next one until `close`
+    (the reproduction runs a dozen sweeps: a fresh pool each costs ~1.6 s of both cores,
+    spawning and importing); an `imap` that does not finish — an error, an interrupt, a
+    worker that died — shuts it down as before, so the next starts clean. Without it each
+    `imap` owns its pool."""
+
+    def __init__(self, workers: int = 1, *, context: str = "spawn",
+                 keep_pool: bool = False) -> None:
         if workers < 1:
             raise ValueError(f"workers must be at least 1, got {workers}")
         if context == "fork":
             raise ValueError("the 'fork' context is unsafe with MuJoCo/EGL; use 'spawn' or "
                              "'forkserver'")
-        self.workers, self.context = workers, context
+        self.workers, self.context, self.keep_pool = workers, context, keep_pool
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _open(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=multiprocessing.get_context(self.context),
+                initializer=exit_with_parent,
+                initargs=(os.getpid() if self.context == "spawn" else None,))
+        return self._pool
 
     def imap(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
         if self.workers == 1:
             for item in items:
                 yield item, fn(item)
             return
-        pool = ProcessPoolExecutor(self.workers,
-                                   mp_context=multiprocessing.get_context(self.context),
-                                   initializer=exit_with_parent,
-                                   initargs=(os.getpid() if self.context == "spawn" else None,))
+        pool = self._open()
+        finished = False
         try:
             futures: dict[Future, T] = {pool.submit(fn, item): item for item in items}
             while futures:
@@ -103,11 +117,17 @@ class LocalExecutor:
                         raise ExecutorError(f"a worker process died ({exc}); "
                                             "re-run the same command to resume") from None
                     yield item, result
+            finished = True
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            if not (finished and self.keep_pool):
+                self.close()
 
     def close(self) -> None:
-        """Nothing to release: each `imap` owns its pool."""
+        """Shut the pool down (cancelling what has not started); a later `imap` opens a
+        new one."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 PARENT_POLL_S = 0.5
@@ -213,7 +233,7 @@ def make_executor(kind: str = "local", *, workers: int = 1,
                   address: str | None = None) -> Executor:
     """The executor named by the CLI's --executor."""
     if kind == "local":
-        return LocalExecutor(workers)
+        return LocalExecutor(workers, keep_pool=True)  # its callers close it
     if kind == "ray":
         return RayExecutor(address, num_cpus=workers if address is None else None)
     raise ValueError(f"unknown executor {kind!r} (use one of {', '.join(EXECUTORS)})")
