@@ -702,14 +702,16 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
     claims["sizes"] = repro_sizes.size_json(sizes)
+    sizes_served = sorted((*key, source.sweep[1]) for key, source in sources.items()
+                          if source.sweep is not None)
     baseline, baseline_served = [], []
     if settings.profile.baseline and (settings.out / BASELINE_DIR).is_dir():
-        sources = baseline_sources(settings, sweeps, priors.dir, settings.out / BASELINE_DIR)
+        backends = baseline_sources(settings, sweeps, priors.dir, settings.out / BASELINE_DIR)
         baseline = repro_baseline.baseline_rows(
-            {b: load_baseline_records(settings, b, source) for b, source in sources.items()},
+            {b: load_baseline_records(settings, b, source) for b, source in backends.items()},
             seed=settings.seed)
         baseline_served = [(b, source.served, source.sweep[1])
-                           for b, source in sources.items() if source.sweep is not None]
+                           for b, source in backends.items() if source.sweep is not None]
         claims["baseline"] = repro_baseline.baseline_json(baseline)
     gold = gold_outputs(settings, sweeps, priors, records)
     if gold is not None:
@@ -724,9 +726,7 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
         prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
                  physics=physics,
-                 sizes=repro_sizes.size_section(sizes, served=sorted(
-                     (*key, source.sweep[1]) for key, source in sources.items()
-                     if source.sweep is not None)),
+                 sizes=repro_sizes.size_section(sizes, served=sizes_served),
                  baseline=repro_baseline.baseline_section(baseline, baseline_served),
                  gold=repro_gold.gold_section(gold), table2=table2,
                  priors_fit=priors_fit_section(resolve_priors(priors.dir, False),
