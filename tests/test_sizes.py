@@ -22,7 +22,7 @@ from tdrl_mj.experiments.reproduce import (
 )
 from tdrl_mj.experiments.runner import strip_timing
 from tdrl_mj.experiments.store import SweepConfig, SweepStore
-from tdrl_mj.experiments.sweep import run_sweep
+from tdrl_mj.experiments.sweep import first_episodes, holds_runs, run_sweep
 
 
 def _records(config: SweepConfig, out: Path) -> dict[str, list[dict]]:
@@ -36,28 +36,28 @@ def test_a_sweeps_first_episodes_are_the_size_sweeps_runs_on_the_physics(tmp_pat
     size = repro_sizes.size_config(17, "physics", 2, 3, {})
     size = replace(size, methods=("ql", "tdrl"), max_primitives=400)
     sweep = replace(size, runs=3, episodes=2)
-    assert repro_sizes.served_by(sweep, size)
+    assert holds_runs(sweep, size)
     run_sweep(size, tmp_path / "size", transform=compact_record)
     run_sweep(sweep, tmp_path / "sweep", transform=compact_record)
     own, main = _records(size, tmp_path / "size"), _records(sweep, tmp_path / "sweep")
     for method in size.methods:
-        cut = [repro_sizes.first_episodes(r) for r in main[method][:size.runs]]
+        cut = [first_episodes(r, 1) for r in main[method][:size.runs]]
         assert [strip_timing(r) for r in cut] == [strip_timing(r) for r in own[method]]
         assert all(len(r["episodes"]) == 1 for r in cut)
         assert cut[0]["wall_time"] == main[method][0]["episodes"][0]["wall_time"]
 
 
-def test_served_by_asks_for_the_same_runs() -> None:
+def test_holds_runs_asks_for_the_same_runs() -> None:
     size = repro_sizes.size_config(17, "grid", 4, 0, {"tdrl": {"priors": "p"}})
     sweep = replace(size, methods=("ql", "tdrl", "tdrl_plus", "tdrl_no_shaping"), runs=30,
                     episodes=40)
-    assert repro_sizes.served_by(sweep, size)
+    assert holds_runs(sweep, size)
     for other in (replace(sweep, runs=3), replace(sweep, max_primitives=5_000),
                   replace(sweep, seed=1), replace(sweep, backend="physics"),
                   replace(sweep, families=("M9",)), replace(sweep, size=25),
                   replace(sweep, methods=("ql", "tdrl")),
                   replace(sweep, agent_kwargs={"tdrl": {"priors": "q"}})):
-        assert not repro_sizes.served_by(other, size), other
+        assert not holds_runs(other, size), other
 
 
 @pytest.mark.parametrize("backend", ["physics", "grid"])
@@ -76,6 +76,7 @@ def test_the_full_profile_reads_side_17_from_its_sweeps(tmp_path: Path, backend:
     else:
         assert served == {(17, "grid"): "sweep"}
         assert sorted(sources) == [(17, "grid"), (25, "grid"), (33, "grid")]
+    assert all(sources[key].to_run is None for key in served)   # every method read
     fewer = replace(settings, runs=10)
     assert (17, "grid") not in {k for k, s in size_sources(fewer, sweeps_for(fewer, tmp_path),
                                                          tmp_path).items() if s.sweep}

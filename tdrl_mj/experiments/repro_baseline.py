@@ -7,9 +7,9 @@ episode cap, so a run of E = 40 costs close to 240,000 primitives — 30 of them
 hours. It therefore runs on the first `GRID_RUNS` (grid) and `PHYSICS_RUNS` (physics) run
 slots of the held-out sweep with fewer episodes, beside Q(λ), TDRL and TDRL+ on exactly
 those slots and episodes, so that every comparison stays paired (same task, same agent
-seed, same E). Those three are the sweeps' own runs (`reproduce.baseline_sources`): a run's
+seed, same E). Those three are the sweeps' own runs (`reproduce.source_for`): a run's
 first episodes do not depend on how many follow, so the sweep's records of the first slots,
-cut to E, are them (`repro_sizes.served_by`, tested). The scores are the sweep's (first,
+cut to E, are them (`sweep.holds_runs`, tested). The scores are the sweep's (first,
 near-optimal within E, total).
 """
 

@@ -139,7 +139,9 @@ def learned_table2(agent: Agent, layout: Layout) -> dict[str, dict[str, float]] 
     episodes (`TDRLAgent.subgoal_utilities`); None for agents without a subgoal level.
 
     The agent is asked at each free cell with the grid's exact sensors at the cell's centre,
-    as the priors are (`prior_scores`); it learned on whichever backend the run used.
+    as the priors are (`prior_scores`); a cell it stood on while learning keeps the view it
+    built there, on whichever backend the run used (the rays from the base's pose on the
+    physics), since H* is what the agent holds.
     """
     utilities = getattr(agent, "subgoal_utilities", None)
     if utilities is None:

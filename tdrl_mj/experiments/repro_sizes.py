@@ -19,9 +19,9 @@ are long:
 
 - side 17 is the physics sweep itself: a run's first episode does not depend on how many
   episodes follow it, so where a main sweep has the same tasks, agent seeds, cap and agent
-  settings (`served_by`), its records cut to their first episode (`first_episodes`) *are*
-  the size sweep's runs (tests/test_sizes.py runs both and compares them). The same holds
-  for the grid's side 17 and the grid sweep, which saves rerunning them;
+  settings (`sweep.holds_runs`), its records cut to their first episode
+  (`sweep.first_episodes`) *are* the size sweep's runs. The same holds for the grid's side
+  17 and the grid sweep, which saves rerunning them;
 - side 25 runs `PHYSICS_RUNS` paired runs (4 per family; measured 2026-12-17: 4 paired
   runs of the three methods cost 60 s of compute there);
 - side 33 is not run on the physics: 4 paired runs there cost 473 s of compute (Q(λ)'s
@@ -75,28 +75,6 @@ def size_config(size: int, backend: str, runs: int, seed: int,
                        seed=seed, size=size,
                        agent_kwargs={m: dict(k) for m, k in agent_kwargs.items()
                                      if m in SIZE_METHODS})
-
-
-def served_by(sweep: SweepConfig, config: SweepConfig) -> bool:
-    """Whether `sweep`'s records hold every run of the size sweep `config`: the same tasks
-    (families, maps, seed, size) and agent seeds for at least its runs, the same backend and
-    cap, every method of `config` with the same settings, and at least its episodes. A run's
-    first episodes do not depend on how many follow, so those records cut to `config`'s
-    episodes (`first_episodes`) are `config`'s runs."""
-    return (sweep.backend == config.backend and sweep.families == config.families
-            and sweep.maps == config.maps and sweep.seed == config.seed
-            and sweep.size == config.size and sweep.max_primitives == config.max_primitives
-            and sweep.runs >= config.runs and sweep.episodes >= config.episodes
-            and all(m in sweep.methods and sweep.kwargs_for(m) == config.kwargs_for(m)
-                    for m in config.methods))
-
-
-def first_episodes(record: Mapping[str, Any], episodes: int = EPISODES) -> dict[str, Any]:
-    """A run record cut to its first `episodes` episodes (see `served_by`); its wall time
-    is theirs."""
-    kept = list(record["episodes"][:episodes])
-    return {**record, "episodes": kept,
-            "wall_time": sum(float(e.get("wall_time", 0.0)) for e in kept)}
 
 
 def size_dir(size: int, backend: str) -> str:
@@ -172,7 +150,7 @@ def size_figure(rows: Sequence[SizeRow], path: Path, footer: str) -> Path | None
 def size_section(rows: Sequence[SizeRow], served: Sequence[tuple[int, str, str]] = ()
                  ) -> list[str]:
     """REPORT.md's table of the size sweep; `served` names the (side, backend, directory)
-    whose runs are a main sweep's first episodes (`served_by`)."""
+    whose runs are a main sweep's first episodes (`sweep.holds_runs`)."""
     if not rows:
         return []
     sides = sorted({r.size for r in rows})

@@ -28,7 +28,7 @@ c′. **sizes** — the size sweep (`repro_sizes`): `ql`, `tdrl`, `tdrl_plus` on
    at sides 17, 25 and 33 with the 17 × 17 priors, first episodes only, 30 paired runs on
    the grid into ``<out>/sizes/grid-<side>``, and on the physics a smaller paired set at
    side 25 into ``<out>/sizes/physics-25``; side 17 is read from the main sweeps' first
-   episodes, which are those runs (`repro_sizes.served_by`);
+   episodes, which are those runs (`sweep.holds_runs`);
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
 e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
@@ -60,7 +60,7 @@ import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -96,7 +96,7 @@ from tdrl_mj.experiments.store import (
     git_commit,
     git_dirty,
 )
-from tdrl_mj.experiments.sweep import check_tasks, run_sweep
+from tdrl_mj.experiments.sweep import check_tasks, first_episodes, holds_runs, run_sweep
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, TRAIN_FAMILIES, make_tasks
 from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.experiments.versions import lock_hash
@@ -323,47 +323,6 @@ def prepare_baseline(settings: Settings, priors: PriorsInfo) -> tuple[Path, str]
     return root, status
 
 
-@dataclass(frozen=True)
-class BaselineSource:
-    """One backend of the baseline: its paired config, and the methods of it that the main
-    sweep of that backend already holds (their first runs and episodes: `served_by` per
-    method), which are read from there instead of run again."""
-
-    config: SweepConfig
-    sweep: tuple[SweepConfig, str] | None = None
-    served: tuple[str, ...] = ()
-
-    @property
-    def to_run(self) -> SweepConfig:
-        """The config of what ``<out>/baseline/<backend>`` runs: the methods not served."""
-        return replace(self.config, methods=tuple(m for m in self.config.methods
-                                                  if m not in self.served))
-
-
-def baseline_sources(settings: Settings, sweeps: Sweeps, priors_dir: Path, model_dir: Path
-                     ) -> dict[str, BaselineSource]:
-    """`baseline_configs`, Q(λ), TDRL and TDRL+ read from the sweeps where they serve."""
-    out = {}
-    for backend, config in baseline_configs(settings, priors_dir, model_dir).items():
-        found = {m: sweeps.serving(replace(config, methods=(m,))) for m in config.methods}
-        served = tuple(m for m, sweep in found.items() if sweep is not None)
-        sweep = next((found[m] for m in served), None)
-        out[backend] = BaselineSource(config, sweep, served)
-    return out
-
-
-def load_baseline_records(settings: Settings, backend: str, source: BaselineSource
-                          ) -> dict[str, list[dict[str, Any]]]:
-    """One backend's baseline records: the served methods cut from their sweep, the rest
-    from ``<out>/baseline/<backend>``."""
-    records = (load_records(settings, source.to_run, repro_baseline.baseline_dir(backend))
-               if source.to_run.methods else {})
-    if source.sweep is not None:
-        served = replace(source.config, methods=source.served)
-        records.update(load_served(settings, served, source.sweep))
-    return {m: records[m] for m in source.config.methods}
-
-
 def baseline_configs(settings: Settings, priors_dir: Path, model_dir: Path
                      ) -> dict[str, SweepConfig]:
     """The baseline's paired sweeps per backend (`repro_baseline`): the grid, and the
@@ -375,6 +334,14 @@ def baseline_configs(settings: Settings, priors_dir: Path, model_dir: Path
                                               max_primitives=settings.profile.max_primitives,
                                               size=DEFAULT_SIZE, agent_kwargs=kwargs)
             for b in backends}
+
+
+def baseline_sources(settings: Settings, sweeps: Sweeps, priors_dir: Path, model_dir: Path
+                     ) -> dict[str, Source]:
+    """`baseline_configs` as `Source`s: Q(λ), TDRL and TDRL+ read from the sweeps, `sb3_dqn`
+    run in ``<out>/baseline/<backend>``."""
+    return {b: source_for(sweeps, config, repro_baseline.baseline_dir(b))
+            for b, config in baseline_configs(settings, priors_dir, model_dir).items()}
 
 
 # --------------------------------------------------------------------------- b. sweep
@@ -422,11 +389,6 @@ class Sweeps:
         """Every sweep of the invocation with its directory name."""
         return [(c, n) for c, n in ((self.main, "sweep"), (self.grid, GRID_SWEEP))
                 if c is not None]
-
-    def serving(self, config: SweepConfig) -> tuple[SweepConfig, str] | None:
-        """The sweep whose records hold `config`'s runs (`repro_sizes.served_by`), if any."""
-        found = [m for m in self.named() if repro_sizes.served_by(m[0], config)]
-        return found[0] if found else None
 
 
 def sweeps_for(settings: Settings, priors_dir: Path) -> Sweeps:
@@ -525,7 +487,7 @@ def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: E
 def size_configs(settings: Settings, priors_dir: Path) -> dict[tuple[int, str], SweepConfig]:
     """The size sweep (`repro_sizes`) per (side, backend): every side of the profile on the
     grid; under a physics invocation also side 17 on the physics, with the physics sweep's
-    runs (it serves them: `size_sources`), and `physics_sizes` with `physics_size_runs`."""
+    runs (it holds them: `size_sources`), and `physics_sizes` with `physics_size_runs`."""
     kwargs = _priors_kwargs(repro_sizes.SIZE_METHODS, priors_dir)
     profile = settings.profile
     wanted = {(size, "grid"): profile.size_runs for size in profile.sizes}
@@ -537,57 +499,77 @@ def size_configs(settings: Settings, priors_dir: Path) -> dict[tuple[int, str], 
             for (size, backend), runs in wanted.items() if runs > 0}
 
 
-@dataclass(frozen=True)
-class SizeSource:
-    """Where one (side, backend) of the size sweep comes from: its own runs in
-    ``<out>/sizes/<backend>-<side>``, or a main sweep that holds them (`served_by`)."""
-
-    config: SweepConfig
-    sweep: tuple[SweepConfig, str] | None = None
-    """(config, directory) of the main sweep whose records, cut to their first episode,
-    are this side's runs; None: run them."""
-
-
 def size_sources(settings: Settings, sweeps: Sweeps, priors_dir: Path
-                 ) -> dict[tuple[int, str], SizeSource]:
-    """`size_configs`, each served by the main sweep of its backend where that sweep holds
-    its runs (side 17 in the full profile), else run on its own."""
-    return {key: SizeSource(config, sweeps.serving(config))
+                 ) -> dict[tuple[int, str], Source]:
+    """`size_configs`, each read from the main sweep of its backend where that sweep holds
+    its runs (side 17 in the full profile), else run in ``<out>/sizes/<backend>-<side>``."""
+    return {key: source_for(sweeps, config, repro_sizes.size_dir(*key))
             for key, config in size_configs(settings, priors_dir).items()}
 
 
-def run_sizes(settings: Settings, sources: dict[tuple[int, str], SizeSource],
-              executor: Executor) -> tuple[int, int, int]:
-    """The sides no main sweep serves; returns (runs done now, kept from before, served by
+# --------------------------------------------------------------------------- small sweeps
+@dataclass(frozen=True)
+class Source:
+    """A small paired sweep of the reproduction (one side of the size sweep, one backend of
+    the baseline) and where its records come from: the methods a main sweep already holds
+    (`sweep.holds_runs`, method by method) are read from there, cut to the config's
+    episodes; the others run in ``<out>/<directory>``."""
+
+    config: SweepConfig
+    directory: str
+    sweep: tuple[SweepConfig, str] | None = None
+    """(config, directory name) of the main sweep the `served` methods are read from."""
+    served: tuple[str, ...] = ()
+
+    @property
+    def to_run(self) -> SweepConfig | None:
+        """The config of what ``<out>/<directory>`` runs (None: everything is served)."""
+        rest = tuple(m for m in self.config.methods if m not in self.served)
+        return replace(self.config, methods=rest) if rest else None
+
+
+def source_for(sweeps: Sweeps, config: SweepConfig, directory: str) -> Source:
+    """`config`'s `Source`: the first main sweep that holds any of its methods serves
+    those."""
+    for sweep, name in sweeps.named():
+        served = tuple(m for m in config.methods
+                       if holds_runs(sweep, replace(config, methods=(m,))))
+        if served:
+            return Source(config, directory, (sweep, name), served)
+    return Source(config, directory)
+
+
+def run_source(settings: Settings, source: Source, executor: Executor) -> tuple[int, int, int]:
+    """Run what no main sweep serves; returns (runs done now, kept from before, read from
     a main sweep)."""
+    done = kept = 0
+    if source.to_run is not None:
+        done, kept = run_reproduction_sweep(settings, source.to_run, executor,
+                                            source.directory)
+    return done, kept, source.config.runs * len(source.served)
+
+
+def run_sources(settings: Settings, sources: Iterable[Source], executor: Executor
+                ) -> tuple[int, int, int]:
+    """`run_source` of each, the counts summed."""
     done = kept = served = 0
-    for (size, backend), source in sources.items():
-        if source.sweep is not None:
-            served += source.config.runs * len(source.config.methods)
-            continue
-        d, k = run_reproduction_sweep(settings, source.config, executor,
-                                      repro_sizes.size_dir(size, backend))
-        done, kept = done + d, kept + k
+    for source in sources:
+        d, k, r = run_source(settings, source, executor)
+        done, kept, served = done + d, kept + k, served + r
     return done, kept, served
 
 
-def load_size_records(settings: Settings, key: tuple[int, str], source: SizeSource
-                      ) -> dict[str, list[dict[str, Any]]]:
-    """One (side, backend)'s first-episode records, from its own store or cut from the
-    main sweep that serves it."""
-    if source.sweep is None:
-        return load_records(settings, source.config, repro_sizes.size_dir(*key))
-    return load_served(settings, source.config, source.sweep)
-
-
-def load_served(settings: Settings, config: SweepConfig, sweep: tuple[SweepConfig, str]
-                ) -> dict[str, list[dict[str, Any]]]:
-    """`config`'s records as the sweep that serves them holds them: its runs of `config`'s
-    slots and methods, cut to `config`'s episodes (`repro_sizes.first_episodes`)."""
-    records = load_records(settings, *sweep)
-    wanted = {s.task.id for s in config.slots()}
-    return {m: [repro_sizes.first_episodes(r, config.episodes) for r in records[m]
-                if r["task_id"] in wanted] for m in config.methods}
+def load_source(settings: Settings, source: Source) -> dict[str, list[dict[str, Any]]]:
+    """A small sweep's records per method: the served ones from their main sweep (its runs
+    of the config's slots, cut to its episodes), the rest from its own directory."""
+    records = ({} if source.to_run is None else
+               load_records(settings, source.to_run, source.directory))
+    if source.sweep is not None:
+        held = load_records(settings, *source.sweep)
+        wanted = {s.task.id for s in source.config.slots()}
+        records.update({m: [first_episodes(r, source.config.episodes) for r in held[m]
+                            if r["task_id"] in wanted] for m in source.served})
+    return {m: records[m] for m in source.config.methods}
 
 
 # --------------------------------------------------------------------------- c. maps
@@ -696,19 +678,19 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
         claims["physics"] = claims_json(physics)
     sources = size_sources(settings, sweeps, priors.dir)
     sizes = repro_sizes.size_rows(
-        {key: load_size_records(settings, key, source) for key, source in sources.items()},
+        {key: load_source(settings, source) for key, source in sources.items()},
         seed=settings.seed)
     repro_sizes.size_figure(sizes, settings.out / "figures" / repro_sizes.FIGURE,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
     claims["sizes"] = repro_sizes.size_json(sizes)
     sizes_served = sorted((*key, source.sweep[1]) for key, source in sources.items()
-                          if source.sweep is not None)
+                          if source.sweep is not None and source.to_run is None)
     baseline, baseline_served = [], []
     if settings.profile.baseline and (settings.out / BASELINE_DIR).is_dir():
         backends = baseline_sources(settings, sweeps, priors.dir, settings.out / BASELINE_DIR)
         baseline = repro_baseline.baseline_rows(
-            {b: load_baseline_records(settings, b, source) for b, source in backends.items()},
+            {b: load_source(settings, source) for b, source in backends.items()},
             seed=settings.seed)
         baseline_served = [(b, source.served, source.sweep[1])
                            for b, source in backends.items() if source.sweep is not None]
@@ -866,22 +848,17 @@ def reproduce(settings: Settings) -> ReproResult:
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
                             "before")
         with steps.step("sizes") as note:
-            sdone, skept, sserved = run_sizes(settings, sizes, executor)
+            sdone, skept, sserved = run_sources(settings, sizes.values(), executor)
             sides = ", ".join(f"{side} ({backend})" for side, backend in sizes)
             note["text"] = (f"{sdone} first-episode runs at sides {sides} done now, {skept} "
                             f"kept from before, {sserved} read from the main sweeps")
         if settings.profile.baseline:
             with steps.step("baseline") as note:
                 model_dir, status = background.take("sb3 model")
-                bdone = bkept = bserved = 0
-                for backend, source in baseline_sources(settings, sweeps, priors.dir,
-                                                        model_dir).items():
+                backends = baseline_sources(settings, sweeps, priors.dir, model_dir)
+                for source in backends.values():
                     check_tasks(source.config)
-                    if source.to_run.methods:
-                        d, k = run_reproduction_sweep(settings, source.to_run, executor,
-                                                      repro_baseline.baseline_dir(backend))
-                        bdone, bkept = bdone + d, bkept + k
-                    bserved += source.config.runs * len(source.served)
+                bdone, bkept, bserved = run_sources(settings, backends.values(), executor)
                 note["text"] = (f"sb3_dqn model {status}; {bdone} paired runs done now, "
                                 f"{bkept} kept from before, {bserved} read from the sweeps")
         with steps.step("maps") as note:

@@ -9,7 +9,7 @@ picklable unit of work: a `RunSpec` in, a record dict out.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +45,29 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
                       agent_kwargs=spec.agent_kwargs, size=spec.size,
                       run_index=spec.run_index)
     return record.to_dict()
+
+
+def holds_runs(sweep: SweepConfig, config: SweepConfig) -> bool:
+    """Whether `sweep`'s records hold every run of the smaller sweep `config`: the same
+    tasks (families, maps, seed, size) and agent seeds for at least its runs, the same
+    backend and cap, every method of `config` with the same settings, and at least its
+    episodes. A run's first episodes do not depend on how many follow, so those records cut
+    to `config`'s episodes (`first_episodes`) are `config`'s runs (tests/test_sizes.py
+    runs both and compares them)."""
+    return (sweep.backend == config.backend and sweep.families == config.families
+            and sweep.maps == config.maps and sweep.seed == config.seed
+            and sweep.size == config.size and sweep.max_primitives == config.max_primitives
+            and sweep.runs >= config.runs and sweep.episodes >= config.episodes
+            and all(m in sweep.methods and sweep.kwargs_for(m) == config.kwargs_for(m)
+                    for m in config.methods))
+
+
+def first_episodes(record: Mapping[str, Any], episodes: int) -> dict[str, Any]:
+    """A run record cut to its first `episodes` episodes (see `holds_runs`); its wall time
+    is theirs."""
+    kept = list(record["episodes"][:episodes])
+    return {**record, "episodes": kept,
+            "wall_time": sum(float(e.get("wall_time", 0.0)) for e in kept)}
 
 
 def check_tasks(config: SweepConfig) -> None:

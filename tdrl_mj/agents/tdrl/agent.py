@@ -659,8 +659,7 @@ class TDRLAgent:
         on a way s → g → G has an infinite D1 or D2, so eq. (1) gives 0 (so does a search
         entry, which has no instance to go through); None while G is not yet known
         reachable from s (then H* is H⁻)."""
-        if self._task.gold_cell is None or not (
-                self._task.conf.goal_reached or self.config.oracle_distances):
+        if not self._online_known():
             return None
         if cand.key == GOLD_KEY:
             return h_plus(self._task.graph, s, cand.cell, self._task.gold_cell, g_is_goal=True)
@@ -670,6 +669,12 @@ class TDRLAgent:
             return 0.0
         hp = h_plus(self._task.graph, s, cand.cell, self._task.gold_cell, self.config.p_online)
         return 0.0 if hp is None else hp
+
+    def _online_known(self) -> bool:
+        """Whether H⁺ exists yet: G reached once (or the oracle's distances)."""
+        task = self._task
+        return task.gold_cell is not None and (task.conf.goal_reached
+                                               or self.config.oracle_distances)
 
     def score(self, view: CellView, cand: Candidate, *, record: bool = False) -> Score:
         """A candidate's score at `view` (see `Score`)."""
@@ -762,8 +767,7 @@ class TDRLAgent:
         floating point too. (At p < 1 rounding could lift a tie a hair above 1.)
         tests/test_tdrl_agent.py checks the shortcut against `_best_switch` itself."""
         task = self._task
-        return (self.config.p_online == 1.0 and task.gold_cell is not None
-                and (task.conf.goal_reached or self.config.oracle_distances)
+        return (self.config.p_online == 1.0 and self._online_known()
                 and math.isfinite(task.graph.distances_to(task.gold_cell)[s]))
 
     def _best_switch(self, view: CellView, pursuit: Pursuit) -> float | None:
