@@ -400,3 +400,40 @@ def test_two_workers_overlap_the_preparations_and_change_no_record(quick: Path,
         twin = out / path.relative_to(quick)
         assert twin.read_bytes() == path.read_bytes(), path
     assert not list(out.glob(".*.partial"))
+
+
+@pytest.mark.slow
+def test_smoke_profile_runs_every_step_of_the_full_profile(tmp_path: Path) -> None:
+    """The full profile's own branches, which `--quick` (grid, no baseline) never reaches:
+    the physics sweep beside the grid's, the physics size set with side 17 read from the
+    physics sweep, the baseline with Q(λ), TDRL and TDRL+ read from both sweeps and only
+    `sb3_dqn` run — end to end through the outputs, then resumed with no run done twice.
+    (The outputs step once failed on exactly this path, unseen by the quick profile.)"""
+    from tdrl_mj.experiments.reproduce import reproduce
+
+    out = tmp_path / "results"
+    settings = Settings(profile=PROFILES["smoke"], out=out, backend="physics", runs=2,
+                        episodes=3, workers=1, executor="local", ray_address=None,
+                        priors=None, seed=0, command="smoke")
+    first = reproduce(settings)
+    assert set(first.seconds) == {"priors", "sweep", GRID_SWEEP, "gold", "table1", "sizes",
+                                  "baseline", "maps", "outputs"}
+    claims = json.loads((out / "claims.json").read_text())
+    assert {"physics", "sizes", "baseline", "gold", "thesis_table1"} <= set(claims)
+    assert {(r["size"], r["backend"]) for r in claims["sizes"]} == {
+        (17, "grid"), (21, "grid"), (17, "physics"), (21, "physics")}
+    assert {(r["backend"], r["method"], r["runs"], r["episodes"]) for r in claims["baseline"]
+            } == {(b, m, 1, e) for b, e in (("grid", 2), ("physics", 1))
+                  for m in ("ql", "tdrl", "tdrl_plus", "sb3_dqn")}
+    assert sorted(p.parent.name for p in (out / "baseline").glob("*/runs/*/*.json")) == [
+        "sb3_dqn", "sb3_dqn"]                  # the other three are the sweeps' own runs
+    assert not (out / "sizes" / "physics-17").exists()
+    report = (out / "REPORT.md").read_text()
+    for section in ("## On the physics (MuJoCo)", "## Transfer to bigger worlds",
+                    "## Deep-RL baseline (stable-baselines3 DQN)"):
+        assert section in report
+    assert "are read from `sweep_grid/`" in report and "are read from `sweep/`" in report
+
+    again = reproduce(settings)
+    assert (again.sweep_done, again.maps_done) == (0, 0)
+    assert json.loads((out / "claims.json").read_text()) == claims

@@ -29,12 +29,15 @@ from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES
 BASELINE_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus", "sb3_dqn")
 GRID_RUNS, GRID_EPISODES = 4, 10
 PHYSICS_RUNS, PHYSICS_EPISODES = 2, 4
+SHAPES: dict[str, tuple[int, int]] = {"grid": (GRID_RUNS, GRID_EPISODES),
+                                      "physics": (PHYSICS_RUNS, PHYSICS_EPISODES)}
+"""(paired runs, episodes) per backend: the full profile's (`reproduce.Profile.baseline_shapes`)."""
 
 
-def baseline_config(backend: str, *, seed: int, max_primitives: int, size: int,
-                    agent_kwargs: Mapping[str, dict[str, Any]]) -> SweepConfig:
-    runs, episodes = ((GRID_RUNS, GRID_EPISODES) if backend == "grid"
-                      else (PHYSICS_RUNS, PHYSICS_EPISODES))
+def baseline_config(backend: str, *, runs: int, episodes: int, seed: int, max_primitives: int,
+                    size: int, agent_kwargs: Mapping[str, dict[str, Any]]) -> SweepConfig:
+    """The baseline's paired sweep on `backend`: the first `runs` run slots of the held-out
+    sweep for `episodes` episodes."""
     return SweepConfig(methods=BASELINE_METHODS, families=HELD_OUT_FAMILIES, runs=runs,
                        episodes=episodes, backend=backend, max_primitives=max_primitives,
                        seed=seed, size=size,
@@ -98,8 +101,7 @@ def baseline_section(rows: Sequence[BaselineRow],
            "pretrained on the training families M1–M8 with the primitives the priors' "
            "training spent, then learning on each held-out task. Too costly for the 30 × 40 "
            "sweep (about 1.6 ms per primitive, most episodes capped), it runs on the first "
-           f"{GRID_RUNS} run slots of M9/M10 for {GRID_EPISODES} episodes on the grid and "
-           f"the first {PHYSICS_RUNS} for {PHYSICS_EPISODES} on the physics, with Q(λ), "
+           f"{_shapes(rows)}, with Q(λ), "
            "TDRL and TDRL+ on the same slots and episodes (paired). Scores as in the claims "
            "(÷ optimal); near-optimal = within those episodes.", "",
            *([" ".join(f"On the {backend}, {', '.join(LABELS.get(m, m) for m in methods)} "
@@ -117,6 +119,16 @@ def baseline_section(rows: Sequence[BaselineRow],
                    f"{r.episodes} | {r.first_iqm:.1f} | {first} | {r.total_iqm:.1f} | "
                    f"{total} | {r.near_runs}/{r.runs} | {100 * r.success:.0f} % |")
     return out
+
+
+def _shapes(rows: Sequence[BaselineRow]) -> str:
+    """"4 run slots of M9/M10 for 10 episodes on the grid and the first 2 for 4 on the
+    physics", from the rows themselves."""
+    shapes = {r.backend: (r.runs, r.episodes) for r in rows}
+    parts = [f"{runs} run slots of M9/M10 for {episodes} episodes on the {backend}"
+             if i == 0 else f"the first {runs} for {episodes} on the {backend}"
+             for i, (backend, (runs, episodes)) in enumerate(shapes.items())]
+    return " and ".join(parts)
 
 
 def baseline_json(rows: Sequence[BaselineRow]) -> list[dict[str, Any]]:

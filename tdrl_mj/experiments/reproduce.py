@@ -148,11 +148,23 @@ class Profile:
     physics_sizes: tuple[int, ...] = ()
     baseline: bool = False
     """Run the deep-RL baseline (`repro_baseline`): its pretraining alone costs minutes."""
+    baseline_shapes: dict[str, tuple[int, int]] = field(
+        default_factory=lambda: dict(repro_baseline.SHAPES))
+    """(paired runs, episodes) of the baseline per backend; at most the main sweeps' own,
+    so that Q(λ), TDRL and TDRL+ are read from them (`source_for`)."""
+    baseline_budget: int | None = None
+    """At most this many pretraining primitives for `sb3_dqn` (None: the priors' own count,
+    the comparison the baseline is for; the smoke profile only caps it)."""
     train: dict[str, Any] = field(default_factory=dict)
     """`TrainConfig` overrides."""
     prior_heldout_tasks: int = 8
     """Tasks of the held-out families that score the trained nets (`training.heldout_fit`)."""
 
+
+QUICK_TRAIN: dict[str, Any] = {"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
+                               "achievability_tasks": 2, "achievability_episodes": 1,
+                               "achievability_max_primitives": 2_000}
+"""Tiny priors (`TrainConfig` overrides) for the quick and smoke profiles."""
 
 PROFILES = {
     "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, size_runs=30,
@@ -160,10 +172,16 @@ PROFILES = {
                     physics_sizes=repro_sizes.PHYSICS_SIZES, baseline=True,
                     train={"achievability_tasks": 8}),
     "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2, size_runs=2, sizes=(17, 21),
-                     train={"hidden": 8, "epochs": 5, "extra_starts": 2, "max_episodes": 40,
-                      "achievability_tasks": 2, "achievability_episodes": 1,
-                      "achievability_max_primitives": 2_000}, prior_heldout_tasks=2),
+                     train=QUICK_TRAIN, prior_heldout_tasks=2),
+    "smoke": Profile("smoke", "physics", 2, 3, 6_000, 1, 8, 2, size_runs=1, sizes=(17, 21),
+                     physics_size_runs=1, physics_sizes=(21,), baseline=True,
+                     baseline_shapes={"grid": (1, 2), "physics": (1, 1)},
+                     baseline_budget=3_000, train=QUICK_TRAIN, prior_heldout_tasks=2),
 }
+"""`full` is the reproduction; `quick` the CI smoke run of the grid profile (``--quick``);
+`smoke` every step and branch of the full profile — the physics sweep beside the grid's,
+the physics size set, the baseline read partly from the sweeps — at toy sizes, for the
+tests (Python only: it shows nothing worth reading)."""
 
 
 @dataclass(frozen=True)
@@ -315,6 +333,8 @@ def prepare_baseline(settings: Settings, priors: PriorsInfo) -> tuple[Path, str]
     if not isinstance(budget, int) or budget <= 0:
         raise PretrainedError(f"{priors.dir}: the priors record no primitive count, so the "
                               "baseline's budget is unknown (retrain them with train-priors)")
+    if settings.profile.baseline_budget is not None:
+        budget = min(budget, settings.profile.baseline_budget)
     spec = pretrain_spec(tasks=int(meta["tasks"]), seed=int(meta["seed"]), budget=budget,
                          size=int(meta.get("size", DEFAULT_SIZE)),
                          families=meta.get("families", TRAIN_FAMILIES))
@@ -330,7 +350,9 @@ def baseline_configs(settings: Settings, priors_dir: Path, model_dir: Path
     kwargs = {**_priors_kwargs(repro_baseline.BASELINE_METHODS, priors_dir),
               "sb3_dqn": {"model": portable_path(model_dir)}}
     backends = ("grid",) if settings.backend == "grid" else ("grid", "physics")
-    return {b: repro_baseline.baseline_config(b, seed=settings.seed,
+    shapes = settings.profile.baseline_shapes
+    return {b: repro_baseline.baseline_config(b, runs=shapes[b][0], episodes=shapes[b][1],
+                                              seed=settings.seed,
                                               max_primitives=settings.profile.max_primitives,
                                               size=DEFAULT_SIZE, agent_kwargs=kwargs)
             for b in backends}
