@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from tdrl_mj.agents.tdrl.config import DEPARTURES
 from tdrl_mj.agents.tdrl.priors import resolve_priors
 from tdrl_mj.cli import main
 from tdrl_mj.experiments import repro_maps
@@ -81,7 +82,7 @@ def test_quick_profile_writes_every_output(quick: Path) -> None:
                                         "plus/executed", "plus/thesis"]
     assert all(c[0]["id"] == "C1" and len(c) == 6 for c in claims["claims"].values())
     assert claims["thesis_table1"]["claims"]["faithful/executed"][0]["id"] == "C1"
-    assert len(claims["departures"]) == 3 * 4
+    assert len(claims["departures"]) == len(DEPARTURES) * 4   # first, near, total, total_t
     records = _records(quick)
     assert sorted(records) == sorted(SWEEP_METHODS)
     assert all(len(v) == 2 for v in records.values())

@@ -454,3 +454,36 @@ def test_table_keys_print_as_the_logs_show_them_and_parse_back() -> None:
                       (search_key("corner"), "search:corner"),
                       (search_key("gold"), "search:gold")):
         assert str(key) == text and TableKey.parse(text) == key
+
+
+def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_priors) -> None:
+    """`revisit_factor` (departure `search_memory`): before the gold has been seen in the
+    task, an instance stood on earlier scores × the factor; once the gold is known, or with
+    the thesis's factor 1, nothing changes. `stood` holds exactly the instances whose cells
+    the agent has walked on."""
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(revisit_factor=0.1), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(2))
+    obs = observer(world, agent)(world.reset())
+    agent.begin_episode(obs)
+    view = agent.view(obs)
+    cand = next(c for c in agent.candidates(view) if not c.search and c.key != GOLD_KEY)
+    fresh = agent.score(view, cand).total
+    agent._task.stood.add(cand.key)
+    assert agent.score(view, cand).total == pytest.approx(0.1 * fresh)
+    agent.config = TDRLConfig(revisit_factor=1.0)            # the thesis: no memory
+    assert agent.score(view, cand).total == fresh
+    agent.config = TDRLConfig(revisit_factor=0.1)
+    agent._task.known[GOLD_KEY] = 0                          # the gold seen: no more search
+    assert agent.score(view, cand).total == fresh
+
+    agent = TDRLAgent(TDRLConfig(revisit_factor=0.1), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(2))
+    assert run_episode(world, agent, max_primitives=20_000).success
+    walked = {c for edge in agent._task.graph.edges for c in edge} | {
+        world.layout.start[0] * world.layout.shape[1] + world.layout.start[1]}
+    task = agent._task
+    assert task.stood and task.stood == {k for k, cell in task.known.items()
+                                         if k != GOLD_KEY and cell in walked}
+    with pytest.raises(ValueError, match="revisit_factor"):
+        TDRLConfig(revisit_factor=0.0)

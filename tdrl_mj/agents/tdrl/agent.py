@@ -37,9 +37,10 @@ replacing traces, ties greedy); the pursuit is its episode, so traces reset at e
 pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
-`tdrl_plus`'s departures (`config.DEPARTURES`) change three places, each marked: a colder
-action temperature, one-step updates of every other table, and the known path exempt from
-InvFreq and eq. (5).
+`tdrl_plus`'s departures (`config.DEPARTURES`) change four places, each marked: a colder
+action temperature, one-step updates of every other table, the known path exempt from
+InvFreq and eq. (5), and a search that does not return to instances it has stood on before
+the gold is first seen.
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The
@@ -244,6 +245,8 @@ class TaskState:
     views: dict[int, CellView] = field(default_factory=dict)
     known: dict[TableKey, int] = field(default_factory=dict)
     """Cells of the instances (and the gold) seen so far."""
+    stood: set[TableKey] = field(default_factory=set)
+    """Instances stood on so far in this task (`revisit_factor`, a departure)."""
     std: RunningStd = field(default_factory=RunningStd)
     rel: RelDiscr = field(default_factory=RelDiscr)
     subpaths: SubPaths = field(default_factory=SubPaths)
@@ -531,6 +534,7 @@ class TDRLAgent:
             raise RuntimeError("call begin_task(info, rng) before begin_episode")
         self._task.rel.reset()
         view = self._view(obs)
+        self._task.stood |= view.here_keys
         self._ep = EpisodeState(
             temperature=(self.config.q.temperature(self.episode)
                          * self.config.action_temperature_factor),
@@ -571,6 +575,7 @@ class TDRLAgent:
             task.gold_cell = s2
             ep.success = True
         ep.reached |= view.here_keys
+        task.stood |= view.here_keys
         reached = self._reaches(pursuit.key, view, terminated)
         self._learn(pursuit.key, prev, view, action, reached, terminated)
         ep.view = view
@@ -691,9 +696,18 @@ class TDRLAgent:
         on_path = self.config.known_path_exempt and self._on_known_path(view.index, cand, hp)
         if on_path:
             inv = 1.0  # departure: the known way is followed
+        if self._revisited_in_search(cand):
+            inv *= self.config.revisit_factor  # departure: the search does not go back
         # Eq. (5) "compares the H+ value of the intended and encountered subgoals" (§3.7);
         # before G is reached there is no H⁺ and H* (= H⁻) stands in.
         return Score(hs * inv, hs if hp is None else hp, hs, on_path)
+
+    def _revisited_in_search(self, cand: Candidate) -> bool:
+        """(`revisit_factor`, a departure) `cand` is an instance already stood on in this
+        task, and the gold has not been seen yet: there is only the search."""
+        task = self._task
+        return (self.config.revisit_factor != 1.0 and cand.key in task.stood
+                and GOLD_KEY not in task.known)
 
     def _eq5_value(self, s: int, cand: Candidate) -> float:
         """`score(...).value` alone (H⁺, or H⁻ where there is none), without the InvFreq

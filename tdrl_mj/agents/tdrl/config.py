@@ -84,6 +84,12 @@ class TDRLConfig:
     """Departure: where an executed path s → G is known, the final goal and every instance
     on a shortest such path (H⁺ = 1) are scored without InvFreq, and a pursuit of one of
     them is not switched away from by eq. (5): the known way is followed."""
+    revisit_factor: float = 1.0
+    """Departure `search_memory` at 0.1: until the gold has first been seen in this task, an
+    instance the agent has already stood on in this task scores × this factor. The thesis's
+    InvFreq recovers by f2 at every decision, so a search with no sight of the goal keeps
+    going back to the corners of rooms it has searched (its priors cannot tell them apart);
+    this one remembers where it has been until there is a goal to head for."""
     oracle_distances: bool = False
     """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
     `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""
@@ -95,6 +101,7 @@ class TDRLConfig:
 
     def __post_init__(self) -> None:
         checks = (("action_temperature_factor", self.action_temperature_factor > 0, "> 0"),
+                  ("revisit_factor", 0.0 < self.revisit_factor <= 1.0, "in (0, 1]"),
                   ("p_prior", self.p_prior > 0, "> 0"), ("p_online", self.p_online > 0, "> 0"),
                   ("f1", 0.0 < self.f1 < 1.0, "in (0, 1)"),
                   ("f2", 0.0 <= self.f2 < self.f1, "in [0, f1)"),
@@ -137,6 +144,7 @@ DEPARTURES: dict[str, dict[str, Any]] = {
     "cold_actions": {"action_temperature_factor": 0.1},
     "offpolicy": {"offpolicy_updates": True},
     "known_path": {"known_path_exempt": True},
+    "search_memory": {"revisit_factor": 0.1},
 }
 """`tdrl_plus`'s departures from the thesis, each as the config values that switch it on.
 Only departures that earned their place on the training families are listed (see
