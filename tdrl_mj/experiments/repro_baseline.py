@@ -122,8 +122,8 @@ def baseline_section(rows: Sequence[BaselineRow],
 
 
 def _shapes(rows: Sequence[BaselineRow]) -> str:
-    """"4 run slots of M9/M10 for 10 episodes on the grid and the first 2 for 4 on the
-    physics", from the rows themselves."""
+    """Which run slots and episodes the rows cover, as the report words it ("4 run slots
+    of M9/M10 for 10 episodes on the grid and the first 2 for 4 on the physics")."""
     shapes = {r.backend: (r.runs, r.episodes) for r in rows}
     parts = [f"{runs} run slots of M9/M10 for {episodes} episodes on the {backend}"
              if i == 0 else f"the first {runs} for {episodes} on the {backend}"
