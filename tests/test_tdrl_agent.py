@@ -458,9 +458,9 @@ def test_table_keys_print_as_the_logs_show_them_and_parse_back() -> None:
 
 def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_priors) -> None:
     """`revisit_factor` (departure `search_memory`): before the gold has been seen in the
-    task, an instance stood on earlier scores × the factor; once the gold is known, or with
-    the thesis's factor 1, nothing changes. `stood` holds exactly the instances whose cells
-    the agent has walked on."""
+    task, an instance whose cell the agent has stood on scores × the factor; once the gold is
+    known, or with the thesis's factor 1, nothing changes. After an episode, the instances
+    counted as visited are exactly those on the cells the episode's observations came from."""
     world = make_world(parse_layout(TWO_ROOMS))
     agent = TDRLAgent(TDRLConfig(revisit_factor=0.1), priors=m1_priors)
     agent.begin_task(task_info(world), np.random.default_rng(2))
@@ -469,7 +469,7 @@ def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_pr
     view = agent.view(obs)
     cand = next(c for c in agent.candidates(view) if not c.search and c.key != GOLD_KEY)
     fresh = agent.score(view, cand).total
-    agent._task.stood.add(cand.key)
+    agent._task.graph.add(view.index, cand.cell)             # a step onto the instance
     assert agent.score(view, cand).total == pytest.approx(0.1 * fresh)
     agent.config = TDRLConfig(revisit_factor=1.0)            # the thesis: no memory
     assert agent.score(view, cand).total == fresh
@@ -479,11 +479,19 @@ def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_pr
 
     agent = TDRLAgent(TDRLConfig(revisit_factor=0.1), priors=m1_priors)
     agent.begin_task(task_info(world), np.random.default_rng(2))
-    assert run_episode(world, agent, max_primitives=20_000).success
-    walked = {c for edge in agent._task.graph.edges for c in edge} | {
-        world.layout.start[0] * world.layout.shape[1] + world.layout.start[1]}
-    task = agent._task
-    assert task.stood and task.stood == {k for k, cell in task.known.items()
-                                         if k != GOLD_KEY and cell in walked}
+    sense, walked = observer(world, agent), set()
+
+    def observe_and_note(cell):
+        walked.add(cell[0] * world.layout.shape[1] + cell[1])
+        return sense(cell)
+
+    assert run_episode(world, agent, max_primitives=20_000, observe_fn=observe_and_note).success
+    instances = [c for c in (agent.candidates(agent.view(observer(world, agent)(cell)))
+                             for cell in world.layout.free_cells) for c in c
+                 if not c.search and c.key != GOLD_KEY]
+    del agent._task.known[GOLD_KEY]                          # ask as if still searching
+    assert instances and any(c.cell in walked for c in instances)
+    for c in instances:
+        assert agent._revisited_in_search(c) == (c.cell in walked), c.key
     with pytest.raises(ValueError, match="revisit_factor"):
         TDRLConfig(revisit_factor=0.0)

@@ -245,8 +245,6 @@ class TaskState:
     views: dict[int, CellView] = field(default_factory=dict)
     known: dict[TableKey, int] = field(default_factory=dict)
     """Cells of the instances (and the gold) seen so far."""
-    stood: set[TableKey] = field(default_factory=set)
-    """Instances stood on so far in this task (`revisit_factor`, a departure)."""
     std: RunningStd = field(default_factory=RunningStd)
     rel: RelDiscr = field(default_factory=RelDiscr)
     subpaths: SubPaths = field(default_factory=SubPaths)
@@ -534,7 +532,6 @@ class TDRLAgent:
             raise RuntimeError("call begin_task(info, rng) before begin_episode")
         self._task.rel.reset()
         view = self._view(obs)
-        self._task.stood |= view.here_keys
         self._ep = EpisodeState(
             temperature=(self.config.q.temperature(self.episode)
                          * self.config.action_temperature_factor),
@@ -575,7 +572,6 @@ class TDRLAgent:
             task.gold_cell = s2
             ep.success = True
         ep.reached |= view.here_keys
-        task.stood |= view.here_keys
         reached = self._reaches(pursuit.key, view, terminated)
         self._learn(pursuit.key, prev, view, action, reached, terminated)
         ep.view = view
@@ -703,11 +699,13 @@ class TDRLAgent:
         return Score(hs * inv, hs if hp is None else hp, hs, on_path)
 
     def _revisited_in_search(self, cand: Candidate) -> bool:
-        """(`revisit_factor`, a departure) `cand` is an instance already stood on in this
-        task, and the gold has not been seen yet: there is only the search."""
+        """(`revisit_factor`, a departure) `cand` is an instance whose cell the executed
+        transitions of this task reach (the agent has stood on it), and the gold has not
+        been seen yet: there is only the search. (A candidate is never at the agent's own
+        cell, so an unleft start cell, which has no edge yet, is never asked about.)"""
         task = self._task
-        return (self.config.revisit_factor != 1.0 and cand.key in task.stood
-                and GOLD_KEY not in task.known)
+        return (self.config.revisit_factor != 1.0 and not cand.search
+                and GOLD_KEY not in task.known and task.graph.visited(cand.cell))
 
     def _eq5_value(self, s: int, cand: Candidate) -> float:
         """`score(...).value` alone (H⁺, or H⁻ where there is none), without the InvFreq

@@ -89,7 +89,9 @@ class TDRLConfig:
     instance the agent has already stood on in this task scores × this factor. The thesis's
     InvFreq recovers by f2 at every decision, so a search with no sight of the goal keeps
     going back to the corners of rooms it has searched (its priors cannot tell them apart);
-    this one remembers where it has been until there is a goal to head for."""
+    this one remembers where it has been until there is a goal to head for. (Where it has
+    been is the executed-transition graph, which `oracle_distances`, analysis only, fills
+    with the whole map.)"""
     oracle_distances: bool = False
     """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
     `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""

@@ -148,6 +148,11 @@ class ExperiencedGraph:
                     dist[y] = step
                     queue.append(y)
 
+    def visited(self, node: int) -> bool:
+        """Whether an executed transition entered or left `node`: the agent has stood there
+        (a start cell it has not yet left is the one exception, and only while it is there)."""
+        return bool(self._in[node] or self._out[node])
+
     @property
     def edges(self) -> frozenset[tuple[int, int]]:
         return frozenset(self._edges)
