@@ -113,13 +113,14 @@ def test_workers_die_with_their_parent(tmp_path: Path) -> None:
 def test_sigterm_while_filming_leaves_no_temporary(tmp_path: Path) -> None:
     path = tmp_path / "v.mp4"
     frame = np.zeros((120, 160, 3), dtype=np.uint8)
+    before = signal.getsignal(signal.SIGTERM)  # not SIG_DFL after an earlier ray.init
     with pytest.raises(KeyboardInterrupt), terminated_as_interrupt(), \
             VideoWriter(path, 160, 120, 30, "mp4v") as writer:
         writer.write(frame)
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)  # interrupted at once by the handler
     assert not path.exists() and not temporary_path(path).exists()
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert signal.getsignal(signal.SIGTERM) is before
 
 
 def test_a_stale_temporary_is_removed_on_the_next_start(tmp_path: Path) -> None:

@@ -114,3 +114,30 @@ def test_the_baseline_reads_ql_and_tdrl_from_the_sweeps_and_runs_sb3_alone(tmp_p
         [repro_baseline.BaselineRow("grid", "ql", 4, 10, 1.0, None, 1.0, None, 4, 1.0)],
         [("grid", ("ql", "tdrl"), GRID_SWEEP)]))
     assert f"On the grid, Q(λ) (flat), TDRL are read from `{GRID_SWEEP}/`" in text
+
+
+def test_search_rows_are_means_per_run_in_optimal_units_and_skip_records_without_counters(
+        ) -> None:
+    """`repro_sizes.search_rows` on hand-made first episodes: per-run means ÷ optimal, the
+    shares pooled over runs, a run that never saw the gold counted whole before it; Q(λ)
+    and records without the counters (written before they existed) give no row."""
+    def episode(primitives, optimal, seen_at, blind, new, unmoved):
+        return {"episodes": [{"primitives": primitives, "optimal": optimal, "log": {
+            "gold_seen_at": seen_at, "blind_goal_primitives": blind,
+            "blind_goal_new_cells": new, "unmoved_primitives": unmoved}}]}
+
+    records = {(25, "grid"): {"ql": [{"episodes": [{"primitives": 90, "optimal": 10}]}],
+                              "tdrl": [episode(100, 10, 40, 20, 5, 10),
+                                       episode(300, 20, None, 60, 15, 30)]},
+               (33, "grid"): {"tdrl_plus": [{"episodes": [{"primitives": 5, "optimal": 5,
+                                                           "log": {}}]}]}}
+    (row,) = repro_sizes.search_rows(records)
+    assert (row.size, row.method, row.runs, row.never_seen) == (25, "tdrl", 2, 1)
+    assert row.first == pytest.approx((10 + 15) / 2)
+    assert row.before_seen == pytest.approx((4 + 15) / 2)
+    assert row.blind_search == pytest.approx((2 + 3) / 2)
+    assert row.blind_new_share == pytest.approx(20 / 80)
+    assert row.unmoved_share == pytest.approx(40 / 400)
+    text = "\n".join(repro_sizes.search_section([row]))
+    assert "| 25 | grid | TDRL | 2 | 12.5 | 9.5 | 2.5 | 25% | 10% | 1 |" in text
+    assert repro_sizes.search_section([]) == []

@@ -495,3 +495,55 @@ def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_pr
         assert agent._revisited_in_search(c) == (c.cell in walked), c.key
     with pytest.raises(ValueError, match="revisit_factor"):
         TDRLConfig(revisit_factor=0.0)
+
+
+
+class _StreamRecording(TDRLAgent):
+    """TDRL that keeps (observation, pursuing the gold?, next observation, terminated) per
+    primitive of the current episode, as the harness fed them."""
+
+    def begin_episode(self, obs: Observation) -> None:
+        self.start, self.stream, self._last = obs, [], obs
+        super().begin_episode(obs)
+
+    def observe(self, action: int, reward: float, next_obs: Observation,
+                terminated: bool) -> None:
+        self.stream.append((self._last, self._ep.pursuit.key == GOLD_KEY, next_obs, terminated))
+        self._last = next_obs
+        super().observe(action, reward, next_obs, terminated)
+
+
+def test_search_counters_of_the_episode_log_match_the_executed_stream(m1_priors) -> None:
+    """The log's `gold_seen_at`, `blind_goal_primitives`, `blind_goal_new_cells` and
+    `unmoved_primitives` (REPORT's "Where the first episode goes") recounted plainly from
+    the stream itself: the gold in an observation's visible set, the pursuit at each
+    action, the cells the observations came from."""
+    from tdrl_mj.agents.tdrl.config import plus_options
+
+    def gold_in(obs: Observation) -> bool:
+        return any(sg.kind.value == "gold" for sg in obs.visible)
+
+    world = make_world(parse_layout(TWO_ROOMS))
+    exercised = [0, 0]
+    for seed in range(3):
+        agent = _StreamRecording(TDRLConfig(**plus_options()), priors=m1_priors)
+        agent.begin_task(task_info(world), np.random.default_rng(seed))
+        record = run_episode(world, agent, max_primitives=20_000)
+        stream = agent.stream
+        seen_at = 0 if gold_in(agent.start) else next(
+            (t + 1 for t, (_, _, nxt, _) in enumerate(stream) if gold_in(nxt)), None)
+        stood, blind, new, unmoved = {agent.start.cell}, 0, 0, 0
+        for prev, pursuing_gold, nxt, terminated in stream:
+            if pursuing_gold and not gold_in(prev):
+                blind += 1
+                new += nxt.cell != prev.cell and nxt.cell not in stood
+            unmoved += nxt.cell == prev.cell and not terminated
+            stood.add(nxt.cell)
+        log = record.log
+        assert len(stream) == record.primitives
+        assert (log["gold_seen_at"], log["blind_goal_primitives"], log["blind_goal_new_cells"],
+                log["unmoved_primitives"]) == (seen_at, blind, new, unmoved), seed
+        assert blind <= log["goal_primitives"]
+        exercised[0] += blind
+        exercised[1] += unmoved
+    assert all(exercised)       # the counts were exercised, not all zero

@@ -185,3 +185,96 @@ def size_section(rows: Sequence[SizeRow], served: Sequence[tuple[int, str, str]]
 
 def size_json(rows: Sequence[SizeRow]) -> list[dict[str, Any]]:
     return [asdict(r) for r in rows]
+
+
+# --------------------------------------------------------------------------- the search
+SEARCH_KEYS = ("gold_seen_at", "blind_goal_primitives", "blind_goal_new_cells",
+               "unmoved_primitives")
+"""The TDRL episode-log counters the search table reads (`TDRLAgent.end_episode`)."""
+
+
+@dataclass(frozen=True)
+class SearchRow:
+    """Where one method's first episodes go at one size: means per run in units of the
+    optimal path (means, unlike IQMs, add up: before + after the gold is seen = all)."""
+
+    size: int
+    backend: str
+    method: str
+    runs: int
+    first: float
+    """Mean first episode ÷ optimal."""
+    before_seen: float
+    """Mean primitives before the gold was first in sight ÷ optimal (all of a run that
+    never saw it)."""
+    blind_search: float
+    """Mean primitives pursuing the final goal with it out of sight ÷ optimal."""
+    blind_new_share: float
+    """Of all those primitives, the fraction that entered a cell not stood on before."""
+    unmoved_share: float
+    """Of all primitives, the fraction that left the agent in its cell."""
+    never_seen: int
+    """Runs whose first episode never had the gold in sight (capped)."""
+
+
+def search_rows(records: Mapping[tuple[int, str], Mapping[str, Sequence[Mapping[str, Any]]]]
+                ) -> list[SearchRow]:
+    """Every (size, backend, TDRL method) whose first episodes carry `SEARCH_KEYS` (records
+    written before the counters existed have none and give no row)."""
+    rows = []
+    for (size, backend), by_method in sorted(records.items()):
+        for method in SIZE_METHODS[1:]:
+            firsts = [r["episodes"][0] for r in by_method.get(method, ()) if r["episodes"]]
+            if not firsts or not all(k in e.get("log", {}) for e in firsts
+                                     for k in SEARCH_KEYS):
+                continue
+            rows.append(_search_row(size, backend, method, firsts))
+    return rows
+
+
+def _search_row(size: int, backend: str, method: str,
+                firsts: Sequence[Mapping[str, Any]]) -> SearchRow:
+    def mean(values: Sequence[float]) -> float:
+        return sum(values) / len(values)
+
+    def seen_at(e: Mapping[str, Any]) -> int:
+        at = e["log"]["gold_seen_at"]
+        return e["primitives"] if at is None else at
+
+    blind = sum(e["log"]["blind_goal_primitives"] for e in firsts)
+    return SearchRow(
+        size, backend, method, len(firsts),
+        first=mean([e["primitives"] / e["optimal"] for e in firsts]),
+        before_seen=mean([seen_at(e) / e["optimal"] for e in firsts]),
+        blind_search=mean([e["log"]["blind_goal_primitives"] / e["optimal"] for e in firsts]),
+        blind_new_share=(sum(e["log"]["blind_goal_new_cells"] for e in firsts) / blind
+                         if blind else 0.0),
+        unmoved_share=(sum(e["log"]["unmoved_primitives"] for e in firsts)
+                       / sum(e["primitives"] for e in firsts)),
+        never_seen=sum(e["log"]["gold_seen_at"] is None for e in firsts))
+
+
+def search_section(rows: Sequence[SearchRow]) -> list[str]:
+    """REPORT.md's account of where the first episodes of the size sweep go."""
+    if not rows:
+        return []
+    out = ["### Where the first episode goes", "",
+           "The same first episodes, counted from TDRL's episode log: means per run in units "
+           "of the optimal path (means add up, IQMs do not). *Blind search*: primitives of "
+           "pursuits of the final goal taken with the gold out of sight, whose rows start from "
+           "the type-level Q⁻_G (empty f_G), which knows nothing of where the gold is; *new "
+           "cells*: the share of those that entered a cell not stood on before in the task; "
+           "*unmoved*: the share of all primitives that left the agent in its cell (a wall, "
+           "or a grab away from the gold).", "",
+           "| side | backend | method | runs | first ÷ optimal | before the gold is seen | "
+           "blind search | new cells in it | unmoved | never saw the gold |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r.size} | {r.backend} | {LABELS[r.method]} | {r.runs} | "
+                   f"{r.first:.1f} | {r.before_seen:.1f} | {r.blind_search:.1f} | "
+                   f"{r.blind_new_share:.0%} | {r.unmoved_share:.0%} | {r.never_seen} |")
+    return out
+
+
+def search_json(rows: Sequence[SearchRow]) -> list[dict[str, Any]]:
+    return [asdict(r) for r in rows]

@@ -699,13 +699,14 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     if physics is not None:
         claims["physics"] = claims_json(physics)
     sources = size_sources(settings, sweeps, priors.dir)
-    sizes = repro_sizes.size_rows(
-        {key: load_source(settings, source) for key, source in sources.items()},
-        seed=settings.seed)
+    size_records = {key: load_source(settings, source) for key, source in sources.items()}
+    sizes = repro_sizes.size_rows(size_records, seed=settings.seed)
+    search = repro_sizes.search_rows(size_records)
     repro_sizes.size_figure(sizes, settings.out / "figures" / repro_sizes.FIGURE,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
     claims["sizes"] = repro_sizes.size_json(sizes)
+    claims["size_search"] = repro_sizes.search_json(search)
     sizes_served = sorted((*key, source.sweep[1]) for key, source in sources.items()
                           if source.sweep is not None and source.to_run is None)
     baseline, baseline_served = [], []
@@ -730,7 +731,8 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
         prov.physics = sweeps.physics.to_dict()
     write_report(settings.out / "REPORT.md", analysis, prov, table1=table1_analysis,
                  physics=physics,
-                 sizes=repro_sizes.size_section(sizes, served=sizes_served),
+                 sizes=_joined(repro_sizes.size_section(sizes, served=sizes_served),
+                               repro_sizes.search_section(search)),
                  baseline=repro_baseline.baseline_section(baseline, baseline_served),
                  gold=repro_gold.gold_section(gold), table2=table2,
                  priors_fit=priors_fit_section(resolve_priors(priors.dir, False),
@@ -741,6 +743,14 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                                  for r in v))
     return (f"figures, table2.md, REPORT.md in {settings.out} "
             f"(Table 2 agreement {table2.priors.agree}/{table2.priors.total})")
+
+
+def _joined(*sections: list[str]) -> list[str]:
+    """The non-empty sections, a blank line between them."""
+    out: list[str] = []
+    for lines in (s for s in sections if s):
+        out += [""] * bool(out) + lines
+    return out
 
 
 def gold_outputs(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,

@@ -274,6 +274,16 @@ class EpisodeState:
     n_abandons: int = 0
     reached: set[TableKey] = field(default_factory=set)
     success: bool = False
+    gold_seen_at: int | None = None
+    """Primitives executed before the gold was first in sight in this episode (0: at the
+    start; None: never)."""
+    blind_goal_steps: int = 0
+    """Primitives of pursuits of the final goal taken with the gold out of sight: the search
+    for the gold (REPORT, "Where the first episode goes")."""
+    blind_goal_new_cells: int = 0
+    """Of `blind_goal_steps`, those that entered a cell not stood on before in this task."""
+    unmoved: int = 0
+    """Primitives that left the agent in its cell (a wall, or a grab away from the gold)."""
 
 
 class TDRLAgent:
@@ -536,7 +546,8 @@ class TDRLAgent:
             temperature=(self.config.q.temperature(self.episode)
                          * self.config.action_temperature_factor),
             sub_temperature=self.config.subgoal_temperature(self._task.conf.conf),
-            start_cell=view.index, view=view)
+            start_cell=view.index, view=view,
+            gold_seen_at=0 if view.gold is not None else None)
         self._decide(view)
 
     def act(self, obs: Observation) -> int:
@@ -561,13 +572,20 @@ class TDRLAgent:
         ep, task = self._ep, self._task
         prev, view = ep.view, self._view(next_obs)
         s, s2 = prev.index, view.index
+        pursuit = ep.pursuit
+        if pursuit.key == GOLD_KEY:
+            ep.goal_steps += 1
+            if prev.gold is None:
+                ep.blind_goal_steps += 1
+                ep.blind_goal_new_cells += int(s2 != s and not task.graph.visited(s2))
         task.graph.add(s, s2)
         task.conf.step(s, action)
         ep.steps += 1
-        pursuit = ep.pursuit
         pursuit.length += 1
-        if pursuit.key == GOLD_KEY:
-            ep.goal_steps += 1
+        if s2 == s and not terminated:
+            ep.unmoved += 1
+        if ep.gold_seen_at is None and view.gold is not None:
+            ep.gold_seen_at = ep.steps
         if terminated:
             task.gold_cell = s2
             ep.success = True
@@ -630,6 +648,10 @@ class TDRLAgent:
                "rel_discr": None if rel is None else round(rel, 6),
                "trace_cut_fraction": ep.exploratory / steps if steps else 0.0,
                "goal_primitives": ep.goal_steps,
+               "gold_seen_at": ep.gold_seen_at,
+               "blind_goal_primitives": ep.blind_goal_steps,
+               "blind_goal_new_cells": ep.blind_goal_new_cells,
+               "unmoved_primitives": ep.unmoved,
                "temperature": ep.temperature,
                "subgoal_temperature": round(ep.sub_temperature, 6),
                "tables": len(task.tables),
