@@ -261,7 +261,8 @@ def search_section(rows: Sequence[SearchRow]) -> list[str]:
     out = ["### Where the first episode goes", "",
            "The same first episodes, counted from TDRL's episode log: means per run in units "
            "of the optimal path (means add up, IQMs do not). *Blind search*: primitives of "
-           "pursuits of the final goal taken with the gold out of sight, whose rows start from "
+           "pursuits of the final goal taken with the gold out of sight (before it was first "
+           "seen, or after it went out of sight again), whose rows start from "
            "the type-level Q⁻_G (empty f_G), which knows nothing of where the gold is; *new "
            "cells*: the share of those that entered a cell not stood on before in the task; "
            "*unmoved*: the share of all primitives that left the agent in its cell (a wall, "
