@@ -183,7 +183,8 @@ def size_section(rows: Sequence[SizeRow], served: Sequence[tuple[int, str, str]]
     return out
 
 
-def size_json(rows: Sequence[SizeRow]) -> list[dict[str, Any]]:
+def rows_json(rows: Sequence[SizeRow] | Sequence[SearchRow]) -> list[dict[str, Any]]:
+    """Rows of either table as claims.json holds them."""
     return [asdict(r) for r in rows]
 
 
@@ -275,7 +276,3 @@ def search_section(rows: Sequence[SearchRow]) -> list[str]:
                    f"{r.first:.1f} | {r.before_seen:.1f} | {r.blind_search:.1f} | "
                    f"{r.blind_new_share:.0%} | {r.unmoved_share:.0%} | {r.never_seen} |")
     return out
-
-
-def search_json(rows: Sequence[SearchRow]) -> list[dict[str, Any]]:
-    return [asdict(r) for r in rows]

@@ -705,8 +705,8 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     repro_sizes.size_figure(sizes, settings.out / "figures" / repro_sizes.FIGURE,
                             f"{settings.command}  ·  priors from 17 × 17 worlds, "
                             "first episodes on held-out M9/M10")
-    claims["sizes"] = repro_sizes.size_json(sizes)
-    claims["size_search"] = repro_sizes.search_json(search)
+    claims["sizes"] = repro_sizes.rows_json(sizes)
+    claims["size_search"] = repro_sizes.rows_json(search)
     sizes_served = sorted((*key, source.sweep[1]) for key, source in sources.items()
                           if source.sweep is not None and source.to_run is None)
     baseline, baseline_served = [], []
