@@ -748,8 +748,11 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
 def _joined(*sections: list[str]) -> list[str]:
     """The non-empty sections, a blank line between them."""
     out: list[str] = []
-    for lines in (s for s in sections if s):
-        out += [""] * bool(out) + lines
+    for lines in sections:
+        if lines:
+            if out:
+                out.append("")
+            out.extend(lines)
     return out
 
 
