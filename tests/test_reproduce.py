@@ -13,7 +13,7 @@ import pytest
 from scipy import stats
 
 from tdrl_mj.agents.tdrl.config import DEPARTURES
-from tdrl_mj.agents.tdrl.priors import resolve_priors
+from tdrl_mj.agents.tdrl.priors import DEFAULT_DIR, resolve_priors
 from tdrl_mj.cli import main
 from tdrl_mj.experiments import repro_maps
 from tdrl_mj.experiments.repro_figures import FIGURES
@@ -38,9 +38,11 @@ from tdrl_mj.experiments.reproduce import (
     TABLE1_METHODS,
     Settings,
     compact_record,
+    priors_spec,
     sweeps_for,
 )
 from tdrl_mj.experiments.runner import strip_timing
+from tdrl_mj.experiments.tasks import PRIOR_TASKS, make_tasks
 
 
 def _args(out: Path, *extra: str) -> list[str]:
@@ -286,6 +288,21 @@ def test_physics_runs_three_methods_and_every_method_on_the_grid(tmp_path: Path)
     grid = sweeps_for(settings("grid"), tmp_path)
     assert grid.grid is None and grid.physics is None
     assert grid.complete == (grid.main, "sweep") and grid.main.methods == SWEEP_METHODS
+
+
+def test_full_profile_trains_the_shipped_prior_set() -> None:
+    """The reproduction's priors are `train-priors`' defaults: the shipped set's tasks and
+    training settings, so retraining them gives the shipped nets (docs/ALGORITHM.md)."""
+    spec = priors_spec(Settings(profile=PROFILES["full"], out=Path("unused"), backend="physics",
+                                runs=30, episodes=40, workers=1, executor="local",
+                                ray_address=None, priors=None, seed=0, command="test"))
+    shipped = json.loads((DEFAULT_DIR / "unsplit" / "manifest.json").read_text(encoding="utf-8")
+                         )["meta"]
+    slots = make_tasks(spec["families"], spec["tasks"], spec["seed"])
+    assert spec["tasks"] == PRIOR_TASKS == shipped["tasks"]
+    assert [s.task.id for s in slots] == shipped["task_ids"]
+    assert spec["train_config"] == shipped["train_config"]
+    assert spec["heldout_tasks"] == shipped["heldout_tasks"]
 
 
 def test_size_sweep_rows_are_in_the_report_and_claims(quick: Path) -> None:

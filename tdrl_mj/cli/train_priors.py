@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError, reported
-from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, make_tasks
+from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, PRIOR_TASKS, make_tasks
 from tdrl_mj.experiments.training import GOLD_SAMPLES, TrainConfig, format_fit, train_priors
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.layout import Layout
@@ -41,7 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--families", default="M1-M8",
                    help="training map families (default: M1-M8)")
-    p.add_argument("--tasks", default="40", help="training tasks in all (default: 40)")
+    p.add_argument("--tasks", default=str(PRIOR_TASKS),
+                   help=f"training tasks in all (default: {PRIOR_TASKS})")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--seed", default="0", help="seed of tasks, learning and nets (default 0)")
     p.add_argument("--variant", default="both", help="both | unsplit | split (default: both)")

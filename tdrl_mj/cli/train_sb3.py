@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError, reported
+from tdrl_mj.experiments.tasks import PRIOR_TASKS
 from tdrl_mj.world.generate import DEFAULT_SIZE
 
 
@@ -30,7 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="model directory")
     p.add_argument("--families", default="M1-M8", help="training families (default: M1-M8)")
-    p.add_argument("--tasks", default="40", help="training tasks in all (default: 40)")
+    p.add_argument("--tasks", default=str(PRIOR_TASKS),
+                   help=f"training tasks in all (default: {PRIOR_TASKS})")
     p.add_argument("--seed", default="0", help="seed of tasks, net and learning (default 0)")
     p.add_argument("--size", default=str(DEFAULT_SIZE),
                    help=f"map side in cells (default: {DEFAULT_SIZE})")

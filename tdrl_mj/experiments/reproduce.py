@@ -97,7 +97,12 @@ from tdrl_mj.experiments.store import (
     git_dirty,
 )
 from tdrl_mj.experiments.sweep import check_tasks, first_episodes, holds_runs, run_sweep
-from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, TRAIN_FAMILIES, make_tasks
+from tdrl_mj.experiments.tasks import (
+    HELD_OUT_FAMILIES,
+    PRIOR_TASKS,
+    TRAIN_FAMILIES,
+    make_tasks,
+)
 from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.experiments.versions import lock_hash
 from tdrl_mj.world.generate import DEFAULT_SIZE
@@ -167,10 +172,9 @@ QUICK_TRAIN: dict[str, Any] = {"hidden": 8, "epochs": 5, "extra_starts": 2, "max
 """Tiny priors (`TrainConfig` overrides) for the quick and smoke profiles."""
 
 PROFILES = {
-    "full": Profile("full", "physics", 30, 40, 6_000, 3, 24, 30, size_runs=30,
+    "full": Profile("full", "physics", 30, 40, 6_000, 3, PRIOR_TASKS, 30, size_runs=30,
                     physics_size_runs=repro_sizes.PHYSICS_RUNS,
-                    physics_sizes=repro_sizes.PHYSICS_SIZES, baseline=True,
-                    train={"achievability_tasks": 8}),
+                    physics_sizes=repro_sizes.PHYSICS_SIZES, baseline=True),
     "quick": Profile("quick", "grid", 2, 6, 5_000, 1, 8, 2, size_runs=2, sizes=(17, 21),
                      train=QUICK_TRAIN, prior_heldout_tasks=2),
     "smoke": Profile("smoke", "physics", 2, 3, 6_000, 1, 8, 2, size_runs=1, sizes=(17, 21),

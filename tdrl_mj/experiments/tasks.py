@@ -35,6 +35,10 @@ TRAIN_FAMILIES: tuple[str, ...] = ALL_FAMILIES[:8]
 """Families the priors learn on (M1–M8)."""
 HELD_OUT_FAMILIES: tuple[str, ...] = ALL_FAMILIES[8:]
 """Families evaluated with priors that never saw them (M9–M10)."""
+PRIOR_TASKS = 40
+"""Training tasks of a prior set (5 per family): `train-priors`' and `train-sb3`'s default,
+the shipped set's and the full reproduction's. Measured against 24 and more on the size
+sweep over three prior seeds (docs/ALGORITHM.md, "How many training tasks")."""
 FAMILY_ALIASES: dict[str, tuple[str, ...]] = {"train": TRAIN_FAMILIES,
                                               "heldout": HELD_OUT_FAMILIES,
                                               "held_out": HELD_OUT_FAMILIES,
