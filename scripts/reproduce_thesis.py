@@ -1,7 +1,7 @@
 """Reproduce the thesis's experiments (§4.2–4.3): a thin wrapper around `tdrl-mj reproduce`.
 
-    python scripts/reproduce_thesis.py                 # full profile (physics, ≤ 30 min, 2 cores)
-    python scripts/reproduce_thesis.py --backend grid  # full profile on the grid (~2 min)
+    python scripts/reproduce_thesis.py                 # full profile (physics, 7–13 min, 2 cores)
+    python scripts/reproduce_thesis.py --backend grid  # full profile on the grid (~5 min)
     python scripts/reproduce_thesis.py --quick --out /tmp/repro   # smoke profile (< 60 s)
 
 Every option of `tdrl-mj reproduce --help` is passed through. The `__main__` guard matters:

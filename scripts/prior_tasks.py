@@ -1,0 +1,244 @@
+"""How many training tasks the priors need, over several prior seeds.
+
+For every task count and prior seed (the seed of the training tasks and of the nets): train
+the unsplit priors with the full reproduction's settings, score their fit (R² on validation
+tasks of M1–M8 and on tasks of M9/M10) and Table 2, and run the size sweep's first episodes
+with them (TDRL and TDRL+ against Q(λ), held-out M9/M10, paired runs per side). Writes
+``prior_tasks.json`` beside the prior sets and run records in ``--out`` and the table
+``prior_tasks.md`` into ``--report`` (default: ``--out``); a rerun reuses every trained prior
+set and every finished run.
+
+    python scripts/prior_tasks.py --out runs/prior_tasks --report docs   # (~10 min)
+    python scripts/prior_tasks.py --quick --out /tmp/pt                     # CI (< 1 min)
+
+docs/ALGORITHM.md ("How many training tasks") reads its table. The `__main__` guard matters:
+local workers are spawned processes, which re-import this file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout without install
+
+import numpy as np
+
+from tdrl_mj.agents.tdrl.priors import Priors
+from tdrl_mj.experiments import repro_maps
+from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.repro_sizes import EPISODES, cap_for
+from tdrl_mj.experiments.repro_stats import compare, score_runs
+from tdrl_mj.experiments.reproduce import PROFILES, QUICK_TRAIN
+from tdrl_mj.experiments.store import (
+    SweepConfig,
+    atomic_directory,
+    atomic_write_json,
+)
+from tdrl_mj.experiments.sweep import run_sweep
+from tdrl_mj.experiments.tasks import (
+    HELD_OUT_FAMILIES,
+    TRAIN_FAMILIES,
+    make_tasks,
+)
+from tdrl_mj.experiments.training import TrainConfig, train_priors
+from tdrl_mj.world.generate import DEFAULT_SIZE
+
+COMMAND = "python scripts/prior_tasks.py"
+METHODS = ("tdrl", "tdrl_plus")
+FIT_NETS = ("h.corner", "h.door")
+SPEC = "spec.json"
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one invocation measures."""
+
+    tasks: tuple[int, ...]
+    seeds: tuple[int, ...]
+    sides: tuple[int, ...]
+    runs: int
+    heldout_tasks: int
+    train: dict[str, Any]
+
+
+FULL = Plan(tasks=(24, 40, 48, 96), seeds=(0, 1, 2), sides=(17, 25, 33), runs=30,
+            heldout_tasks=PROFILES["full"].prior_heldout_tasks, train=PROFILES["full"].train)
+QUICK = Plan(tasks=(5, 10), seeds=(0,), sides=(17, 21), runs=2, heldout_tasks=2,
+             train=QUICK_TRAIN)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One prior set: its fit, its Table 2 and its size-sweep ratios."""
+
+    tasks: int
+    seed: int
+    val_r2: dict[str, float]
+    heldout_r2: dict[str, float]
+    table2: int
+    table2_cells: int
+    ratios: dict[str, dict[str, float]]
+    """method → side (as text, for JSON) → IQM first-episode ratio to Q(λ)."""
+
+
+# --------------------------------------------------------------------------- priors
+def prior_spec(plan: Plan, tasks: int, seed: int) -> dict[str, Any]:
+    return {"families": list(TRAIN_FAMILIES), "tasks": tasks, "seed": seed,
+            "size": DEFAULT_SIZE, "train_config": asdict(replace(TrainConfig(), **plan.train)),
+            "heldout_families": list(HELD_OUT_FAMILIES), "heldout_tasks": plan.heldout_tasks}
+
+
+def prepare_priors(root: Path, spec: dict[str, Any]) -> Priors:
+    """The unsplit prior set of `spec` in `root`: reused when its spec matches, trained
+    otherwise (atomically: a killed training leaves nothing behind)."""
+    marker = root / SPEC
+    if marker.is_file():
+        if json.loads(marker.read_text(encoding="utf-8")) != spec:
+            raise SystemExit(f"{root}: trained with other settings (use another --out)")
+        return Priors.load(root / "unsplit")
+    layouts = [s.task.layout(size=spec["size"])
+               for s in make_tasks(spec["families"], spec["tasks"], spec["seed"])]
+    held = [s.task.layout(size=spec["size"])
+            for s in make_tasks(spec["heldout_families"], spec["heldout_tasks"], 0)]
+    result = train_priors(layouts, seed=spec["seed"], cfg=TrainConfig(**spec["train_config"]),
+                          variants=("unsplit",), heldout=held,
+                          meta={"command": COMMAND, "families": spec["families"]})
+    with atomic_directory(root) as staging:
+        result.priors["unsplit"].save(staging / "unsplit")
+        atomic_write_json(staging / SPEC, spec)
+    return Priors.load(root / "unsplit")
+
+
+# --------------------------------------------------------------------------- sweeps
+def side_config(plan: Plan, side: int, methods: tuple[str, ...],
+                priors: Path | None = None) -> SweepConfig:
+    """The size sweep's first episodes at `side` (as `repro_sizes.size_config`)."""
+    kwargs = {m: {"priors": str(priors)} for m in methods} if priors is not None else {}
+    return SweepConfig(methods=methods, families=HELD_OUT_FAMILIES, runs=plan.runs,
+                       episodes=EPISODES, backend="grid", max_primitives=cap_for(side), seed=0,
+                       size=side, agent_kwargs=kwargs)
+
+
+def ratios(out: Path, plan: Plan, side: int, priors: Path, tag: str, executor: Executor
+           ) -> dict[str, float]:
+    """IQM first-episode ratio of each method to Q(λ), paired by run (Q(λ)'s runs are the
+    same for every prior set, so they are run once per side)."""
+    ql = run_sweep(side_config(plan, side, ("ql",)), out / "sizes" / f"ql-{side}",
+                   executor=executor).store
+    mine = run_sweep(side_config(plan, side, METHODS, priors),
+                     out / "sizes" / f"{tag}-{side}", executor=executor).store
+    scores = score_runs({"ql": ql.records("ql"), **{m: mine.records(m) for m in METHODS}})
+    out_ratios = {}
+    for method in METHODS:
+        comp = compare(scores, method, "ql", "first")
+        if comp is None:
+            raise SystemExit(f"no paired runs of {method} at side {side}")
+        out_ratios[method] = comp.ratio.point
+    return out_ratios
+
+
+# --------------------------------------------------------------------------- output
+def measure(out: Path, plan: Plan, executor: Executor) -> list[Row]:
+    rows = []
+    layout = repro_maps.map_layout(0)
+    for tasks in plan.tasks:
+        for seed in plan.seeds:
+            tag = f"t{tasks}-s{seed}"
+            root = out / "priors" / tag
+            priors = prepare_priors(root, prior_spec(plan, tasks, seed))
+            table2 = repro_maps.table2_report(priors, layout).priors
+            by_side = {side: ratios(out, plan, side, root, tag, executor) for side in plan.sides}
+            rows.append(Row(
+                tasks, seed,
+                val_r2={n: priors.nets[n].fit["val_r2"] for n in FIT_NETS},
+                heldout_r2={n: priors.nets[n].fit["heldout_r2"] for n in FIT_NETS},
+                table2=table2.agree, table2_cells=table2.total,
+                ratios={m: {str(s): by_side[s][m] for s in plan.sides} for m in METHODS}))
+            print(f"{tag}: Table 2 {table2.agree}/{table2.total}, "
+                  + ", ".join(f"{m} " + " / ".join(f"{by_side[s][m]:.3f}" for s in plan.sides)
+                              for m in METHODS), flush=True)
+    return rows
+
+
+def mean_row(rows: list[Row]) -> dict[str, Any]:
+    """The means of one task count's seeds (every field but the seed)."""
+    first = rows[0]
+    return {"val_r2": {n: float(np.mean([r.val_r2[n] for r in rows])) for n in FIT_NETS},
+            "heldout_r2": {n: float(np.mean([r.heldout_r2[n] for r in rows]))
+                           for n in FIT_NETS},
+            "table2": [r.table2 for r in rows],
+            "ratios": {m: {s: float(np.mean([r.ratios[m][s] for r in rows]))
+                           for s in first.ratios[m]} for m in METHODS}}
+
+
+def markdown(rows: list[Row], plan: Plan, command: str) -> str:
+    sides = " / ".join(map(str, plan.sides))
+    head = (f"| training tasks | R² on validation tasks of M1–M8, {' / '.join(FIT_NETS)} "
+            f"| R² on M9/M10, same | Table 2 of {rows[0].table2_cells} (each seed) "
+            + "".join(f"| {m} first ÷ Q(λ), sides {sides} " for m in METHODS) + "|")
+    lines = [f"# How many training tasks: means over prior seeds {list(plan.seeds)}", "",
+             f"Command: `{command}`", "",
+             f"{plan.runs} paired first episodes per side on the grid (held-out M9/M10); "
+             "IQM ratio of first-episode primitives ÷ optimal to Q(λ)'s on the same runs.", "",
+             head, "|" + "---|" * (4 + len(METHODS))]
+    for tasks in plan.tasks:
+        mine = [r for r in rows if r.tasks == tasks]
+        m = mean_row(mine)
+        cells = [str(tasks),
+                 " / ".join(f"{m['val_r2'][n]:.2f}" for n in FIT_NETS),
+                 " / ".join(f"{m['heldout_r2'][n]:.2f}" for n in FIT_NETS),
+                 f"{np.mean(m['table2']):.0f} ({', '.join(map(str, m['table2']))})",
+                 *(" / ".join(f"{v:.2f}" for v in m["ratios"][meth].values())
+                   for meth in METHODS)]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "Each prior set:", "",
+              "| tasks | seed | Table 2 | " + " | ".join(f"{m}, sides {sides}" for m in METHODS)
+              + " |",
+              "|---|---|---|" + "---|" * len(METHODS)]
+    for r in rows:
+        lines.append(f"| {r.tasks} | {r.seed} | {r.table2} | " + " | ".join(
+            " / ".join(f"{v:.3f}" for v in r.ratios[m].values()) for m in METHODS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="runs/prior_tasks", help="output directory")
+    parser.add_argument("--report", default=None,
+                        help="directory of the table prior_tasks.md (default: --out)")
+    parser.add_argument("--quick", action="store_true", help="tiny profile (CI)")
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes")
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error("--workers must be at least 1")
+    plan = QUICK if args.quick else FULL
+    out = Path(args.out)
+    executor = make_executor("local", workers=args.workers)
+    try:
+        rows = measure(out, plan, executor)
+    finally:
+        executor.close()
+    report = Path(args.report) if args.report is not None else out
+    command = (f"{COMMAND} --out {args.out}" + (f" --report {args.report}" if args.report else "")
+               + (" --quick" if args.quick else ""))
+    atomic_write_json(out / "prior_tasks.json",
+                      {"command": command, "plan": asdict(plan),
+                       "rows": [asdict(r) for r in rows],
+                       "means": {str(t): mean_row([r for r in rows if r.tasks == t])
+                                 for t in plan.tasks}})
+    text = markdown(rows, plan, command)
+    report.mkdir(parents=True, exist_ok=True)
+    tmp = report / "prior_tasks.md.tmp"
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(report / "prior_tasks.md")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
