@@ -95,7 +95,9 @@ def prior_spec(plan: Plan, tasks: int, seed: int) -> dict[str, Any]:
 
 def prepare_priors(root: Path, spec: dict[str, Any]) -> Priors:
     """The unsplit prior set of `spec` in `root`: reused when its spec matches, trained
-    otherwise (atomically: a killed training leaves nothing behind)."""
+    otherwise (atomically: a killed training leaves nothing behind). The held-out tasks
+    that score the fit are the same for every prior seed (seed 0, as the reproduction's),
+    so their R² compares like with like."""
     marker = root / SPEC
     if marker.is_file():
         if json.loads(marker.read_text(encoding="utf-8")) != spec:
