@@ -1,9 +1,10 @@
 """How many training tasks the priors need, over several prior seeds.
 
 For every task count and prior seed (the seed of the training tasks and of the nets): train
-the unsplit priors with the full reproduction's settings, score their fit (R² on validation
-tasks of M1–M8 and on tasks of M9/M10) and Table 2, and run the size sweep's first episodes
-with them (TDRL and TDRL+ against Q(λ), held-out M9/M10, paired runs per side). Writes
+the unsplit half of the prior set that `tdrl-mj reproduce --seed S` would train (its
+settings, its held-out scoring tasks), score its fit (R² on validation tasks of M1–M8 and on
+tasks of M9/M10) and Table 2, and run the size sweep's first episodes with it (TDRL and
+TDRL+ against Q(λ), held-out M9/M10, paired runs per side). Writes
 ``prior_tasks.json`` beside the prior sets and run records in ``--out`` and the table
 ``prior_tasks.md`` into ``--report`` (default: ``--out``); a rerun reuses every trained prior
 set and every finished run.
@@ -18,7 +19,6 @@ local workers are spawned processes, which re-import this file.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -28,48 +28,35 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout witho
 
 import numpy as np
 
-from tdrl_mj.agents.tdrl.priors import Priors
+from tdrl_mj.agents.tdrl.priors import Priors, PriorsError
 from tdrl_mj.experiments import repro_maps
 from tdrl_mj.experiments.executor import Executor, make_executor
-from tdrl_mj.experiments.repro_sizes import EPISODES, cap_for
+from tdrl_mj.experiments.repro_sizes import EPISODES, size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
-from tdrl_mj.experiments.reproduce import PROFILES, QUICK_TRAIN
-from tdrl_mj.experiments.store import (
-    SweepConfig,
-    atomic_directory,
-    atomic_write_json,
-)
+from tdrl_mj.experiments.reproduce import PROFILES, Settings, prepare_trained, priors_spec
+from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
 from tdrl_mj.experiments.sweep import run_sweep
-from tdrl_mj.experiments.tasks import (
-    HELD_OUT_FAMILIES,
-    TRAIN_FAMILIES,
-    make_tasks,
-)
-from tdrl_mj.experiments.training import TrainConfig, train_priors
-from tdrl_mj.world.generate import DEFAULT_SIZE
 
 COMMAND = "python scripts/prior_tasks.py"
 METHODS = ("tdrl", "tdrl_plus")
 FIT_NETS = ("h.corner", "h.door")
-SPEC = "spec.json"
 
 
 @dataclass(frozen=True)
 class Plan:
-    """What one invocation measures."""
+    """What one invocation measures; `profile` (a `reproduce.PROFILES` name) gives the
+    training settings and the held-out scoring tasks."""
 
+    profile: str
     tasks: tuple[int, ...]
     seeds: tuple[int, ...]
     sides: tuple[int, ...]
     runs: int
-    heldout_tasks: int
-    train: dict[str, Any]
 
 
-FULL = Plan(tasks=(24, 40, 48, 96), seeds=(0, 1, 2), sides=(17, 25, 33), runs=30,
-            heldout_tasks=PROFILES["full"].prior_heldout_tasks, train=PROFILES["full"].train)
-QUICK = Plan(tasks=(5, 10), seeds=(0,), sides=(17, 21), runs=2, heldout_tasks=2,
-             train=QUICK_TRAIN)
+FULL = Plan(profile="full", tasks=(24, 40, 48, 96), seeds=(0, 1, 2), sides=(17, 25, 33),
+            runs=30)
+QUICK = Plan(profile="quick", tasks=(5, 10), seeds=(0,), sides=(17, 21), runs=2)
 
 
 @dataclass(frozen=True)
@@ -87,43 +74,37 @@ class Row:
 
 
 # --------------------------------------------------------------------------- priors
+def prior_settings(plan: Plan, tasks: int, seed: int, out: Path) -> Settings:
+    """The reproduction's settings of `plan`'s profile with `tasks` training tasks and
+    prior seed `seed`: what decides the prior set (`reproduce.priors_spec`)."""
+    profile = replace(PROFILES[plan.profile], prior_tasks=tasks)
+    return Settings(profile=profile, out=out, backend="grid", runs=plan.runs,
+                    episodes=EPISODES, workers=1, executor="local", ray_address=None,
+                    priors=None, seed=seed, command=COMMAND)
+
+
 def prior_spec(plan: Plan, tasks: int, seed: int) -> dict[str, Any]:
-    return {"families": list(TRAIN_FAMILIES), "tasks": tasks, "seed": seed,
-            "size": DEFAULT_SIZE, "train_config": asdict(replace(TrainConfig(), **plan.train)),
-            "heldout_families": list(HELD_OUT_FAMILIES), "heldout_tasks": plan.heldout_tasks}
+    """The reproduction's prior spec of that seed and task count, unsplit only: a prior
+    set here is what ``tdrl-mj reproduce --seed S`` would train (its unsplit half)."""
+    spec = priors_spec(prior_settings(plan, tasks, seed, Path(".")))
+    spec["variants"] = ["unsplit"]
+    return spec
 
 
-def prepare_priors(root: Path, spec: dict[str, Any]) -> Priors:
-    """The unsplit prior set of `spec` in `root`: reused when its spec matches, trained
-    otherwise (atomically: a killed training leaves nothing behind). The held-out tasks
-    that score the fit are the same for every prior seed (seed 0, as the reproduction's),
-    so their R² compares like with like."""
-    marker = root / SPEC
-    if marker.is_file():
-        if json.loads(marker.read_text(encoding="utf-8")) != spec:
-            raise SystemExit(f"{root}: trained with other settings (use another --out)")
-        return Priors.load(root / "unsplit")
-    layouts = [s.task.layout(size=spec["size"])
-               for s in make_tasks(spec["families"], spec["tasks"], spec["seed"])]
-    held = [s.task.layout(size=spec["size"])
-            for s in make_tasks(spec["heldout_families"], spec["heldout_tasks"], 0)]
-    result = train_priors(layouts, seed=spec["seed"], cfg=TrainConfig(**spec["train_config"]),
-                          variants=("unsplit",), heldout=held,
-                          meta={"command": COMMAND, "families": spec["families"]})
-    with atomic_directory(root) as staging:
-        result.priors["unsplit"].save(staging / "unsplit")
-        atomic_write_json(staging / SPEC, spec)
+def prepare_priors(plan: Plan, tasks: int, seed: int, root: Path) -> Priors:
+    """The unsplit prior set in `root`: reused when its spec matches, refused when it was
+    trained otherwise, trained otherwise (`reproduce.prepare_trained`, atomically)."""
+    settings = prior_settings(plan, tasks, seed, root.parent)
+    prepare_trained(root, prior_spec(plan, tasks, seed), settings)
     return Priors.load(root / "unsplit")
 
 
 # --------------------------------------------------------------------------- sweeps
 def side_config(plan: Plan, side: int, methods: tuple[str, ...],
                 priors: Path | None = None) -> SweepConfig:
-    """The size sweep's first episodes at `side` (as `repro_sizes.size_config`)."""
+    """The size sweep's first episodes at `side`, `methods` only."""
     kwargs = {m: {"priors": str(priors)} for m in methods} if priors is not None else {}
-    return SweepConfig(methods=methods, families=HELD_OUT_FAMILIES, runs=plan.runs,
-                       episodes=EPISODES, backend="grid", max_primitives=cap_for(side), seed=0,
-                       size=side, agent_kwargs=kwargs)
+    return size_config(side, "grid", plan.runs, 0, kwargs, methods=methods)
 
 
 def ratios(out: Path, plan: Plan, side: int, priors: Path, tag: str, executor: Executor
@@ -152,7 +133,7 @@ def measure(out: Path, plan: Plan, executor: Executor) -> list[Row]:
         for seed in plan.seeds:
             tag = f"t{tasks}-s{seed}"
             root = out / "priors" / tag
-            priors = prepare_priors(root, prior_spec(plan, tasks, seed))
+            priors = prepare_priors(plan, tasks, seed, root)
             table2 = repro_maps.table2_report(priors, layout).priors
             by_side = {side: ratios(out, plan, side, root, tag, executor) for side in plan.sides}
             rows.append(Row(
@@ -223,6 +204,9 @@ def main(argv: list[str] | None = None) -> int:
     executor = make_executor("local", workers=args.workers)
     try:
         rows = measure(out, plan, executor)
+    except PriorsError as exc:   # a prior directory trained otherwise: one line
+        print(f"prior_tasks.py: error: {exc}", file=sys.stderr)
+        return 2
     finally:
         executor.close()
     report = Path(args.report) if args.report is not None else out

@@ -12,8 +12,9 @@ from pathlib import Path
 import pytest
 from scipy import stats
 
-from tdrl_mj.agents.tdrl.priors import Priors
+from tdrl_mj.agents.tdrl.priors import Priors, PriorsError
 from tdrl_mj.experiments import repro_maps
+from tdrl_mj.experiments.reproduce import PRIORS_SPEC
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "prior_tasks.py"
 
@@ -68,8 +69,9 @@ def test_priors_follow_their_spec_and_table2_is_theirs(quick) -> None:
     report = json.loads((out / "prior_tasks.json").read_text())
     for row in report["rows"]:
         root = out / "priors" / f"t{row['tasks']}-s{row['seed']}"
-        spec = json.loads((root / script.SPEC).read_text())
+        spec = json.loads((root / PRIORS_SPEC).read_text())
         assert spec == script.prior_spec(script.QUICK, row["tasks"], row["seed"])
+        assert spec["variants"] == ["unsplit"] and spec["tasks"] == row["tasks"]
         priors = Priors.load(root / "unsplit")
         assert priors.meta["tasks"] == row["tasks"] and priors.meta["seed"] == row["seed"]
         table2 = repro_maps.table2_report(priors, repro_maps.map_layout(0)).priors
@@ -95,6 +97,6 @@ def test_priors_trained_with_other_settings_are_refused(tmp_path: Path) -> None:
     script = _script()
     root = tmp_path / "priors"
     root.mkdir()
-    (root / script.SPEC).write_text(json.dumps({"tasks": 1}))
-    with pytest.raises(SystemExit, match="trained with other settings"):
-        script.prepare_priors(root, script.prior_spec(script.QUICK, 5, 0))
+    (root / PRIORS_SPEC).write_text(json.dumps({"tasks": 1}))
+    with pytest.raises(PriorsError, match="trained with other settings"):
+        script.prepare_priors(script.QUICK, 5, 0, root)

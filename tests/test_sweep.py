@@ -136,15 +136,19 @@ def test_a_kept_pool_serves_every_imap_until_closed_or_broken_off(tmp_path: Path
     executor = LocalExecutor(2, keep_pool=True)
     try:
         run_sweep(SMALL, tmp_path / "kept", executor=executor)
+        pool = executor._pool
+        kept = set(pool._processes)          # the pool's worker processes
         first = {pid for _, pid in executor.imap(_worker_pid, range(8))}
         again = {pid for _, pid in executor.imap(_worker_pid, range(8))}
-        assert first == again and os.getpid() not in first
+        # which worker takes which item is the scheduler's business (under load one may
+        # take them all); what must hold is that no imap brought processes of its own
+        assert executor._pool is pool and first | again <= kept and os.getpid() not in kept
         assert _records(tmp_path / "kept") == _records_of_inline(tmp_path)
         stream = executor.imap(_worker_pid, range(8))
         next(stream)
         stream.close()                       # abandoned mid-way: the pool is shut down
         assert executor._pool is None
-        assert {pid for _, pid in executor.imap(_worker_pid, range(8))}.isdisjoint(first)
+        assert {pid for _, pid in executor.imap(_worker_pid, range(8))}.isdisjoint(kept)
     finally:
         executor.close()
     assert executor._pool is None

@@ -16,6 +16,7 @@ from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.registry import known_methods, make_agent, method_spec
 from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
 from tdrl_mj.agents.tdrl.agent import GOLD_KEY, TableKey
+from tdrl_mj.agents.tdrl.config import plus_options
 from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
 from tdrl_mj.experiments.tasks import Task, make_tasks
@@ -497,7 +498,6 @@ def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_pr
         TDRLConfig(revisit_factor=0.0)
 
 
-
 class _StreamRecording(TDRLAgent):
     """TDRL that keeps (observation, pursuing the gold?, next observation, terminated) per
     primitive of the current episode, as the harness fed them."""
@@ -518,8 +518,6 @@ def test_search_counters_of_the_episode_log_match_the_executed_stream(m1_priors)
     `unmoved_primitives` (REPORT's "Where the first episode goes") recounted plainly from
     the stream itself: the gold in an observation's visible set, the pursuit at each
     action, the cells the observations came from."""
-    from tdrl_mj.agents.tdrl.config import plus_options
-
     def gold_in(obs: Observation) -> bool:
         return any(sg.kind.value == "gold" for sg in obs.visible)
 

@@ -68,13 +68,15 @@ def cap_for(size: int) -> int:
 
 
 def size_config(size: int, backend: str, runs: int, seed: int,
-                agent_kwargs: Mapping[str, dict[str, Any]]) -> SweepConfig:
-    """One size's paired sweep (its store directory: `size_dir`)."""
-    return SweepConfig(methods=SIZE_METHODS, families=HELD_OUT_FAMILIES, runs=runs,
+                agent_kwargs: Mapping[str, dict[str, Any]],
+                methods: tuple[str, ...] = SIZE_METHODS) -> SweepConfig:
+    """One size's paired sweep (its store directory: `size_dir`); `methods` a subset of
+    `SIZE_METHODS` when the others are run elsewhere (`scripts/prior_tasks.py`)."""
+    return SweepConfig(methods=methods, families=HELD_OUT_FAMILIES, runs=runs,
                        episodes=EPISODES, backend=backend, max_primitives=cap_for(size),
                        seed=seed, size=size,
                        agent_kwargs={m: dict(k) for m, k in agent_kwargs.items()
-                                     if m in SIZE_METHODS})
+                                     if m in methods})
 
 
 def size_dir(size: int, backend: str) -> str:
