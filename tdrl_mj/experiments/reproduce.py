@@ -29,6 +29,11 @@ c′. **sizes** — the size sweep (`repro_sizes`): `ql`, `tdrl`, `tdrl_plus` on
    the grid into ``<out>/sizes/grid-<side>``, and on the physics a smaller paired set at
    side 25 into ``<out>/sizes/physics-25``; side 17 is read from the main sweeps' first
    episodes, which are those runs (`sweep.holds_runs`);
+c″. **baseline** (full profile) — the deep-RL baseline (`repro_baseline`): `sb3_dqn`
+   pretrained into ``<out>/sb3_dqn`` (in the background from the start) on the priors'
+   tasks and primitive budget, then run on a paired subset of the sweep's slots into
+   ``<out>/baseline/<backend>``; `ql`, `tdrl` and `tdrl_plus` there are the main sweeps'
+   own runs, cut to those episodes;
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
 e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
@@ -46,8 +51,9 @@ where a method gets stuck: every capped episode costs the full cap (REPORT.md co
 per method).
 
 Wall time of every invocation is in ``<out>/timing.json`` and in REPORT.md. All twelve
-methods on the physics took 1,323 s on 2 workers (the sweep alone 1,228 s, 2026-12-17), over
-twice the 10-minute budget; hence steps b and b′.
+methods of the time (`SWEEP_METHODS` has thirteen now) on the physics took 1,323 s on 2
+workers (the sweep alone 1,228 s, 2026-12-17), over twice the 10-minute budget; hence steps
+b and b′.
 """
 
 from __future__ import annotations
@@ -114,8 +120,8 @@ SWEEP_METHODS: tuple[str, ...] = (*METHODS, *(plus_ablation(d) for d in DEPARTUR
 PHYSICS_METHODS: tuple[str, ...] = ("ql", "tdrl", "tdrl_plus")
 """With ``--backend physics``, the methods step b runs on MuJoCo: flat Q(λ), the thesis's TDRL
 and TDRL+ (C1 and C2 on the physics); every method of `SWEEP_METHODS` then also runs on
-the exact grid model (step b′, `GRID_SWEEP`), where C1–C6 are judged. Twelve methods on the
-physics took 1,228 s of the 10-minute budget alone."""
+the exact grid model (step b′, `GRID_SWEEP`), where C1–C6 are judged. Twelve methods (of the
+time) on the physics took 1,228 s of the 10-minute budget alone."""
 GRID_SWEEP = "sweep_grid"
 """Step b′'s directory (physics profile only; with ``--backend grid`` step b is that sweep)."""
 TABLE1_LAYOUT = "thesis_table1"
