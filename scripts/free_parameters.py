@@ -1,0 +1,231 @@
+"""The faithful TDRL's free parameters: what each one does, on the training families only.
+
+The thesis gives the form of every rule of `tdrl` but no value for most of their constants:
+InvFreq's f1 and f2 (eq. 3), the confidence momentum β and window W (eq. 4), the subgoal
+temperature T0 (§5.2), the commitment margin k (eq. 5), the abandonment threshold θ (§3.7)
+and the action bias weight w_a (§3.5). `TDRLConfig` sets each to a plain value. This script
+moves them one at a time (and a few together) and measures the method on M1–M8, grid:
+
+- first episodes at sides 17, 25 and 33 (the size sweep's shape, on the training
+  families): IQM ratio of primitives ÷ optimal to flat Q(λ)'s on the same paired slots;
+- 16 runs × 40 episodes at side 17: total primitives ÷ Q(λ)'s, and the runs that became
+  near-optimal (≤ 1.1 × optimal in 5 successive episodes; Q(λ)'s count beside it);
+
+each for two base seeds. Writes ``free_parameters.json`` and the run records into
+``--out`` and the table ``free_parameters.md`` into ``--report`` (default: ``--out``); a
+rerun reuses every finished run.
+
+    python scripts/free_parameters.py --out runs/free_parameters --report docs   # (~20 min)
+    python scripts/free_parameters.py --quick --out /tmp/fp                       # CI (< 1 min)
+
+docs/ALGORITHM.md ("The free parameters") reads its table. The `__main__` guard matters:
+local workers are spawned processes, which re-import this file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout without install
+
+from tdrl_mj.agents.tdrl.config import TDRLConfig
+from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.repro_sizes import cap_for
+from tdrl_mj.experiments.repro_stats import compare, score_runs
+from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
+from tdrl_mj.experiments.sweep import run_sweep
+from tdrl_mj.experiments.tasks import TRAIN_FAMILIES
+
+COMMAND = "python scripts/free_parameters.py"
+METHOD = "tdrl"
+CONVERGENCE_CAP = 6_000
+"""The per-episode cap of the 16 × 40 runs (the reproduction's)."""
+
+Variant = tuple[str, dict[str, float]]
+VARIANTS: tuple[Variant, ...] = (
+    ("defaults", {}),
+    *((f"T0 {v}", {"subgoal_temperature0": v}) for v in (0.1, 0.2, 0.5, 1.0)),
+    *((f"f1 {v}", {"f1": v}) for v in (0.25, 0.75)),
+    *((f"f2 {v}", {"f2": v}) for v in (0.02, 0.1)),
+    *((f"k {v}", {"k_std": v}) for v in (1.0, 2.0)),
+    *((f"θ {v}", {"theta": v}) for v in (0.02, 0.1)),
+    *((f"w_a {v}", {"w_a": v}) for v in (0.0, 0.3)),
+    *((f"W {v:g} × best", {"window_factor": v}) for v in (2.0, 8.0)),
+    ("β 0.5", {"beta": 0.5}),
+    ("f1 0.25, f2 0.02", {"f1": 0.25, "f2": 0.02}),
+    ("f1 0.25, f2 0.02, k 2.0", {"f1": 0.25, "f2": 0.02, "k_std": 2.0}),
+)
+"""Name and `TDRLConfig` overrides of every variant; "defaults" is `tdrl` itself."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one invocation measures."""
+
+    variants: tuple[Variant, ...]
+    seeds: tuple[int, ...]
+    sides: tuple[int, ...]
+    first_runs: int
+    convergence_runs: int
+    convergence_episodes: int
+
+
+FULL = Plan(VARIANTS, seeds=(7, 8), sides=(17, 25, 33), first_runs=30, convergence_runs=16,
+            convergence_episodes=40)
+QUICK = Plan((VARIANTS[0], ("f1 0.25", {"f1": 0.25})), seeds=(7,), sides=(17,), first_runs=2,
+             convergence_runs=2, convergence_episodes=3)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One variant at one base seed."""
+
+    variant: str
+    overrides: dict[str, float]
+    seed: int
+    first: dict[str, float]
+    """side (as text, for JSON) → IQM first-episode ratio to Q(λ)."""
+    total: float
+    """IQM total-primitives ratio to Q(λ) over the convergence runs."""
+    near: int
+    near_ql: int
+    runs: int
+
+
+def slug(name: str) -> str:
+    """A directory name for a variant name."""
+    keep = "".join(c if c.isalnum() or c == "." else "-" for c in name)
+    return "-".join(part for part in keep.split("-") if part)
+
+
+def first_config(plan: Plan, side: int, seed: int, method: str,
+                 overrides: dict[str, float], priors: str | None) -> SweepConfig:
+    return SweepConfig(methods=(method,), families=TRAIN_FAMILIES, runs=plan.first_runs,
+                       episodes=1, backend="grid", max_primitives=cap_for(side), seed=seed,
+                       size=side, agent_kwargs=agent_kwargs(method, overrides, priors))
+
+
+def convergence_config(plan: Plan, seed: int, method: str, overrides: dict[str, float],
+                       priors: str | None) -> SweepConfig:
+    return SweepConfig(methods=(method,), families=TRAIN_FAMILIES, runs=plan.convergence_runs,
+                       episodes=plan.convergence_episodes, backend="grid",
+                       max_primitives=CONVERGENCE_CAP, seed=seed,
+                       agent_kwargs=agent_kwargs(method, overrides, priors))
+
+
+def agent_kwargs(method: str, overrides: dict[str, float], priors: str | None
+                 ) -> dict[str, dict[str, Any]]:
+    if method == "ql":
+        return {}
+    kwargs: dict[str, Any] = dict(overrides)
+    if priors is not None:
+        kwargs["priors"] = priors
+    TDRLConfig.from_kwargs(**dict(kwargs))   # a misspelt override fails here, not in a worker
+    return {method: kwargs}
+
+
+def scores_of(config: SweepConfig, out: Path, executor: Executor) -> list:
+    store = run_sweep(config, out, executor=executor).store
+    return score_runs({config.methods[0]: store.records(config.methods[0])})[config.methods[0]]
+
+
+def ratio(mine: list, ql: list, metric: str) -> float:
+    comp = compare({METHOD: mine, "ql": ql}, METHOD, "ql", metric)
+    if comp is None:
+        raise SystemExit(f"no paired runs for {metric}")
+    return comp.ratio.point
+
+
+def measure(out: Path, plan: Plan, executor: Executor, priors: str | None) -> list[Row]:
+    rows = []
+    for seed in plan.seeds:
+        ql_first = {side: scores_of(first_config(plan, side, seed, "ql", {}, None),
+                                    out / "ql" / f"s{seed}" / f"first-{side}", executor)
+                    for side in plan.sides}
+        ql_conv = scores_of(convergence_config(plan, seed, "ql", {}, None),
+                            out / "ql" / f"s{seed}" / "convergence", executor)
+        for name, overrides in plan.variants:
+            where = out / slug(name) / f"s{seed}"
+            first = {str(side): ratio(scores_of(
+                first_config(plan, side, seed, METHOD, overrides, priors),
+                where / f"first-{side}", executor), ql_first[side], "first")
+                for side in plan.sides}
+            conv = scores_of(convergence_config(plan, seed, METHOD, overrides, priors),
+                             where / "convergence", executor)
+            row = Row(name, dict(overrides), seed, first, ratio(conv, ql_conv, "total"),
+                      near=sum(s.near_reached for s in conv),
+                      near_ql=sum(s.near_reached for s in ql_conv), runs=len(conv))
+            rows.append(row)
+            print(f"{name} (seed {seed}): first " + " / ".join(f"{v:.3f}" for v in first.values())
+                  + f", total {row.total:.3f}, near-optimal {row.near}/{row.runs}", flush=True)
+    return rows
+
+
+def markdown(rows: list[Row], plan: Plan, command: str) -> str:
+    sides = " / ".join(map(str, plan.sides))
+    head = "| variant | " + " | ".join(
+        f"seed {s}: first ÷ Q(λ), sides {sides} | seed {s}: total ÷ Q(λ) | seed {s}: "
+        "near-optimal" for s in plan.seeds) + " |"
+    lines = ["# The faithful TDRL's free parameters (training families M1–M8, grid)", "",
+             f"Command: `{command}`", "",
+             f"First episodes: {plan.first_runs} paired slots per side, IQM ratio of primitives "
+             f"÷ optimal to Q(λ)'s. Total and near-optimal: {plan.convergence_runs} runs × "
+             f"{plan.convergence_episodes} episodes at side 17 (Q(λ)'s near-optimal count in "
+             "parentheses).", "",
+             head, "|---|" + "---|---|---|" * len(plan.seeds)]
+    for name, _ in plan.variants:
+        cells = [name]
+        for seed in plan.seeds:
+            row = next(r for r in rows if r.variant == name and r.seed == seed)
+            cells += [" / ".join(f"{v:.2f}" for v in row.first.values()), f"{row.total:.2f}",
+                      f"{row.near} of {row.runs} ({row.near_ql})"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="runs/free_parameters", help="output directory")
+    parser.add_argument("--report", default=None,
+                        help="directory of the table free_parameters.md (default: --out)")
+    parser.add_argument("--priors", default=None,
+                        help="TDRL prior directory (default: the shipped set, which is the "
+                             "reproduction's)")
+    parser.add_argument("--quick", action="store_true", help="tiny profile (CI)")
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes")
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error("--workers must be at least 1")
+    if args.priors is not None and not Path(args.priors).is_dir():
+        parser.error(f"--priors {args.priors}: no such directory (train one with "
+                     "`tdrl-mj train-priors`)")
+    plan = QUICK if args.quick else FULL
+    out = Path(args.out)
+    executor = make_executor("local", workers=args.workers)
+    try:
+        rows = measure(out, plan, executor, args.priors)
+    finally:
+        executor.close()
+    command = (f"{COMMAND} --out {args.out}"
+               + (f" --report {args.report}" if args.report else "")
+               + (f" --priors {args.priors}" if args.priors else "")
+               + (" --quick" if args.quick else ""))
+    atomic_write_json(out / "free_parameters.json",
+                      {"command": command, "plan": asdict(plan),
+                       "rows": [asdict(r) for r in rows]})
+    text = markdown(rows, plan, command)
+    report = Path(args.report) if args.report is not None else out
+    report.mkdir(parents=True, exist_ok=True)
+    tmp = report / "free_parameters.md.tmp"
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(report / "free_parameters.md")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

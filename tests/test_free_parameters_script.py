@@ -1,0 +1,110 @@
+"""`scripts/free_parameters.py --quick` end to end: its ratios and counts are the ones its
+records give (recomputed here), each variant's records carry its overrides, and a rerun runs
+nothing again."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+from scipy import stats
+
+from tdrl_mj.agents.tdrl.config import TDRLConfig
+from tdrl_mj.experiments.metrics import near_optimal_index
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "free_parameters.py"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("free_parameters", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module   # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    out = tmp_path_factory.mktemp("free_parameters")
+    script = _script()
+    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
+    return out, script
+
+
+def _records(path: Path, method: str) -> dict[int, dict]:
+    return {(data := json.loads(p.read_text()))["run_index"]: data
+            for p in sorted((path / "runs" / method).glob("*.json"))}
+
+
+def _iqm_ratio(mine: dict[int, float], ql: dict[int, float]) -> float:
+    keys = sorted(ql)
+    assert sorted(mine) == keys
+    return (stats.trim_mean([mine[i] for i in keys], 0.25)
+            / stats.trim_mean([ql[i] for i in keys], 0.25))
+
+
+def test_ratios_and_counts_are_the_records(quick) -> None:
+    out, script = quick
+    report = json.loads((out / "free_parameters.json").read_text())
+    plan = script.QUICK
+    assert [(r["variant"], r["seed"]) for r in report["rows"]] == [
+        (name, seed) for seed in plan.seeds for name, _ in plan.variants]
+    for row in report["rows"]:
+        seed, where = row["seed"], out / script.slug(row["variant"]) / f"s{row['seed']}"
+        for side in plan.sides:
+            ql = _records(out / "ql" / f"s{seed}" / f"first-{side}", "ql")
+            mine = _records(where / f"first-{side}", "tdrl")
+            first = lambda rs: {i: r["episodes"][0]["primitives"] / r["optimal"]  # noqa: E731
+                                for i, r in rs.items()}
+            assert row["first"][str(side)] == pytest.approx(
+                _iqm_ratio(first(mine), first(ql)), rel=1e-12)
+            assert all(r["agent_config"][k] == v for r in mine.values()
+                       for k, v in row["overrides"].items())
+        ql = _records(out / "ql" / f"s{seed}" / "convergence", "ql")
+        mine = _records(where / "convergence", "tdrl")
+        total = lambda rs: {i: sum(e["primitives"] for e in r["episodes"])  # noqa: E731
+                            / r["optimal"] for i, r in rs.items()}
+        assert row["total"] == pytest.approx(_iqm_ratio(total(mine), total(ql)), rel=1e-12)
+        near = lambda rs: sum(near_optimal_index(  # noqa: E731
+            [e["ratio"] for e in r["episodes"]], [e["success"] for e in r["episodes"]])
+            is not None for r in rs.values())
+        assert (row["near"], row["near_ql"], row["runs"]) == (near(mine), near(ql), len(mine))
+    text = (out / "free_parameters.md").read_text()
+    assert f"`python scripts/free_parameters.py --out {out} --quick`" in text
+    assert all(f"| {name} |" in text for name, _ in plan.variants)
+
+
+def test_the_defaults_row_is_the_method_itself(quick) -> None:
+    out, _ = quick
+    records = _records(out / "defaults" / "s7" / "first-17", "tdrl")
+    defaults = json.loads(json.dumps(asdict(TDRLConfig())))
+    assert records and all(r["agent_config"] == defaults for r in records.values())
+
+
+def test_rerun_runs_nothing_again(quick) -> None:
+    out, script = quick
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
+    old = json.loads((out / "free_parameters.json").read_text())
+    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
+    after = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
+    assert after == before
+    assert json.loads((out / "free_parameters.json").read_text()) == old
+
+
+def test_a_misspelt_override_fails_before_any_run(tmp_path: Path) -> None:
+    script = _script()
+    with pytest.raises(ValueError, match="unknown tdrl option"):
+        script.agent_kwargs("tdrl", {"f3": 0.1}, None)
+
+
+def test_a_missing_prior_directory_is_one_line(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    script = _script()
+    with pytest.raises(SystemExit) as exc:
+        script.main(["--quick", "--out", str(tmp_path), "--priors", str(tmp_path / "none")])
+    assert exc.value.code == 2
+    assert "no such directory" in capsys.readouterr().err
