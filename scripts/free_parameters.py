@@ -15,7 +15,7 @@ each for two base seeds. Writes ``free_parameters.json`` and the run records int
 ``--out`` and the table ``free_parameters.md`` into ``--report`` (default: ``--out``); a
 rerun reuses every finished run.
 
-    python scripts/free_parameters.py --out runs/free_parameters --report docs   # (~20 min)
+    python scripts/free_parameters.py --out runs/free_parameters --report docs   # (~11 min)
     python scripts/free_parameters.py --quick --out /tmp/fp                       # CI (< 1 min)
 
 docs/ALGORITHM.md ("The free parameters") reads its table. The `__main__` guard matters:
@@ -24,7 +24,6 @@ local workers are spawned processes, which re-import this file.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -32,6 +31,12 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout without install
 
+from scripts.common import (
+    experiment_parser,
+    parse_experiment_args,
+    recorded_command,
+    write_report,
+)
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.repro_sizes import cap_for
@@ -40,7 +45,8 @@ from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
 from tdrl_mj.experiments.sweep import run_sweep
 from tdrl_mj.experiments.tasks import TRAIN_FAMILIES
 
-COMMAND = "python scripts/free_parameters.py"
+NAME = "free_parameters"
+COMMAND = f"python scripts/{NAME}.py"
 METHOD = "tdrl"
 CONVERGENCE_CAP = 6_000
 """The per-episode cap of the 16 × 40 runs (the reproduction's)."""
@@ -188,18 +194,11 @@ def markdown(rows: list[Row], plan: Plan, command: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="runs/free_parameters", help="output directory")
-    parser.add_argument("--report", default=None,
-                        help="directory of the table free_parameters.md (default: --out)")
+    parser = experiment_parser(__doc__.splitlines()[0], NAME)
     parser.add_argument("--priors", default=None,
                         help="TDRL prior directory (default: the shipped set, which is the "
                              "reproduction's)")
-    parser.add_argument("--quick", action="store_true", help="tiny profile (CI)")
-    parser.add_argument("--workers", type=int, default=2, help="local worker processes")
-    args = parser.parse_args(argv)
-    if args.workers < 1:
-        parser.error("--workers must be at least 1")
+    args = parse_experiment_args(parser, argv)
     if args.priors is not None and not Path(args.priors).is_dir():
         parser.error(f"--priors {args.priors}: no such directory (train one with "
                      "`tdrl-mj train-priors`)")
@@ -210,19 +209,12 @@ def main(argv: list[str] | None = None) -> int:
         rows = measure(out, plan, executor, args.priors)
     finally:
         executor.close()
-    command = (f"{COMMAND} --out {args.out}"
-               + (f" --report {args.report}" if args.report else "")
-               + (f" --priors {args.priors}" if args.priors else "")
-               + (" --quick" if args.quick else ""))
-    atomic_write_json(out / "free_parameters.json",
+    command = recorded_command(COMMAND, args, f"--priors {args.priors}" if args.priors else "")
+    atomic_write_json(out / f"{NAME}.json",
                       {"command": command, "plan": asdict(plan),
                        "rows": [asdict(r) for r in rows]})
     text = markdown(rows, plan, command)
-    report = Path(args.report) if args.report is not None else out
-    report.mkdir(parents=True, exist_ok=True)
-    tmp = report / "free_parameters.md.tmp"
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(report / "free_parameters.md")
+    write_report(args, NAME, text)
     print(text)
     return 0
 

@@ -18,7 +18,6 @@ local workers are spawned processes, which re-import this file.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -28,6 +27,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout witho
 
 import numpy as np
 
+from scripts.common import (
+    experiment_parser,
+    parse_experiment_args,
+    recorded_command,
+    write_report,
+)
 from tdrl_mj.agents.tdrl.priors import Priors, PriorsError
 from tdrl_mj.experiments import repro_maps
 from tdrl_mj.experiments.executor import Executor, make_executor
@@ -37,7 +42,8 @@ from tdrl_mj.experiments.reproduce import PROFILES, Settings, prepare_trained, p
 from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
 from tdrl_mj.experiments.sweep import run_sweep
 
-COMMAND = "python scripts/prior_tasks.py"
+NAME = "prior_tasks"
+COMMAND = f"python scripts/{NAME}.py"
 METHODS = ("tdrl", "tdrl_plus")
 FIT_NETS = ("h.corner", "h.door")
 
@@ -190,15 +196,7 @@ def markdown(rows: list[Row], plan: Plan, command: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="runs/prior_tasks", help="output directory")
-    parser.add_argument("--report", default=None,
-                        help="directory of the table prior_tasks.md (default: --out)")
-    parser.add_argument("--quick", action="store_true", help="tiny profile (CI)")
-    parser.add_argument("--workers", type=int, default=2, help="local worker processes")
-    args = parser.parse_args(argv)
-    if args.workers < 1:
-        parser.error("--workers must be at least 1")
+    args = parse_experiment_args(experiment_parser(__doc__.splitlines()[0], NAME), argv)
     plan = QUICK if args.quick else FULL
     out = Path(args.out)
     executor = make_executor("local", workers=args.workers)
@@ -209,19 +207,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         executor.close()
-    report = Path(args.report) if args.report is not None else out
-    command = (f"{COMMAND} --out {args.out}" + (f" --report {args.report}" if args.report else "")
-               + (" --quick" if args.quick else ""))
-    atomic_write_json(out / "prior_tasks.json",
+    command = recorded_command(COMMAND, args)
+    atomic_write_json(out / f"{NAME}.json",
                       {"command": command, "plan": asdict(plan),
                        "rows": [asdict(r) for r in rows],
                        "means": {str(t): mean_row([r for r in rows if r.tasks == t])
                                  for t in plan.tasks}})
     text = markdown(rows, plan, command)
-    report.mkdir(parents=True, exist_ok=True)
-    tmp = report / "prior_tasks.md.tmp"
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(report / "prior_tasks.md")
+    write_report(args, NAME, text)
     print(text)
     return 0
 

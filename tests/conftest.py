@@ -1,5 +1,28 @@
-"""Shared test set-up: headless rendering must be chosen before anything imports mujoco."""
+"""Shared test set-up: headless rendering must be chosen before anything imports mujoco;
+`load_script` imports an experiment script of ``scripts/`` as a module."""
 
+import importlib.util
 import os
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+
+
+def _load(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module   # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """`load_script("prior_tasks")`: ``scripts/prior_tasks.py``, freshly imported."""
+    return _load

@@ -4,9 +4,7 @@ nothing again."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -16,21 +14,11 @@ from scipy import stats
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.metrics import near_optimal_index
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "free_parameters.py"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("free_parameters", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module   # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+def quick(tmp_path_factory: pytest.TempPathFactory, load_script) -> tuple[Path, object]:
     out = tmp_path_factory.mktemp("free_parameters")
-    script = _script()
+    script = load_script("free_parameters")
     assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
     return out, script
 
@@ -95,15 +83,15 @@ def test_rerun_runs_nothing_again(quick) -> None:
     assert json.loads((out / "free_parameters.json").read_text()) == old
 
 
-def test_a_misspelt_override_fails_before_any_run(tmp_path: Path) -> None:
-    script = _script()
+def test_a_misspelt_override_fails_before_any_run(load_script) -> None:
+    script = load_script("free_parameters")
     with pytest.raises(ValueError, match="unknown tdrl option"):
         script.agent_kwargs("tdrl", {"f3": 0.1}, None)
 
 
-def test_a_missing_prior_directory_is_one_line(tmp_path: Path,
+def test_a_missing_prior_directory_is_one_line(tmp_path: Path, load_script,
                                                 capsys: pytest.CaptureFixture) -> None:
-    script = _script()
+    script = load_script("free_parameters")
     with pytest.raises(SystemExit) as exc:
         script.main(["--quick", "--out", str(tmp_path), "--priors", str(tmp_path / "none")])
     assert exc.value.code == 2

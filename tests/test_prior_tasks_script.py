@@ -4,9 +4,7 @@ nothing again."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,21 +14,11 @@ from tdrl_mj.agents.tdrl.priors import Priors, PriorsError
 from tdrl_mj.experiments import repro_maps
 from tdrl_mj.experiments.reproduce import PRIORS_SPEC
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "prior_tasks.py"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("prior_tasks", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module   # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+def quick(tmp_path_factory: pytest.TempPathFactory, load_script) -> tuple[Path, object]:
     out = tmp_path_factory.mktemp("prior_tasks")
-    script = _script()
+    script = load_script("prior_tasks")
     assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
     return out, script
 
@@ -93,8 +81,9 @@ def test_rerun_trains_and_runs_nothing_again(quick, capsys: pytest.CaptureFixtur
     assert json.loads((out / "prior_tasks.json").read_text()) == old
 
 
-def test_priors_trained_with_other_settings_are_refused(tmp_path: Path) -> None:
-    script = _script()
+def test_priors_trained_with_other_settings_are_refused(tmp_path: Path, load_script
+                                                         ) -> None:
+    script = load_script("prior_tasks")
     root = tmp_path / "priors"
     root.mkdir()
     (root / PRIORS_SPEC).write_text(json.dumps({"tasks": 1}))
