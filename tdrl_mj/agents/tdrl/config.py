@@ -34,9 +34,12 @@ class TDRLConfig:
     p_online: float = 1.0
     """Exponent of the online H⁺ (§3.4.1: "for H+ the exponent is set to linear to correctly
     represent the search ratios for the current policy")."""
-    f1: float = 0.5
-    """InvFreq short-term decay on choice (eq. 3): don't pick the same subgoal again at once."""
-    f2: float = 0.05
+    f1: float = 0.25
+    """InvFreq short-term decay on choice (eq. 3): don't pick the same subgoal again at once.
+    The thesis gives no value; 0.25 and f2 = 0.02 were chosen on the training families over
+    the earlier 0.5 and 0.05 (first episodes 9–26 % shorter at every side on two seeds;
+    `scripts/free_parameters.py`, docs/ALGORITHM.md "The free parameters")."""
+    f2: float = 0.02
     """InvFreq long-term recovery per decision (eq. 3); f2 < f1 < 1."""
     beta: float = 0.8
     """Confidence momentum per episode: Conf ← β·Conf + (1 − β)·raw (eq. 4)."""
