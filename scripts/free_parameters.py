@@ -4,7 +4,8 @@ The thesis gives the form of every rule of `tdrl` but no value for most of their
 InvFreq's f1 and f2 (eq. 3), the confidence momentum β and window W (eq. 4), the subgoal
 temperature T0 (§5.2), the commitment margin k (eq. 5), the abandonment threshold θ (§3.7)
 and the action bias weight w_a (§3.5). `TDRLConfig` sets each to a plain value. This script
-moves them one at a time (and a few together) and measures the method on M1–M8, grid:
+moves them one at a time (and a few together) from the values `tdrl` had before it chose
+InvFreq's two rates by this measurement, and measures the method on M1–M8, grid:
 
 - first episodes at sides 17, 25 and 33 (the size sweep's shape, on the training
   families): IQM ratio of primitives ÷ optimal to flat Q(λ)'s on the same paired slots;
@@ -15,7 +16,7 @@ each for two base seeds. Writes ``free_parameters.json`` and the run records int
 ``--out`` and the table ``free_parameters.md`` into ``--report`` (default: ``--out``); a
 rerun reuses every finished run.
 
-    python scripts/free_parameters.py --out runs/free_parameters --report docs   # (~11 min)
+    python scripts/free_parameters.py --out runs/free_parameters --report docs   # (~13 min)
     python scripts/free_parameters.py --quick --out /tmp/fp                       # CI (< 1 min)
 
 docs/ALGORITHM.md ("The free parameters") reads its table. The `__main__` guard matters:
@@ -52,20 +53,34 @@ CONVERGENCE_CAP = 6_000
 """The per-episode cap of the 16 × 40 runs (the reproduction's)."""
 
 Variant = tuple[str, dict[str, float]]
+EARLIER: dict[str, float] = {"f1": 0.5, "f2": 0.05}
+"""InvFreq's rates before this measurement chose today's (f1 0.25, f2 0.02): every variant
+is one change from them, so the table is the record of that choice."""
+EARLIER_NAME = "f1 0.5, f2 0.05 (the defaults before)"
+CHOSEN_NAME = "f1 0.25, f2 0.02 (`tdrl` now)"
+
+
+def _from_earlier(change: dict[str, float]) -> dict[str, float]:
+    return {**EARLIER, **change}
+
+
 VARIANTS: tuple[Variant, ...] = (
-    ("defaults", {}),
-    *((f"T0 {v}", {"subgoal_temperature0": v}) for v in (0.1, 0.2, 0.5, 1.0)),
-    *((f"f1 {v}", {"f1": v}) for v in (0.25, 0.75)),
-    *((f"f2 {v}", {"f2": v}) for v in (0.02, 0.1)),
-    *((f"k {v}", {"k_std": v}) for v in (1.0, 2.0)),
-    *((f"θ {v}", {"theta": v}) for v in (0.02, 0.1)),
-    *((f"w_a {v}", {"w_a": v}) for v in (0.0, 0.3)),
-    *((f"W {v:g} × best", {"window_factor": v}) for v in (2.0, 8.0)),
-    ("β 0.5", {"beta": 0.5}),
-    ("f1 0.25, f2 0.02", {"f1": 0.25, "f2": 0.02}),
+    (EARLIER_NAME, dict(EARLIER)),
+    *((f"T0 {v}", _from_earlier({"subgoal_temperature0": v})) for v in (0.1, 0.2, 0.5, 1.0)),
+    *((f"f1 {v}", _from_earlier({"f1": v})) for v in (0.25, 0.75)),
+    *((f"f2 {v}", _from_earlier({"f2": v})) for v in (0.02, 0.1)),
+    *((f"k {v}", _from_earlier({"k_std": v})) for v in (1.0, 2.0)),
+    *((f"θ {v}", _from_earlier({"theta": v})) for v in (0.02, 0.1)),
+    *((f"w_a {v}", _from_earlier({"w_a": v})) for v in (0.0, 0.3)),
+    *((f"W {v:g} × best", _from_earlier({"window_factor": v})) for v in (2.0, 8.0)),
+    ("β 0.5", _from_earlier({"beta": 0.5})),
+    (CHOSEN_NAME, {"f1": 0.25, "f2": 0.02}),
     ("f1 0.25, f2 0.02, k 2.0", {"f1": 0.25, "f2": 0.02, "k_std": 2.0}),
+    ("f1 0.1, f2 0.02", {"f1": 0.1, "f2": 0.02}),
+    ("f1 0.25, f2 0.01", {"f1": 0.25, "f2": 0.01}),
 )
-"""Name and `TDRLConfig` overrides of every variant; "defaults" is `tdrl` itself."""
+"""Name and `TDRLConfig` overrides of every variant; `CHOSEN_NAME`'s are `tdrl`'s own
+defaults, so that row is the method itself."""
 
 
 @dataclass(frozen=True)
@@ -82,8 +97,8 @@ class Plan:
 
 FULL = Plan(VARIANTS, seeds=(7, 8), sides=(17, 25, 33), first_runs=30, convergence_runs=16,
             convergence_episodes=40)
-QUICK = Plan((VARIANTS[0], ("f1 0.25", {"f1": 0.25})), seeds=(7,), sides=(17,), first_runs=2,
-             convergence_runs=2, convergence_episodes=3)
+QUICK = Plan((VARIANTS[0], next(v for v in VARIANTS if v[0] == CHOSEN_NAME)), seeds=(7,),
+             sides=(17,), first_runs=2, convergence_runs=2, convergence_episodes=3)
 
 
 @dataclass(frozen=True)

@@ -66,9 +66,9 @@ def test_ratios_and_counts_are_the_records(quick) -> None:
     assert all(f"| {name} |" in text for name, _ in plan.variants)
 
 
-def test_the_defaults_row_is_the_method_itself(quick) -> None:
-    out, _ = quick
-    records = _records(out / "defaults" / "s7" / "first-17", "tdrl")
+def test_the_chosen_row_is_the_method_itself(quick) -> None:
+    out, script = quick
+    records = _records(out / script.slug(script.CHOSEN_NAME) / "s7" / "first-17", "tdrl")
     defaults = json.loads(json.dumps(asdict(TDRLConfig())))
     assert records and all(r["agent_config"] == defaults for r in records.values())
 
