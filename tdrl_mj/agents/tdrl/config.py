@@ -37,7 +37,7 @@ class TDRLConfig:
     f1: float = 0.25
     """InvFreq short-term decay on choice (eq. 3): don't pick the same subgoal again at once.
     The thesis gives no value; 0.25 and f2 = 0.02 were chosen on the training families over
-    the earlier 0.5 and 0.05 (first episodes 9–26 % shorter at every side on two seeds;
+    the earlier 0.5 and 0.05 (first episodes about a fifth shorter at every side on two seeds;
     `scripts/free_parameters.py`, docs/ALGORITHM.md "The free parameters")."""
     f2: float = 0.02
     """InvFreq long-term recovery per decision (eq. 3); f2 < f1 < 1."""
