@@ -40,7 +40,7 @@ from scripts.common import (
 )
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.executor import Executor, make_executor
-from tdrl_mj.experiments.repro_sizes import cap_for
+from tdrl_mj.experiments.repro_sizes import size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
 from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
 from tdrl_mj.experiments.sweep import run_sweep
@@ -125,9 +125,10 @@ def slug(name: str) -> str:
 
 def first_config(plan: Plan, side: int, seed: int, method: str,
                  overrides: dict[str, float], priors: str | None) -> SweepConfig:
-    return SweepConfig(methods=(method,), families=TRAIN_FAMILIES, runs=plan.first_runs,
-                       episodes=1, backend="grid", max_primitives=cap_for(side), seed=seed,
-                       size=side, agent_kwargs=agent_kwargs(method, overrides, priors))
+    """The size sweep's first episodes at `side`, on the training families."""
+    return size_config(side, "grid", plan.first_runs, seed,
+                       agent_kwargs(method, overrides, priors), methods=(method,),
+                       families=TRAIN_FAMILIES)
 
 
 def convergence_config(plan: Plan, seed: int, method: str, overrides: dict[str, float],

@@ -69,10 +69,12 @@ def cap_for(size: int) -> int:
 
 def size_config(size: int, backend: str, runs: int, seed: int,
                 agent_kwargs: Mapping[str, dict[str, Any]],
-                methods: tuple[str, ...] = SIZE_METHODS) -> SweepConfig:
-    """One size's paired sweep (its store directory: `size_dir`); `methods` a subset of
-    `SIZE_METHODS` when the others are run elsewhere (`scripts/prior_tasks.py`)."""
-    return SweepConfig(methods=methods, families=HELD_OUT_FAMILIES, runs=runs,
+                methods: tuple[str, ...] = SIZE_METHODS,
+                families: tuple[str, ...] = HELD_OUT_FAMILIES) -> SweepConfig:
+    """One size's paired sweep (its store directory: `size_dir`); `methods` a subset when
+    the others are run elsewhere (`scripts/prior_tasks.py`), `families` the training ones
+    for a measurement that must not see the held-out maps (`scripts/free_parameters.py`)."""
+    return SweepConfig(methods=methods, families=families, runs=runs,
                        episodes=EPISODES, backend=backend, max_primitives=cap_for(size),
                        seed=seed, size=size,
                        agent_kwargs={m: dict(k) for m, k in agent_kwargs.items()
