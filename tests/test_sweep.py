@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -113,6 +114,42 @@ def test_store_resumes_and_refuses_another_config(tmp_path: Path) -> None:
     assert json.loads((out / "manifest.json").read_text())["config"]["methods"] == [
         "ql", "ql_alpha03"]
     assert set(_records(out)) == _expected_keys(more)
+
+
+_DRIFTING_ALPHA = {"value": 0.7}
+
+
+def test_a_resume_refuses_runs_made_under_other_agent_defaults(tmp_path: Path) -> None:
+    """The manifest pins the options a sweep names, not the method's defaults: a default
+    changed between two invocations (here a method whose factory reads a module value) must
+    not resume beside the old runs. The check reads each record's agent_config; deleting
+    the method's folder reruns it."""
+    register_method("ql_drifting", lambda **kw: make_agent(
+        "ql", **{"alpha": _DRIFTING_ALPHA["value"], **kw}), replace=True)
+    config = replace(SMALL, methods=("ql", "ql_drifting"))
+    out = tmp_path / "sweep"
+    assert run_sweep(config, out).completed == 8
+    _DRIFTING_ALPHA["value"] = 0.3
+    try:
+        with pytest.raises(StoreError) as info:
+            run_sweep(config, out)
+        message = str(info.value)
+        assert "ql_drifting" in message and "alpha 0.7 → 0.3" in message
+        assert str(out / "runs" / "ql_drifting") in message and "\n" not in message
+        shutil.rmtree(out / "runs" / "ql_drifting")
+        again = run_sweep(config, out)
+        assert (again.completed, again.skipped) == (4, 4)
+        record = json.loads(next((out / "runs" / "ql_drifting").glob("*.json")).read_text())
+        assert record["agent_config"]["alpha"] == 0.3
+        # a record without its configuration cannot be vouched for either
+        path = next((out / "runs" / "ql").glob("*.json"))
+        stored = json.loads(path.read_text())
+        del stored["agent_config"]
+        path.write_text(json.dumps(stored))
+        with pytest.raises(StoreError, match="predates"):
+            run_sweep(config, out)
+    finally:
+        _DRIFTING_ALPHA["value"] = 0.7
 
 
 # --------------------------------------------------------------------------- executors

@@ -102,7 +102,8 @@ def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
         run.close()
     record = {"method": spec.method, "task_id": spec.task.id, "task": spec.task.to_dict(),
               "run_index": spec.run_index, "agent_seed": spec.agent_seed,
-              "backend": spec.backend, "optimal": run.optimal, "episodes": episodes,
+              "backend": spec.backend, "optimal": run.optimal,
+              "agent_config": run.agent_config(spec.agent_kwargs), "episodes": episodes,
               "maps": {k: grid_to_json(v) for k, v in maps.items()}}
     if utilities is not None:
         record[TABLE2_KEY] = utilities
@@ -215,7 +216,7 @@ def run_map_experiment(root: Path, config: dict[str, Any], executor: Executor,
     """Run what `root` lacks; returns (runs done now, runs already there)."""
     store = ResultsStore.open_plain(root, config)
     specs = map_specs(config)
-    todo = [s for s in specs if not store.has(s.method, s.task.id)]
+    todo = store.unfinished(specs)
     done = store.fill(todo, execute_map_run, executor, transform=compact)
     return done, len(specs) - len(todo)
 

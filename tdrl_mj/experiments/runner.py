@@ -321,12 +321,26 @@ class AgentRun:
 
     def agent_config(self, agent_kwargs: dict[str, Any]) -> dict[str, Any]:
         """The agent's full configuration when it has a dataclass one, else its options."""
-        config = getattr(self.agent, "config", None)
-        return asdict(config) if is_dataclass(config) else dict(agent_kwargs)
+        return agent_config(self.agent, agent_kwargs)
 
     def close(self) -> None:
         """Release the world's resources."""
         self.world.close()
+
+
+def agent_config(agent: Agent, agent_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """What a record stores as its ``agent_config``: the agent's full configuration when it
+    has a dataclass one (every default spelled out), else the options it was made with."""
+    config = getattr(agent, "config", None)
+    return asdict(config) if is_dataclass(config) else dict(agent_kwargs)
+
+
+def expected_agent_config(method: str, agent_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The ``agent_config`` a run of `method` with `agent_kwargs` would store now, in its
+    stored (JSON) form, without running it: agents are built cheaply (priors and models
+    load at `begin_task`). A resumed sweep compares it with its records'
+    (`ResultsStore.unfinished`), so a changed default is not mixed with runs made before."""
+    return _jsonable(agent_config(make_agent(method, **agent_kwargs), agent_kwargs))
 
 
 def start_run(layout: Layout, method: str, *, rng: np.random.Generator | int,

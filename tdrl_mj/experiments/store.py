@@ -10,7 +10,10 @@ killed at any instant leaves only whole records; re-running the same command ski
 run whose record exists and does the rest. Nothing else keeps state, so there is nothing to
 get out of sync. The manifest pins the settings that decide the results; pointing another
 configuration at the same directory is refused (`SweepConfigError`) instead of mixing runs
-of two experiments. Adding a method to an existing sweep is allowed — its runs go to their
+of two experiments. The manifest pins the options a sweep names, not the methods' defaults:
+each record's ``agent_config`` (every setting spelled out) is checked on resume instead
+(`ResultsStore.unfinished`), so runs of a changed default are never summarised beside runs
+of the old one. Adding a method to an existing sweep is allowed — its runs go to their
 own folder and pair with the others by run index. A value-map directory
 (`ResultsStore.open_plain`) pins a plain config dict the same way.
 """
@@ -35,7 +38,7 @@ from typing import Any, TypeVar
 
 import tdrl_mj
 from tdrl_mj.experiments.executor import Executor
-from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES
+from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, expected_agent_config
 from tdrl_mj.experiments.tasks import RunSlot, make_tasks
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.mapfiles import MapSource
@@ -324,6 +327,33 @@ class ResultsStore:
             return False
         return load_record(path) is not None
 
+    def unfinished(self, specs: Iterable[Spec]) -> list[Spec]:
+        """The run specs (each with ``method``, ``task`` and ``agent_kwargs``) this store holds
+        no sound record of. A record held is checked against the agent configuration the
+        spec would run with now (`expected_agent_config`): one made with another — a default
+        changed since, or a record older than the ``agent_config`` field — raises
+        `StoreError` naming the method and the settings, instead of being resumed beside
+        runs of the new configuration. Directories (`PATH_KWARGS`) are left to the
+        manifest, which compares them resolved."""
+        expected: dict[tuple[str, str], dict[str, Any]] = {}
+        todo = []
+        for spec in specs:
+            path = self.record_path(spec.method, spec.task.id)
+            record = load_record(path) if path.is_file() else None
+            if record is None:
+                todo.append(spec)
+                continue
+            key = (spec.method, json.dumps(spec.agent_kwargs, sort_keys=True, default=str))
+            if key not in expected:
+                expected[key] = expected_agent_config(spec.method, dict(spec.agent_kwargs))
+            drift = config_drift(record.get("agent_config"), expected[key])
+            if drift:
+                raise StoreError(
+                    f"{path.parent} holds {spec.method} runs made with another agent "
+                    f"configuration ({drift}); delete that folder to rerun them, or use "
+                    "another --out")
+        return todo
+
     def write(self, record: Record) -> Path:
         path = self.record_path(record["method"], record["task_id"])
         atomic_write_json(path, record)
@@ -365,6 +395,30 @@ class ResultsStore:
             for tmp in runs.glob("*/.*.tmp"):
                 with contextlib.suppress(OSError):
                     tmp.unlink()
+
+
+def config_drift(stored: Any, expected: dict[str, Any]) -> str:
+    """How a record's ``agent_config`` differs from `expected` ('' when it does not), as
+    ``name stored → now`` for each differing setting (nested ones dotted, directories left
+    out: see `ResultsStore.unfinished`)."""
+    if not isinstance(stored, dict):
+        return "the record has no agent_config: it predates them"
+    now = json.loads(json.dumps(expected))
+    changes = [f"{name} {old!r} → {new!r}" for name, old, new in _differences(stored, now)
+               if name.split(".")[-1] not in PATH_KWARGS]
+    return ", ".join(changes)
+
+
+def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = ""
+                 ) -> list[tuple[str, Any, Any]]:
+    out = []
+    for name in sorted(set(old) | set(new)):
+        a, b = old.get(name, "absent"), new.get(name, "absent")
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{name}.")
+        elif a != b:
+            out.append((f"{prefix}{name}", a, b))
+    return out
 
 
 def _same_config_paths(config: dict[str, Any]) -> dict[str, Any]:

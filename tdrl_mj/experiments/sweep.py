@@ -90,9 +90,10 @@ def all_specs(config: SweepConfig) -> list[RunSpec]:
 
 
 def plan(config: SweepConfig, store: SweepStore) -> tuple[list[RunSpec], int]:
-    """(runs still to do, number already finished)."""
+    """(runs still to do, number already finished); `StoreError` when a finished run was
+    made with another agent configuration than its method's now (`ResultsStore.unfinished`)."""
     specs = all_specs(config)
-    todo = [s for s in specs if not store.has(s.method, s.task.id)]
+    todo = store.unfinished(specs)
     return todo, len(specs) - len(todo)
 
 
