@@ -201,6 +201,28 @@ def test_train_priors_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert manifest["meta"]["heldout_families"] == ["M9", "M10"]
     assert len(manifest["meta"]["heldout_task_ids"]) == 2
     assert "--heldout-tasks 2" in (out / "COMMAND.txt").read_text()
+    # a directory holding a set is refused (naming what made it) until --replace, and the
+    # replacement takes the whole old set: no older variant survives beside the new one
+    (out / "split").mkdir()
+    (out / "split" / "manifest.json").write_text("{}")
+    before = (out / "unsplit" / "weights.npz").read_bytes()
+    again = [*argv[:-1], "--seed", "2", "--no-progress"]
+    assert main(again) == 2
+    err = capsys.readouterr().err
+    assert "holds a prior set already (made by: tdrl-mj train-priors" in err
+    assert "--replace" in err and len(err.splitlines()) == 1
+    assert (out / "unsplit" / "weights.npz").read_bytes() == before
+    assert main([*again, "--replace"]) == 0
+    capsys.readouterr()
+    assert not (out / "split").exists() and "--seed 2" in (out / "COMMAND.txt").read_text()
+    assert (out / "unsplit" / "weights.npz").read_bytes() != before
+    assert not list(tmp_path.glob(".pri.*"))
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    assert main(["train-priors", "--families", "M1", "--out", str(other), "--replace"]) == 2
+    assert "holds no prior set" in capsys.readouterr().err
+    assert (other / "notes.txt").read_text() == "mine"
     assert main(["train-priors", "--tasks", "0", "--out", str(out)]) == 2
     assert "--tasks" in capsys.readouterr().err
     bad = tmp_path / "bad"

@@ -9,15 +9,23 @@ tasks, on validation tasks of the same families, and on tasks of families never 
 (`--heldout-families`, default M9,M10: the transfer the priors are for; Q⁻ nets also get the
 share of states whose best primitive they pick). `tdrl-mj run --priors DIR` uses such a
 directory.
+
+DIR must be new or empty: a directory that holds a prior set already is refused unless
+`--replace` is given, and then the whole old set goes (both variants and its COMMAND.txt), so
+a retrained `unsplit/` never sits beside an older `split/`. The set is built in a hidden
+sibling and moved into place when complete: an interrupted training leaves DIR as it was.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
+import shutil
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -59,6 +67,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         f"(default: {','.join(HELD_OUT_FAMILIES)})")
     p.add_argument("--heldout-tasks", default=str(DEFAULT_HELDOUT_TASKS),
                    help=f"tasks of those families (default: {DEFAULT_HELDOUT_TASKS}; 0: none)")
+    p.add_argument("--replace", action="store_true",
+                   help="replace the prior set --out holds (default: refuse to touch it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=train_command)
 
@@ -79,6 +89,7 @@ def train_command(args: argparse.Namespace) -> int:
                                                  reason="more would train for days"))
     heldout_families, heldout_slots = heldout_tasks(args, families, seed)
     out = validate.out_dir(args.out)
+    check_out(out, replace_set=args.replace)
     slots = make_tasks(families, tasks, seed)
     with reported(ValueError):
         layouts = [slot.task.layout(size=size) for slot in slots]
@@ -90,15 +101,16 @@ def train_command(args: argparse.Namespace) -> int:
                     dynamic_ncols=True, **kwargs)
 
     command = command_line(args)
-    with validate.no_debris(out):
-        result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
-                              heldout=heldout,
-                              meta={"command": command, "families": list(families),
-                                    "task_ids": [s.task.id for s in slots], "size": size,
-                                    "heldout_families": list(heldout_families),
-                                    "heldout_task_ids": [s.task.id for s in heldout_slots]})
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "COMMAND.txt").write_text(command + "\n")
+    result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
+                          heldout=heldout,
+                          meta={"command": command, "families": list(families),
+                                "task_ids": [s.task.id for s in slots], "size": size,
+                                "heldout_families": list(heldout_families),
+                                "heldout_task_ids": [s.task.id for s in heldout_slots]})
+    with replaced_directory(out) as staging:
+        for variant, priors in result.priors.items():
+            priors.save(staging / variant)
+        (staging / "COMMAND.txt").write_text(command + "\n")
     learned = result.learned
     near = sum(t.final_ratio <= cfg.near_optimal_ratio for t in learned)
     print(f"{len(learned)} training tasks learned by flat Q(λ) "
@@ -106,10 +118,58 @@ def train_command(args: argparse.Namespace) -> int:
           f" episodes) in {result.seconds:.0f} s; "
           f"{next(iter(result.priors.values())).meta['primitives']:,} primitives executed")
     for variant, priors in result.priors.items():
-        where = priors.save(out / variant)
-        print(f"\n{variant}: {where}")
+        print(f"\n{variant}: {out / variant}")
         print(format_fit(priors))
     return 0
+
+
+PRIOR_SET_FILES = ("manifest.json", "unsplit/manifest.json", "split/manifest.json",
+                   "COMMAND.txt")
+"""What marks a directory as holding a prior set (one variant saved alone, or a set)."""
+
+
+def holds_prior_set(out: Path) -> bool:
+    return any((out / name).is_file() for name in PRIOR_SET_FILES)
+
+
+def check_out(out: Path, *, replace_set: bool) -> None:
+    """Refuse, before any training, an --out that would lose or mix something: a prior set
+    without --replace (its command named, so the user sees what would go), and any other
+    non-empty directory whatever the flag (--replace removes prior sets only)."""
+    if not out.is_dir() or not any(p for p in out.iterdir() if not p.name.startswith(".")):
+        return
+    if not holds_prior_set(out):
+        raise CliError(f"--out {out} is not empty and holds no prior set (choose a new or "
+                       "empty directory)")
+    if not replace_set:
+        made_by = out / "COMMAND.txt"
+        by = (f" (made by: {made_by.read_text(encoding='utf-8').strip()})"
+              if made_by.is_file() else "")
+        raise CliError(f"--out {out} holds a prior set already{by}; choose another --out, "
+                       "or pass --replace to train a new set in its place")
+
+
+@contextlib.contextmanager
+def replaced_directory(out: Path) -> Iterator[Path]:
+    """A fresh hidden sibling to fill, moved onto `out` when the body returns: an existing
+    `out` (a prior set `check_out` allowed to go) is renamed away first and deleted after,
+    so at every instant `out` is the old set or the whole new one. A body that fails leaves
+    `out` untouched and removes the sibling."""
+    staging = out.parent / f".{out.name}.partial"
+    old = out.parent / f".{out.name}.old"
+    for debris in (staging, old):
+        if debris.exists():
+            shutil.rmtree(debris)
+    staging.mkdir(parents=True)
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    if out.exists():
+        out.rename(old)
+    staging.rename(out)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def heldout_tasks(args: argparse.Namespace, families: tuple[str, ...], seed: int
