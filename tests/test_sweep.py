@@ -146,10 +146,38 @@ def test_a_resume_refuses_runs_made_under_other_agent_defaults(tmp_path: Path) -
         stored = json.loads(path.read_text())
         del stored["agent_config"]
         path.write_text(json.dumps(stored))
-        with pytest.raises(StoreError, match="predates"):
+        with pytest.raises(StoreError, match="older than that field"):
             run_sweep(config, out)
     finally:
         _DRIFTING_ALPHA["value"] = 0.7
+
+
+def test_a_resume_refuses_runs_made_with_a_prior_set_since_replaced(tmp_path: Path) -> None:
+    """Records keep the fingerprint of the prior set they ran with: the same directory
+    holding another set (retrained in place) stops the resume, and the per-process prior
+    cache does not serve the old set for the new files."""
+    from tdrl_mj.agents.tdrl.priors import DEFAULT_DIR, Priors, cached_priors
+
+    shipped = Priors.load(DEFAULT_DIR / "unsplit")
+    shipped.save(tmp_path / "priors" / "unsplit")
+    config = replace(SMALL, methods=("tdrl",), runs=2, episodes=1,
+                     agent_kwargs={"tdrl": {"priors": str(tmp_path / "priors")}})
+    out = tmp_path / "sweep"
+    assert run_sweep(config, out).completed == 2
+    record = json.loads(next((out / "runs" / "tdrl").glob("*.json")).read_text())
+    assert record["provenance"] == {"priors": shipped.fingerprint()}
+    assert run_sweep(config, out).skipped == 2
+    time.sleep(0.01)  # another mtime even on coarse clocks
+    retrained = Priors.load(DEFAULT_DIR / "unsplit")
+    retrained.achievability = retrained.achievability.normalized(1.0)
+    retrained.save(tmp_path / "priors" / "unsplit")
+    assert cached_priors(tmp_path / "priors", False).fingerprint() == retrained.fingerprint()
+    assert retrained.fingerprint() != shipped.fingerprint()
+    with pytest.raises(StoreError) as info:
+        run_sweep(config, out)
+    message = str(info.value)
+    assert "another prior set" in message and shipped.fingerprint() in message
+    assert retrained.fingerprint() in message and "\n" not in message
 
 
 # --------------------------------------------------------------------------- executors

@@ -34,7 +34,7 @@ from tdrl_mj.agents.tdrl.agent import GOLD_KEY, instance_key
 from tdrl_mj.agents.tdrl.priors import Priors, encode_instance, encode_state
 from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
 from tdrl_mj.experiments.executor import Executor
-from tdrl_mj.experiments.runner import observer, start_run
+from tdrl_mj.experiments.runner import agent_provenance, observer, start_run
 from tdrl_mj.experiments.store import ResultsStore
 from tdrl_mj.experiments.tasks import Task, agent_seed
 from tdrl_mj.experiments.training import TrainConfig, reverse_bfs, train_priors
@@ -93,6 +93,7 @@ def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
     began = time.perf_counter()
     run = start_run(spec.task.layout(), spec.method, rng=spec.agent_seed, backend=spec.backend,
                     agent_kwargs=spec.agent_kwargs)
+    provenance = agent_provenance(run.agent)
     try:
         episodes = [r.to_dict() for r in run.episodes(spec.episodes,
                                                        max_primitives=spec.max_primitives)]
@@ -103,7 +104,8 @@ def execute_map_run(spec: MapRunSpec) -> dict[str, Any]:
     record = {"method": spec.method, "task_id": spec.task.id, "task": spec.task.to_dict(),
               "run_index": spec.run_index, "agent_seed": spec.agent_seed,
               "backend": spec.backend, "optimal": run.optimal,
-              "agent_config": run.agent_config(spec.agent_kwargs), "episodes": episodes,
+              "agent_config": run.agent_config(spec.agent_kwargs),
+              **({"provenance": provenance} if provenance else {}), "episodes": episodes,
               "maps": {k: grid_to_json(v) for k, v in maps.items()}}
     if utilities is not None:
         record[TABLE2_KEY] = utilities

@@ -84,6 +84,9 @@ class RunRecord:
     agent_config: dict[str, Any]
     wall_time: float
     run_index: int | None = None
+    provenance: dict[str, str] = field(default_factory=dict)
+    """What besides its config decided the run (`agent_provenance`: the prior set's or the
+    pretrained model's fingerprint); stored only when there is any."""
 
     @property
     def task_id(self) -> str:
@@ -94,6 +97,7 @@ class RunRecord:
                 "run_index": self.run_index, "agent_seed": self.agent_seed,
                 "backend": self.backend, "max_primitives": self.max_primitives,
                 "optimal": self.optimal, "agent_config": _jsonable(self.agent_config),
+                **({"provenance": dict(self.provenance)} if self.provenance else {}),
                 "wall_time": self.wall_time,
                 "episodes": [e.to_dict() for e in self.episodes]}
 
@@ -104,7 +108,8 @@ class RunRecord:
                    max_primitives=data["max_primitives"], optimal=data["optimal"],
                    episodes=[EpisodeRecord.from_dict(e) for e in data["episodes"]],
                    agent_config=dict(data["agent_config"]), wall_time=data["wall_time"],
-                   run_index=data.get("run_index"))
+                   run_index=data.get("run_index"),
+                   provenance=dict(data.get("provenance", {})))
 
 
 def strip_timing(record: dict[str, Any]) -> dict[str, Any]:
@@ -335,12 +340,22 @@ def agent_config(agent: Agent, agent_kwargs: dict[str, Any]) -> dict[str, Any]:
     return asdict(config) if is_dataclass(config) else dict(agent_kwargs)
 
 
-def expected_agent_config(method: str, agent_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """The ``agent_config`` a run of `method` with `agent_kwargs` would store now, in its
-    stored (JSON) form, without running it: agents are built cheaply (priors and models
-    load at `begin_task`). A resumed sweep compares it with its records'
-    (`ResultsStore.unfinished`), so a changed default is not mixed with runs made before."""
-    return _jsonable(agent_config(make_agent(method, **agent_kwargs), agent_kwargs))
+def agent_provenance(agent: Agent) -> dict[str, str]:
+    """What a record stores as its ``provenance``: the agent's `provenance()` when it has
+    one (TDRL: its prior set's fingerprint; sb3: its model's), else nothing."""
+    provenance = getattr(agent, "provenance", None)
+    return dict(provenance()) if callable(provenance) else {}
+
+
+def expected_agent_config(method: str, agent_kwargs: dict[str, Any]
+                          ) -> tuple[dict[str, Any], dict[str, str]]:
+    """The (``agent_config``, ``provenance``) a run of `method` with `agent_kwargs` would
+    store now, in stored (JSON) form, without running it: building an agent is cheap, and
+    its provenance loads the prior set or model once per process. A resumed sweep compares
+    them with its records' (`ResultsStore.unfinished`), so neither a changed default nor a
+    retrained prior set is mixed with runs made before."""
+    agent = make_agent(method, **agent_kwargs)
+    return _jsonable(agent_config(agent, agent_kwargs)), agent_provenance(agent)
 
 
 def start_run(layout: Layout, method: str, *, rng: np.random.Generator | int,
@@ -377,6 +392,7 @@ def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", s
     began = time.perf_counter()
     run = start_run(task.layout(size=size), method, rng=seed, backend=backend,
                     agent_kwargs=agent_kwargs, backend_options=backend_options)
+    provenance = agent_provenance(run.agent)  # what it starts from, before it learns
     records = run.episodes(episodes, max_primitives=max_primitives, recorders=recorders,
                            on_episode=on_episode)
     agent_config = run.agent_config(agent_kwargs or {})
@@ -384,7 +400,7 @@ def run_task(task: Task, method: str, *, episodes: int, backend: str = "grid", s
     record = RunRecord(method=method, task=task, agent_seed=int(seed), backend=backend,
                        max_primitives=max_primitives, optimal=run.optimal, episodes=records,
                        agent_config=agent_config, wall_time=time.perf_counter() - began,
-                       run_index=run_index)
+                       run_index=run_index, provenance=provenance)
     _close(recorders)  # videos are rendered now, outside the run's own timing
     return record
 

@@ -335,7 +335,7 @@ class ResultsStore:
         `StoreError` naming the method and the settings, instead of being resumed beside
         runs of the new configuration. Directories (`PATH_KWARGS`) are left to the
         manifest, which compares them resolved."""
-        expected: dict[tuple[str, str], dict[str, Any]] = {}
+        expected: dict[tuple[str, str], tuple[dict[str, Any], dict[str, str]]] = {}
         todo = []
         for spec in specs:
             path = self.record_path(spec.method, spec.task.id)
@@ -346,12 +346,14 @@ class ResultsStore:
             key = (spec.method, json.dumps(spec.agent_kwargs, sort_keys=True, default=str))
             if key not in expected:
                 expected[key] = expected_agent_config(spec.method, dict(spec.agent_kwargs))
-            drift = config_drift(record.get("agent_config"), expected[key])
+            config, provenance = expected[key]
+            drift = config_drift(record.get("agent_config"), config)
+            if not drift and record.get("provenance", {}) != provenance:
+                drift = provenance_drift(record.get("provenance", {}), provenance)
             if drift:
                 raise StoreError(
-                    f"{path.parent} holds {spec.method} runs made with another agent "
-                    f"configuration ({drift}); delete that folder to rerun them, or use "
-                    "another --out")
+                    f"{path.parent} holds {spec.method} runs made with {drift}; delete that "
+                    "folder to rerun them, or use another --out")
         return todo
 
     def write(self, record: Record) -> Path:
@@ -402,11 +404,20 @@ def config_drift(stored: Any, expected: dict[str, Any]) -> str:
     ``name stored → now`` for each differing setting (nested ones dotted, directories left
     out: see `ResultsStore.unfinished`)."""
     if not isinstance(stored, dict):
-        return "the record has no agent_config: it predates them"
+        return "no agent_config (a record older than that field)"
     now = json.loads(json.dumps(expected))
     changes = [f"{name} {old!r} → {new!r}" for name, old, new in _differences(stored, now)
                if name.split(".")[-1] not in PATH_KWARGS]
-    return ", ".join(changes)
+    return f"another agent configuration ({', '.join(changes)})" if changes else ""
+
+
+def provenance_drift(stored: dict[str, str], expected: dict[str, str]) -> str:
+    """How a record's ``provenance`` differs from `expected`, worded for `StoreError`."""
+    changes = [f"{name} {stored.get(name, 'none')} → {expected.get(name, 'none')}"
+               for name in sorted(set(stored) | set(expected))
+               if stored.get(name) != expected.get(name)]
+    return (f"another prior set or model than the one it would use now (fingerprint "
+            f"{', '.join(changes)})")
 
 
 def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = ""

@@ -82,6 +82,15 @@ class SB3DQNAgent:
                                   num_actions=info.num_actions, net_arch=model.net_arch,
                                   rng=rng, weights=model.weights)
 
+    def provenance(self) -> dict[str, str]:
+        """The fingerprint of the pretrained model this agent starts from (its weights and
+        layout): a model retrained in the same directory is another experiment. None for a
+        shared learner (the pretraining itself, which starts from no model)."""
+        if self._shared:
+            return {}
+        model = self._pretrained or cached_model(self.config.model)
+        return {"model": model.fingerprint()}
+
     def set_distance_scale(self, scale: float) -> None:
         """The f(s) distance divisor of a shared learner (pretraining: its own spec)."""
         self._scale = float(scale)

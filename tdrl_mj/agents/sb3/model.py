@@ -39,6 +39,7 @@ import numpy as np
 
 import tdrl_mj
 from tdrl_mj.agents.base import Observation
+from tdrl_mj.agents.manifest import file_stamp, fingerprint
 from tdrl_mj.agents.manifest import read_manifest as read_versioned_manifest
 from tdrl_mj.agents.sb3.config import DQNConfig
 from tdrl_mj.agents.tdrl.priors import encode_state
@@ -260,6 +261,13 @@ class PretrainedModel:
     def hash(self) -> str:
         return spec_hash(self.spec)
 
+    def fingerprint(self) -> str:
+        """The weights and the settings they are read with (not the spec that made them:
+        the same spec pretrained by other code is another model)."""
+        return fingerprint(self.weights, {"net_arch": list(self.net_arch),
+                                          "feature_layout": self.feature_layout,
+                                          "distance_scale": self.distance_scale})
+
     def manifest(self) -> dict[str, Any]:
         torch, sb3 = require_sb3()
         return {"format": FORMAT, "format_version": FORMAT_VERSION,
@@ -311,13 +319,14 @@ def _norm(value: Any) -> Any:
     return json.loads(json.dumps(value, sort_keys=True))
 
 
-_CACHE: dict[str, PretrainedModel] = {}
+_CACHE: dict[tuple[str, tuple[Any, ...]], PretrainedModel] = {}
 
 
 def cached_model(directory: str | Path | None) -> PretrainedModel:
-    """`PretrainedModel.load` memoised per process (runs in one worker load once)."""
+    """`PretrainedModel.load` memoised per process (runs in one worker load once; a model
+    saved anew in the same directory is loaded again, see `priors.file_stamp`)."""
     path = Path(directory) if directory is not None else DEFAULT_DIR
-    key = str(path.resolve())
+    key = (str(path.resolve()), file_stamp(path / "manifest.json", path / "weights.npz"))
     hit = _CACHE.get(key)
     if hit is None:
         hit = _CACHE[key] = PretrainedModel.load(path)

@@ -315,6 +315,13 @@ class TDRLAgent:
             kwargs["priors"] = str(priors)
         return cls(TDRLConfig.from_kwargs(**kwargs), priors=loaded, name=name)
 
+    def provenance(self) -> dict[str, str]:
+        """What besides its config decides this agent's runs: the fingerprint of the prior
+        set it runs (or will run) with — loaded here if no task has begun (cached per
+        process), so a sweep can check its records before running anything."""
+        priors = self.priors or cached_priors(self.config.priors, self.config.split_corners)
+        return {"priors": priors.fingerprint()}
+
     def set_oracle(self, layout: Layout) -> None:
         """Analysis only (`oracle_distances`): H⁺ from the true map's BFS distances."""
         self._oracle = layout

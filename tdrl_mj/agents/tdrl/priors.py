@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 import tdrl_mj
-from tdrl_mj.agents.manifest import read_manifest
+from tdrl_mj.agents.manifest import file_stamp, fingerprint, read_manifest
 from tdrl_mj.agents.tdrl.achievability import Achievability
 
 FORMAT = "tdrl_mj.priors"
@@ -237,6 +237,19 @@ class Priors:
                               f"uses {want} ones; load the "
                               f"'{want}' variant (tdrl-mj train-priors --variant {want})")
 
+    def fingerprint(self) -> str:
+        """What of this set decides an agent's behaviour — the nets' weights, the
+        achievability, the layout and encoding settings — in 16 hex digits (not the fit
+        statistics or the command that trained it); kept in every TDRL run record."""
+        arrays: dict[str, np.ndarray] = {}
+        for name, net in sorted(self.nets.items()):
+            arrays.update(net.arrays(name))
+        return fingerprint(arrays, {
+            "feature_layout": self.feature_layout, "types": list(self.types),
+            "split_corners": self.split_corners, "distance_scale": self.distance_scale,
+            "p_prior": self.p_prior, "gold_samples": self.gold_samples,
+            "achievability": self.achievability.to_dict()})
+
     # ----------------------------------------------------------------- persistence
     def manifest(self) -> dict[str, Any]:
         return {"format": FORMAT, "format_version": FORMAT_VERSION,
@@ -309,13 +322,17 @@ def resolve_priors(directory: str | Path | None, split_corners: bool) -> Priors:
                       "manifest.json; make one with tdrl-mj train-priors --out DIR)")
 
 
-_CACHE: dict[tuple[str, bool], Priors] = {}
+_CACHE: dict[tuple[str, bool, tuple[Any, ...]], Priors] = {}
 
 
 def cached_priors(directory: str | Path | None, split_corners: bool) -> Priors:
-    """`resolve_priors` memoised per process: many runs in one worker load once. The nets
-    are read-only after loading; achievability is copied by each agent before it learns."""
-    key = (str(Path(directory).resolve()) if directory is not None else "", split_corners)
+    """`resolve_priors` memoised per process: many runs in one worker load once; a set
+    saved anew in the same directory (`file_stamp`) is loaded again. The nets are read-only
+    after loading; achievability is copied by each agent before it learns."""
+    base = (Path(directory) if directory is not None else DEFAULT_DIR).resolve()
+    stamp = file_stamp(*(base / sub / name for sub in ("", "unsplit", "split")
+                         for name in ("manifest.json", "weights.npz", "achievability.json")))
+    key = (str(base), split_corners, stamp)
     hit = _CACHE.get(key)
     if hit is None:
         hit = _CACHE[key] = resolve_priors(directory, split_corners)
