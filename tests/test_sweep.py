@@ -141,6 +141,19 @@ def test_a_resume_refuses_runs_made_under_other_agent_defaults(tmp_path: Path) -
         assert (again.completed, again.skipped) == (4, 4)
         record = json.loads(next((out / "runs" / "ql_drifting").glob("*.json")).read_text())
         assert record["agent_config"]["alpha"] == 0.3
+        # an option added since (absent from the record) is not a difference; one the
+        # record has and the configuration lost is
+        path = next((out / "runs" / "ql_drifting").glob("*.json"))
+        stored = json.loads(path.read_text())
+        stored["agent_config"].pop("lam")
+        path.write_text(json.dumps(stored))
+        assert run_sweep(config, out).skipped == 8
+        stored["agent_config"]["retired_option"] = 1
+        path.write_text(json.dumps(stored))
+        with pytest.raises(StoreError, match="retired_option 1 → 'absent'"):
+            run_sweep(config, out)
+        shutil.rmtree(out / "runs" / "ql_drifting")
+        assert run_sweep(config, out).completed == 4
         # a record without its configuration cannot be vouched for either
         path = next((out / "runs" / "ql").glob("*.json"))
         stored = json.loads(path.read_text())

@@ -9,13 +9,14 @@ temporary file in the same directory and moved into place with `os.replace`, so 
 killed at any instant leaves only whole records; re-running the same command skips every
 run whose record exists and does the rest. Nothing else keeps state, so there is nothing to
 get out of sync. The manifest pins the settings that decide the results; pointing another
-configuration at the same directory is refused (`SweepConfigError`) instead of mixing runs
-of two experiments. The manifest pins the options a sweep names, not the methods' defaults:
-each record's ``agent_config`` (every setting spelled out) is checked on resume instead
-(`ResultsStore.unfinished`), so runs of a changed default are never summarised beside runs
-of the old one. Adding a method to an existing sweep is allowed — its runs go to their
-own folder and pair with the others by run index. A value-map directory
-(`ResultsStore.open_plain`) pins a plain config dict the same way.
+configuration at the same directory is refused (`StoreError`) instead of mixing runs
+of two experiments. The manifest pins the options a sweep names, not the methods' defaults
+nor what their directories hold: each record's ``agent_config`` (every setting spelled out)
+and ``provenance`` (the fingerprint of its prior set or model) are checked on resume
+instead (`ResultsStore.unfinished`), so runs of a changed default or a retrained set are
+never summarised beside runs of the old one. Adding a method to an existing sweep is
+allowed — its runs go to their own folder and pair with the others by run index. A
+value-map directory (`ResultsStore.open_plain`) pins a plain config dict the same way.
 """
 
 from __future__ import annotations
@@ -329,12 +330,13 @@ class ResultsStore:
 
     def unfinished(self, specs: Iterable[Spec]) -> list[Spec]:
         """The run specs (each with ``method``, ``task`` and ``agent_kwargs``) this store holds
-        no sound record of. A record held is checked against the agent configuration the
-        spec would run with now (`expected_agent_config`): one made with another — a default
-        changed since, or a record older than the ``agent_config`` field — raises
-        `StoreError` naming the method and the settings, instead of being resumed beside
-        runs of the new configuration. Directories (`PATH_KWARGS`) are left to the
-        manifest, which compares them resolved."""
+        no sound record of. A record held is checked against the agent configuration and
+        the provenance (the prior set's or model's fingerprint) the spec would run with now
+        (`expected_agent_config`): one made otherwise — a default changed since, a prior set
+        retrained in place, a record older than these fields — raises `StoreError` naming
+        the method and what differs, instead of being resumed beside runs of the new
+        configuration. Directories (`PATH_KWARGS`) are left to the manifest, which compares
+        them resolved."""
         expected: dict[tuple[str, str], tuple[dict[str, Any], dict[str, str]]] = {}
         todo = []
         for spec in specs:
@@ -402,7 +404,9 @@ class ResultsStore:
 def config_drift(stored: Any, expected: dict[str, Any]) -> str:
     """How a record's ``agent_config`` differs from `expected` ('' when it does not), as
     ``name stored → now`` for each differing setting (nested ones dotted, directories left
-    out: see `ResultsStore.unfinished`)."""
+    out: see `ResultsStore.unfinished`). A setting the record lacks is an option added
+    since, whose default is by convention the behaviour from before it existed: not a
+    difference (an option the record has and the config no longer has is one)."""
     if not isinstance(stored, dict):
         return "no agent_config (a record older than that field)"
     now = json.loads(json.dumps(expected))
@@ -423,8 +427,8 @@ def provenance_drift(stored: dict[str, str], expected: dict[str, str]) -> str:
 def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = ""
                  ) -> list[tuple[str, Any, Any]]:
     out = []
-    for name in sorted(set(old) | set(new)):
-        a, b = old.get(name, "absent"), new.get(name, "absent")
+    for name in sorted(old):
+        a, b = old[name], new.get(name, "absent")
         if isinstance(a, dict) and isinstance(b, dict):
             out += _differences(a, b, f"{prefix}{name}.")
         elif a != b:

@@ -84,7 +84,7 @@ class SB3DQNAgent:
 
     def provenance(self) -> dict[str, str]:
         """The fingerprint of the pretrained model this agent starts from (its weights and
-        layout): a model retrained in the same directory is another experiment. None for a
+        layout): a model retrained in the same directory is another experiment. Nothing for a
         shared learner (the pretraining itself, which starts from no model)."""
         if self._shared:
             return {}

@@ -324,7 +324,7 @@ _CACHE: dict[tuple[str, tuple[Any, ...]], PretrainedModel] = {}
 
 def cached_model(directory: str | Path | None) -> PretrainedModel:
     """`PretrainedModel.load` memoised per process (runs in one worker load once; a model
-    saved anew in the same directory is loaded again, see `priors.file_stamp`)."""
+    saved anew in the same directory is loaded again, see `manifest.file_stamp`)."""
     path = Path(directory) if directory is not None else DEFAULT_DIR
     key = (str(path.resolve()), file_stamp(path / "manifest.json", path / "weights.npz"))
     hit = _CACHE.get(key)
