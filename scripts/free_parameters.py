@@ -3,9 +3,11 @@
 The thesis gives the form of every rule of `tdrl` but no value for most of their constants:
 InvFreq's f1 and f2 (eq. 3), the confidence momentum β and window W (eq. 4), the subgoal
 temperature T0 (§5.2), the commitment margin k (eq. 5), the abandonment threshold θ (§3.7)
-and the action bias weight w_a (§3.5). `TDRLConfig` sets each to a plain value. This script
-moves them one at a time (and a few together) from the values `tdrl` had before it chose
-InvFreq's two rates by this measurement, and measures the method on M1–M8, grid:
+and the action bias weight w_a (§3.5); nor whether InvFreq counts the instances the agent
+walks over as visits ("success and visitation frequency based", §3.6; `invfreq_visits`).
+`TDRLConfig` sets each plainly. This script moves them one at a time (and a few together)
+from the values `tdrl` had before it chose InvFreq's rates and reading by this measurement,
+and measures the method on M1–M8, grid:
 
 - first episodes at sides 17, 25 and 33 (the size sweep's shape, on the training
   families): IQM ratio of primitives ÷ optimal to flat Q(λ)'s on the same paired slots;
@@ -52,15 +54,18 @@ METHOD = "tdrl"
 CONVERGENCE_CAP = 6_000
 """The per-episode cap of the 16 × 40 runs (the reproduction's)."""
 
-Variant = tuple[str, dict[str, float]]
-EARLIER: dict[str, float] = {"f1": 0.5, "f2": 0.05}
-"""InvFreq's rates before this measurement chose today's (f1 0.25, f2 0.02): every variant
-is one change from them, so the table is the record of that choice."""
-EARLIER_NAME = "f1 0.5, f2 0.05 (the defaults before)"
-CHOSEN_NAME = "f1 0.25, f2 0.02 (`tdrl` now)"
+Variant = tuple[str, dict[str, Any]]
+EARLIER: dict[str, Any] = {"f1": 0.5, "f2": 0.05, "invfreq_visits": "none"}
+"""InvFreq as it was before this measurement chose today's rates (f1 0.25, f2 0.02) and
+reading (visits count, `invfreq_visits`): every constant's variant is one change from it,
+so the table is the record of those choices."""
+EARLIER_NAME = "f1 0.5, f2 0.05, on choice only (the defaults before)"
+FIRST_CHOICE = {"f1": 0.25, "f2": 0.02, "invfreq_visits": "none"}
+"""The rates chosen first (2026-12-18), with InvFreq still decayed on choice alone."""
+CHOSEN_NAME = "f1 0.25, f2 0.02, visits passing (`tdrl` now)"
 
 
-def _from_earlier(change: dict[str, float]) -> dict[str, float]:
+def _from_earlier(change: dict[str, Any]) -> dict[str, Any]:
     return {**EARLIER, **change}
 
 
@@ -74,10 +79,14 @@ VARIANTS: tuple[Variant, ...] = (
     *((f"w_a {v}", _from_earlier({"w_a": v})) for v in (0.0, 0.3)),
     *((f"W {v:g} × best", _from_earlier({"window_factor": v})) for v in (2.0, 8.0)),
     ("β 0.5", _from_earlier({"beta": 0.5})),
+    ("visits passing", _from_earlier({"invfreq_visits": "passing"})),
+    ("f1 0.25, f2 0.02, on choice only (chosen first)", dict(FIRST_CHOICE)),
+    ("f1 0.25, f2 0.02, k 2.0, on choice only", {**FIRST_CHOICE, "k_std": 2.0}),
+    ("f1 0.1, f2 0.02, on choice only", {**FIRST_CHOICE, "f1": 0.1}),
+    ("f1 0.25, f2 0.01, on choice only", {**FIRST_CHOICE, "f2": 0.01}),
     (CHOSEN_NAME, {"f1": 0.25, "f2": 0.02}),
-    ("f1 0.25, f2 0.02, k 2.0", {"f1": 0.25, "f2": 0.02, "k_std": 2.0}),
-    ("f1 0.1, f2 0.02", {"f1": 0.1, "f2": 0.02}),
-    ("f1 0.25, f2 0.01", {"f1": 0.25, "f2": 0.01}),
+    ("f1 0.25, f2 0.02, visits all", {"f1": 0.25, "f2": 0.02, "invfreq_visits": "all"}),
+    ("f1 0.5, f2 0.02, visits passing", {"f1": 0.5, "f2": 0.02}),
 )
 """Name and `TDRLConfig` overrides of every variant; `CHOSEN_NAME`'s are `tdrl`'s own
 defaults, so that row is the method itself."""
@@ -106,7 +115,7 @@ class Row:
     """One variant at one base seed."""
 
     variant: str
-    overrides: dict[str, float]
+    overrides: dict[str, Any]
     seed: int
     first: dict[str, float]
     """side (as text, for JSON) → IQM first-episode ratio to Q(λ)."""
@@ -124,14 +133,14 @@ def slug(name: str) -> str:
 
 
 def first_config(plan: Plan, side: int, seed: int, method: str,
-                 overrides: dict[str, float], priors: str | None) -> SweepConfig:
+                 overrides: dict[str, Any], priors: str | None) -> SweepConfig:
     """The size sweep's first episodes at `side`, on the training families."""
     return size_config(side, "grid", plan.first_runs, seed,
                        agent_kwargs(method, overrides, priors), methods=(method,),
                        families=TRAIN_FAMILIES)
 
 
-def convergence_config(plan: Plan, seed: int, method: str, overrides: dict[str, float],
+def convergence_config(plan: Plan, seed: int, method: str, overrides: dict[str, Any],
                        priors: str | None) -> SweepConfig:
     return SweepConfig(methods=(method,), families=TRAIN_FAMILIES, runs=plan.convergence_runs,
                        episodes=plan.convergence_episodes, backend="grid",
@@ -139,7 +148,7 @@ def convergence_config(plan: Plan, seed: int, method: str, overrides: dict[str, 
                        agent_kwargs=agent_kwargs(method, overrides, priors))
 
 
-def agent_kwargs(method: str, overrides: dict[str, float], priors: str | None
+def agent_kwargs(method: str, overrides: dict[str, Any], priors: str | None
                  ) -> dict[str, dict[str, Any]]:
     if method == "ql":
         return {}

@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ import pytest
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.registry import known_methods, make_agent, method_spec
 from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
-from tdrl_mj.agents.tdrl.agent import GOLD_KEY, TableKey
+from tdrl_mj.agents.tdrl.agent import GOLD_KEY, TableKey, instance_key
 from tdrl_mj.agents.tdrl.config import plus_options
 from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
@@ -246,6 +247,35 @@ def _agent_after_a_success(priors, **options) -> tuple[TDRLAgent, Observation]:
     agent.begin_task(task_info(world), np.random.default_rng(4))
     assert run_episode(world, agent, max_primitives=20_000).success
     return agent, observer(world, agent)(world.reset())
+
+
+@pytest.mark.parametrize("mode", ["passing", "all", "none"])
+def test_invfreq_counts_visits_as_the_thesis_words_it(m1_priors, mode: str) -> None:
+    """InvFreq is "success and visitation frequency based" (§3.6): besides a choice, an
+    arrival at an instance decays it (`invfreq_visits`), the pursued target's own arrival
+    only with 'all'. Over a real episode: the instances below 1 are exactly the chosen ones
+    under 'none', and every chosen or stood-on one otherwise."""
+    agent, _ = _agent_at_start(TWO_ROOMS, m1_priors, invfreq_visits=mode)
+    inv = agent._task.invfreq
+    target, passed = (instance_key("corner", 901), instance_key("corner", 902))
+    agent._count_visits(SimpleNamespace(here_keys=frozenset({target, passed})), target)
+    f1 = agent.config.f1
+    assert inv.value(passed) == (1.0 if mode == "none" else f1)
+    assert inv.value(target) == (f1 if mode == "all" else 1.0)
+
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = TDRLAgent(TDRLConfig(invfreq_visits=mode), priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(3))
+    run_episode(world, agent, max_primitives=2_000)
+    chosen = {TableKey.parse(key) for _, key, _ in agent._ep.decisions}
+    below = {key for key, value in agent._task.invfreq.snapshot().items() if value < 1.0}
+    instances = {key for key in chosen if not key.search and key != GOLD_KEY}
+    stood_on = agent._ep.reached - {GOLD_KEY}
+    if mode == "none":
+        assert below == {str(k) for k in chosen}
+    else:
+        assert {str(k) for k in instances | stood_on} <= below
+        assert stood_on - instances, "the episode should walk over an unchosen instance"
 
 
 def _gold(agent: TDRLAgent, obs: Observation):

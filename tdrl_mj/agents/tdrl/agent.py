@@ -597,6 +597,8 @@ class TDRLAgent:
             task.gold_cell = s2
             ep.success = True
         ep.reached |= view.here_keys
+        if s2 != s:
+            self._count_visits(view, pursuit.key)
         reached = self._reaches(pursuit.key, view, terminated)
         self._learn(pursuit.key, prev, view, action, reached, terminated)
         ep.view = view
@@ -612,6 +614,17 @@ class TDRLAgent:
             self._log_abandon(pursuit.key, reason)
             self._end_pursuit(False, reason)
             self._decide(view)
+
+    def _count_visits(self, view: CellView, target: TableKey) -> None:
+        """Arriving at instances decays their InvFreq as choosing them does (eq. 3:
+        "success and visitation frequency based", §3.6): a search that walks over a corner
+        on its way elsewhere has visited it. `invfreq_visits` says which arrivals count."""
+        mode = self.config.invfreq_visits
+        if mode == "none":
+            return
+        for key in view.here_keys:
+            if mode == "all" or key != target:
+                self._task.invfreq.chosen(key)
 
     def _learn(self, key: TableKey, prev: CellView, view: CellView, action: int, reached: bool,
                terminated: bool) -> None:

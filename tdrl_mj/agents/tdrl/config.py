@@ -19,6 +19,9 @@ from typing import Any
 
 from tdrl_mj.agents.qlearning import QLambdaConfig
 
+INVFREQ_VISITS = ("passing", "all", "none")
+"""The values of `TDRLConfig.invfreq_visits`."""
+
 
 @dataclass(frozen=True)
 class TDRLConfig:
@@ -41,6 +44,13 @@ class TDRLConfig:
     `scripts/free_parameters.py`, docs/ALGORITHM.md "The free parameters")."""
     f2: float = 0.02
     """InvFreq long-term recovery per decision (eq. 3); f2 < f1 < 1."""
+    invfreq_visits: str = "passing"
+    """Which arrivals on an instance's cell also decay its InvFreq by f1, besides choosing
+    it (eq. 3): InvFreq is "success and visitation frequency based" (§3.6), so an instance
+    walked over on the way to another counts as visited. 'passing' (every instance arrived
+    at other than the pursued target, which its choice decayed already), 'all' (the target's
+    arrival too) or 'none' (choice alone: the reading before 2026-12-18). 'passing' was
+    chosen on the training families (`scripts/free_parameters.py`, docs/ALGORITHM.md)."""
     beta: float = 0.8
     """Confidence momentum per episode: Conf ← β·Conf + (1 − β)·raw (eq. 4)."""
     window_factor: float = 4.0
@@ -110,6 +120,8 @@ class TDRLConfig:
                   ("p_prior", self.p_prior > 0, "> 0"), ("p_online", self.p_online > 0, "> 0"),
                   ("f1", 0.0 < self.f1 < 1.0, "in (0, 1)"),
                   ("f2", 0.0 <= self.f2 < self.f1, "in [0, f1)"),
+                  ("invfreq_visits", self.invfreq_visits in INVFREQ_VISITS,
+                   f"one of {', '.join(INVFREQ_VISITS)}"),
                   ("beta", 0.0 <= self.beta < 1.0, "in [0, 1)"),
                   ("window_factor", self.window_factor > 0, "> 0"),
                   ("k_std", self.k_std >= 0, ">= 0"),

@@ -2,7 +2,8 @@
 
 Per subgoal candidate, InvFreq ∈ (0, 1], starting at 1:
 
-- chosen → InvFreq ← f1 · InvFreq           (short-term: not the same subgoal again at once)
+- chosen, or visited → InvFreq ← f1 · InvFreq   (short-term: not the same subgoal again at
+  once; the agent calls `chosen` for both, see `TDRLConfig.invfreq_visits`)
 - every decision, every candidate → InvFreq ← InvFreq + f2 · (1 − InvFreq)   (recovery)
 
 f2 < f1 < 1. It is the dominant factor before the goal is first reached (§3.6): it drives
@@ -42,7 +43,7 @@ class InvFreq:
         return 1.0 - (1.0 - x) * (1.0 - self.f2) ** k if k else x
 
     def chosen(self, key: Hashable) -> None:
-        """`key` was picked at this decision: decay by f1."""
+        """`key` was picked at this decision, or visited since: decay by f1."""
         self._values[key] = (self.f1 * self.value(key), self._decisions)
 
     def snapshot(self) -> dict[str, float]:
