@@ -180,6 +180,15 @@ def test_a_resume_refuses_runs_made_with_a_prior_set_since_replaced(tmp_path: Pa
     record = json.loads(next((out / "runs" / "tdrl").glob("*.json")).read_text())
     assert record["provenance"] == {"priors": shipped.fingerprint()}
     assert run_sweep(config, out).skipped == 2
+    # a record from before invfreq_visits existed ran with InvFreq on choice alone: refused
+    path = next((out / "runs" / "tdrl").glob("*.json"))
+    original = path.read_text()
+    older = json.loads(original)
+    del older["agent_config"]["invfreq_visits"]
+    path.write_text(json.dumps(older))
+    with pytest.raises(StoreError, match="invfreq_visits 'none' → 'passing'"):
+        run_sweep(config, out)
+    path.write_text(original)
     time.sleep(0.01)  # another mtime even on coarse clocks
     retrained = Priors.load(DEFAULT_DIR / "unsplit")
     retrained.achievability = retrained.achievability.normalized(1.0)

@@ -348,14 +348,17 @@ def agent_provenance(agent: Agent) -> dict[str, str]:
 
 
 def expected_agent_config(method: str, agent_kwargs: dict[str, Any]
-                          ) -> tuple[dict[str, Any], dict[str, str]]:
+                          ) -> tuple[dict[str, Any], dict[str, str], dict[str, Any]]:
     """The (``agent_config``, ``provenance``) a run of `method` with `agent_kwargs` would
-    store now, in stored (JSON) form, without running it: building an agent is cheap, and
-    its provenance loads the prior set or model once per process. A resumed sweep compares
-    them with its records' (`ResultsStore.unfinished`), so neither a changed default nor a
-    retrained prior set is mixed with runs made before."""
+    store now, in stored (JSON) form, without running it — building an agent is cheap, and
+    its provenance loads the prior set or model once per process — and the values a record
+    lacking a later-added field ran with (the config class's ``BEFORE_FIELDS``). A resumed
+    sweep compares them with its records' (`ResultsStore.unfinished`), so neither a changed
+    default nor a retrained prior set is mixed with runs made before."""
     agent = make_agent(method, **agent_kwargs)
-    return _jsonable(agent_config(agent, agent_kwargs)), agent_provenance(agent)
+    before = dict(getattr(type(getattr(agent, "config", None)), "BEFORE_FIELDS", {}))
+    return (_jsonable(agent_config(agent, agent_kwargs)), agent_provenance(agent),
+            _jsonable(before))
 
 
 def start_run(layout: Layout, method: str, *, rng: np.random.Generator | int,

@@ -337,7 +337,8 @@ class ResultsStore:
         the method and what differs, instead of being resumed beside runs of the new
         configuration. Directories (`PATH_KWARGS`) are left to the manifest, which compares
         them resolved."""
-        expected: dict[tuple[str, str], tuple[dict[str, Any], dict[str, str]]] = {}
+        expected: dict[tuple[str, str],
+                       tuple[dict[str, Any], dict[str, str], dict[str, Any]]] = {}
         todo = []
         for spec in specs:
             path = self.record_path(spec.method, spec.task.id)
@@ -348,8 +349,11 @@ class ResultsStore:
             key = (spec.method, json.dumps(spec.agent_kwargs, sort_keys=True, default=str))
             if key not in expected:
                 expected[key] = expected_agent_config(spec.method, dict(spec.agent_kwargs))
-            config, provenance = expected[key]
-            drift = config_drift(record.get("agent_config"), config)
+            config, provenance, before = expected[key]
+            stored = record.get("agent_config")
+            if isinstance(stored, dict):
+                stored = {**before, **stored}   # a field added since: what it ran with
+            drift = config_drift(stored, config)
             if not drift and record.get("provenance", {}) != provenance:
                 drift = provenance_drift(record.get("provenance", {}), provenance)
             if drift:
@@ -405,8 +409,9 @@ def config_drift(stored: Any, expected: dict[str, Any]) -> str:
     """How a record's ``agent_config`` differs from `expected` ('' when it does not), as
     ``name stored → now`` for each differing setting (nested ones dotted, directories left
     out: see `ResultsStore.unfinished`). A setting the record lacks is an option added
-    since, whose default is by convention the behaviour from before it existed: not a
-    difference (an option the record has and the config no longer has is one)."""
+    since: not a difference, its default being the behaviour from before it existed — or,
+    where the default changed the behaviour, the caller fills in what the record ran with
+    (`TDRLConfig.BEFORE_FIELDS`). An option the record has and the config lost is one."""
     if not isinstance(stored, dict):
         return "no agent_config (a record older than that field)"
     now = json.loads(json.dumps(expected))

@@ -11,7 +11,9 @@ with no instance in sight, and the final goal G. Each is scored
 and sampled by Boltzmann over log score (temperature falling with Conf; or greedy). H* mixes
 the prior H⁻ and the online H⁺ by Conf (eq. 4); H⁺ exists once G has been reached, and is 0
 for an instance never executed on a way to G (eq. (1) with an infinite distance). InvFreq
-dominates while Conf is low and fades as it rises (§3.6). Achievability acts while
+falls when an instance is chosen and when the agent walks over it on the way to another
+(eq. 3, "visitation frequency based"); it dominates while Conf is low and fades as it rises
+(§3.6). Achievability acts while
 pursuing: its static form, P(R > 0) of the learned PDF, is 1 (see `achievability`). The
 final goal has H = 1 whether it is visible or not — "search for the gold" and "go to the
 gold" are the same pursuit of the same table Q_G, whose rows see the gold's features where

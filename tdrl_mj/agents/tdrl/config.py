@@ -15,7 +15,7 @@ measurements that chose them (training families M1–M8 only) are in `docs/ALGOR
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, ClassVar
 
 from tdrl_mj.agents.qlearning import QLambdaConfig
 
@@ -26,6 +26,11 @@ INVFREQ_VISITS = ("passing", "all", "none")
 @dataclass(frozen=True)
 class TDRLConfig:
     """Everything that shapes one TDRL agent; `from_kwargs` accepts flat keyword options."""
+
+    BEFORE_FIELDS: ClassVar[dict[str, Any]] = {"invfreq_visits": "none"}
+    """For a field added with a default that changed the behaviour: the value a run record
+    made before the field existed ran with. A resume reads a record lacking the field as
+    that value (`ResultsStore.unfinished`), so it is told apart from today's default."""
 
     q: QLambdaConfig = field(default_factory=QLambdaConfig)
     """Action level: Watkins Q(λ) per subgoal instance with the flat baseline's α, λ, γ and
