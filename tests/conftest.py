@@ -26,3 +26,15 @@ def _load(name: str) -> ModuleType:
 def load_script():
     """`load_script("prior_tasks")`: ``scripts/prior_tasks.py``, freshly imported."""
     return _load
+
+
+@pytest.fixture(scope="session")
+def run_quick_script(tmp_path_factory: pytest.TempPathFactory, load_script):
+    """`run_quick_script("prior_tasks")` → (out, module): the script's ``--quick`` profile run
+    once, one worker, into a fresh directory (each script's tests share that run)."""
+    def run(name: str) -> tuple[Path, ModuleType]:
+        out = tmp_path_factory.mktemp(name)
+        script = load_script(name)
+        assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
+        return out, script
+    return run

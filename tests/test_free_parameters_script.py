@@ -16,11 +16,8 @@ from tdrl_mj.experiments.metrics import near_optimal_index
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory: pytest.TempPathFactory, load_script) -> tuple[Path, object]:
-    out = tmp_path_factory.mktemp("free_parameters")
-    script = load_script("free_parameters")
-    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
-    return out, script
+def quick(run_quick_script) -> tuple[Path, object]:
+    return run_quick_script("free_parameters")
 
 
 def _records(path: Path, method: str) -> dict[int, dict]:

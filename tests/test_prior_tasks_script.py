@@ -16,11 +16,8 @@ from tdrl_mj.experiments.reproduce import PRIORS_SPEC
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory: pytest.TempPathFactory, load_script) -> tuple[Path, object]:
-    out = tmp_path_factory.mktemp("prior_tasks")
-    script = load_script("prior_tasks")
-    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
-    return out, script
+def quick(run_quick_script) -> tuple[Path, object]:
+    return run_quick_script("prior_tasks")
 
 
 def _first_ratios(path: Path, method: str) -> dict[int, float]:

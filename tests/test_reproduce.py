@@ -396,6 +396,14 @@ def test_atomic_directory_is_all_or_nothing(tmp_path: Path) -> None:
         (staging / "whole.npz").write_text("y")
     assert [p.name for p in target.iterdir()] == ["whole.npz"]
     assert [p.name for p in tmp_path.iterdir()] == ["set"]
+    # replace_existing: the old contents go whole, only after the body succeeded
+    with pytest.raises(RuntimeError), atomic_directory(target, replace_existing=True):
+        raise RuntimeError("killed mid-write")
+    assert [p.name for p in target.iterdir()] == ["whole.npz"]
+    with atomic_directory(target, replace_existing=True) as staging:
+        (staging / "new.npz").write_text("z")
+    assert [p.name for p in target.iterdir()] == ["new.npz"]
+    assert [p.name for p in tmp_path.iterdir()] == ["set"]
 
 
 def test_two_workers_overlap_the_preparations_and_change_no_record(quick: Path,

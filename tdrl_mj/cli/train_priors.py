@@ -19,11 +19,9 @@ sibling and moved into place when complete: an interrupted training leaves DIR a
 from __future__ import annotations
 
 import argparse
-import contextlib
 import shlex
-import shutil
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -32,6 +30,7 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError, reported
+from tdrl_mj.experiments.store import atomic_directory
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, PRIOR_TASKS, make_tasks
 from tdrl_mj.experiments.training import GOLD_SAMPLES, TrainConfig, format_fit, train_priors
 from tdrl_mj.world.generate import DEFAULT_SIZE
@@ -107,7 +106,7 @@ def train_command(args: argparse.Namespace) -> int:
                                 "task_ids": [s.task.id for s in slots], "size": size,
                                 "heldout_families": list(heldout_families),
                                 "heldout_task_ids": [s.task.id for s in heldout_slots]})
-    with replaced_directory(out) as staging:
+    with atomic_directory(out, replace_existing=True) as staging:
         for variant, priors in result.priors.items():
             priors.save(staging / variant)
         (staging / "COMMAND.txt").write_text(command + "\n")
@@ -147,29 +146,6 @@ def check_out(out: Path, *, replace_set: bool) -> None:
               if made_by.is_file() else "")
         raise CliError(f"--out {out} holds a prior set already{by}; choose another --out, "
                        "or pass --replace to train a new set in its place")
-
-
-@contextlib.contextmanager
-def replaced_directory(out: Path) -> Iterator[Path]:
-    """A fresh hidden sibling to fill, moved onto `out` when the body returns: an existing
-    `out` (a prior set `check_out` allowed to go) is renamed away first and deleted after,
-    so at every instant `out` is the old set or the whole new one. A body that fails leaves
-    `out` untouched and removes the sibling."""
-    staging = out.parent / f".{out.name}.partial"
-    old = out.parent / f".{out.name}.old"
-    for debris in (staging, old):
-        if debris.exists():
-            shutil.rmtree(debris)
-    staging.mkdir(parents=True)
-    try:
-        yield staging
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    if out.exists():
-        out.rename(old)
-    staging.rename(out)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def heldout_tasks(args: argparse.Namespace, families: tuple[str, ...], seed: int

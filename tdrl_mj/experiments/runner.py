@@ -18,7 +18,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, is_dataclass
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -347,18 +347,27 @@ def agent_provenance(agent: Agent) -> dict[str, str]:
     return dict(provenance()) if callable(provenance) else {}
 
 
-def expected_agent_config(method: str, agent_kwargs: dict[str, Any]
-                          ) -> tuple[dict[str, Any], dict[str, str], dict[str, Any]]:
-    """The (``agent_config``, ``provenance``) a run of `method` with `agent_kwargs` would
-    store now, in stored (JSON) form, without running it — building an agent is cheap, and
-    its provenance loads the prior set or model once per process — and the values a record
-    lacking a later-added field ran with (the config class's ``BEFORE_FIELDS``). A resumed
-    sweep compares them with its records' (`ResultsStore.unfinished`), so neither a changed
-    default nor a retrained prior set is mixed with runs made before."""
+class ExpectedRun(NamedTuple):
+    """What a run of a method would store now (`expected_agent_config`), in stored form."""
+
+    config: dict[str, Any]
+    """Its ``agent_config``."""
+    provenance: dict[str, str]
+    """Its ``provenance``."""
+    before: dict[str, Any]
+    """What a record lacking a later-added field ran with (the config class's
+    ``BEFORE_FIELDS``)."""
+
+
+def expected_agent_config(method: str, agent_kwargs: dict[str, Any]) -> ExpectedRun:
+    """What a run of `method` with `agent_kwargs` would store now, without running it:
+    building an agent is cheap, and its provenance loads the prior set or model once per
+    process. A resumed sweep compares it with its records' (`ResultsStore.unfinished`), so
+    neither a changed default nor a retrained prior set is mixed with runs made before."""
     agent = make_agent(method, **agent_kwargs)
-    before = dict(getattr(type(getattr(agent, "config", None)), "BEFORE_FIELDS", {}))
-    return (_jsonable(agent_config(agent, agent_kwargs)), agent_provenance(agent),
-            _jsonable(before))
+    before = getattr(type(getattr(agent, "config", None)), "BEFORE_FIELDS", {})
+    return ExpectedRun(_jsonable(agent_config(agent, agent_kwargs)), agent_provenance(agent),
+                       _jsonable(dict(before)))
 
 
 def start_run(layout: Layout, method: str, *, rng: np.random.Generator | int,

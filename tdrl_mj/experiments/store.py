@@ -39,7 +39,11 @@ from typing import Any, TypeVar
 
 import tdrl_mj
 from tdrl_mj.experiments.executor import Executor
-from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, expected_agent_config
+from tdrl_mj.experiments.runner import (
+    DEFAULT_MAX_PRIMITIVES,
+    ExpectedRun,
+    expected_agent_config,
+)
 from tdrl_mj.experiments.tasks import RunSlot, make_tasks
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.mapfiles import MapSource
@@ -248,24 +252,32 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_directory(path: Path) -> Iterator[Path]:
-    """Fill a directory so that `path` is either absent (or empty) or complete: the body
-    writes into a hidden sibling, renamed onto `path` when it returns. An interrupted body
-    (a kill, an error) leaves only the sibling, removed by the next attempt, so a resumed
-    run finds nothing half-written to refuse. `path` must be absent or an empty directory."""
+def atomic_directory(path: Path, *, replace_existing: bool = False) -> Iterator[Path]:
+    """Fill a directory so that `path` is either as it was or complete: the body writes
+    into a hidden sibling, renamed onto `path` when it returns. An interrupted body (a kill,
+    an error) leaves only the sibling, removed by the next attempt, so a resumed run finds
+    nothing half-written to refuse. `path` must be absent or an empty directory, unless
+    `replace_existing`: then a `path` with contents is renamed away just before the new one
+    takes its place and deleted after (`train-priors --replace`), so no file of the old
+    directory survives beside the new ones."""
     path = Path(path)
     staging = path.parent / f".{path.name}.partial"
-    if staging.exists():
-        shutil.rmtree(staging)
+    old = path.parent / f".{path.name}.old"
+    for debris in (staging, old):
+        if debris.exists():
+            shutil.rmtree(debris)
     staging.mkdir(parents=True)
     try:
         yield staging
-        if path.is_dir():
+        if replace_existing and path.is_dir() and any(path.iterdir()):
+            path.rename(old)
+        elif path.is_dir():
             path.rmdir()          # empty (the caller checked); rename needs it gone
         os.replace(staging, path)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def atomic_write_json(path: Path, data: Any) -> None:
@@ -319,14 +331,12 @@ class ResultsStore:
     def record_path(self, method: str, task_id: str) -> Path:
         return self.root / "runs" / method / f"{task_id}.json"
 
-    def has(self, method: str, task_id: str) -> bool:
-        """Whether a sound record of this run is stored: a damaged one (truncated, not a
-        record, fields missing) is reported on stderr and counts as not done, so a resume
-        reruns it and overwrites it."""
+    def stored(self, method: str, task_id: str) -> Record | None:
+        """The sound record of this run, or None: a damaged one (truncated, not a record,
+        fields missing) is reported on stderr and counts as not done, so a resume reruns
+        it and overwrites it."""
         path = self.record_path(method, task_id)
-        if not path.is_file():
-            return False
-        return load_record(path) is not None
+        return load_record(path) if path.is_file() else None
 
     def unfinished(self, specs: Iterable[Spec]) -> list[Spec]:
         """The run specs (each with ``method``, ``task`` and ``agent_kwargs``) this store holds
@@ -337,29 +347,27 @@ class ResultsStore:
         the method and what differs, instead of being resumed beside runs of the new
         configuration. Directories (`PATH_KWARGS`) are left to the manifest, which compares
         them resolved."""
-        expected: dict[tuple[str, str],
-                       tuple[dict[str, Any], dict[str, str], dict[str, Any]]] = {}
+        expected: dict[tuple[str, str], ExpectedRun] = {}
         todo = []
         for spec in specs:
-            path = self.record_path(spec.method, spec.task.id)
-            record = load_record(path) if path.is_file() else None
+            record = self.stored(spec.method, spec.task.id)
             if record is None:
                 todo.append(spec)
                 continue
             key = (spec.method, json.dumps(spec.agent_kwargs, sort_keys=True, default=str))
             if key not in expected:
                 expected[key] = expected_agent_config(spec.method, dict(spec.agent_kwargs))
-            config, provenance, before = expected[key]
+            now = expected[key]
             stored = record.get("agent_config")
             if isinstance(stored, dict):
-                stored = {**before, **stored}   # a field added since: what it ran with
-            drift = config_drift(stored, config)
-            if not drift and record.get("provenance", {}) != provenance:
-                drift = provenance_drift(record.get("provenance", {}), provenance)
+                stored = {**now.before, **stored}   # a field added since: what it ran with
+            drift = config_drift(stored, now.config)
+            if not drift and record.get("provenance", {}) != now.provenance:
+                drift = provenance_drift(record.get("provenance", {}), now.provenance)
             if drift:
                 raise StoreError(
-                    f"{path.parent} holds {spec.method} runs made with {drift}; delete that "
-                    "folder to rerun them, or use another --out")
+                    f"{self.root / 'runs' / spec.method} holds {spec.method} runs made with "
+                    f"{drift}; delete that folder to rerun them, or use another --out")
         return todo
 
     def write(self, record: Record) -> Path:

@@ -599,7 +599,7 @@ class TDRLAgent:
             task.gold_cell = s2
             ep.success = True
         ep.reached |= view.here_keys
-        if s2 != s:
+        if view.here_keys and s2 != s:
             self._count_visits(view, pursuit.key)
         reached = self._reaches(pursuit.key, view, terminated)
         self._learn(pursuit.key, prev, view, action, reached, terminated)
