@@ -119,6 +119,21 @@ def test_store_resumes_and_refuses_another_config(tmp_path: Path) -> None:
 _DRIFTING_ALPHA = {"value": 0.7}
 
 
+def test_a_record_from_before_a_departure_existed_reads_as_without_it() -> None:
+    """A `tdrl_plus` record made before its `self_loops` departure existed lacks the field;
+    `TDRLConfig.BEFORE_FIELDS` reads it as off, so a resume refuses it beside today's
+    `tdrl_plus` rather than taking it for a run with the departure on, while the faithful
+    method, which keeps the thesis's form, is unaffected."""
+    from tdrl_mj.experiments.runner import expected_agent_config
+    from tdrl_mj.experiments.store import config_drift
+
+    for method, differs in (("tdrl_plus", True), ("tdrl", False)):
+        now = expected_agent_config(method, {})
+        older = {k: v for k, v in now.config.items() if k != "exact_self_loops"}
+        drift = config_drift({**now.before, **older}, now.config)
+        assert ("exact_self_loops False → True" in drift) == differs, (method, drift)
+
+
 def test_a_resume_refuses_runs_made_under_other_agent_defaults(tmp_path: Path) -> None:
     """The manifest pins the options a sweep names, not the method's defaults: a default
     changed between two invocations (here a method whose factory reads a module value) must

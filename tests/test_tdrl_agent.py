@@ -16,7 +16,7 @@ import pytest
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.registry import known_methods, make_agent, method_spec
 from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
-from tdrl_mj.agents.tdrl.agent import GOLD_KEY, TableKey, instance_key
+from tdrl_mj.agents.tdrl.agent import GOLD_KEY, STEP_REWARD, TableKey, instance_key
 from tdrl_mj.agents.tdrl.config import plus_options
 from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
@@ -575,3 +575,53 @@ def test_search_counters_of_the_episode_log_match_the_executed_stream(m1_priors)
         exercised[0] += blind
         exercised[1] += unmoved
     assert all(exercised)       # the counts were exercised, not all zero
+
+
+class _SelfLoopChecking(TDRLAgent):
+    """Notes every executed self-loop, and after every choice checks the pursued table's
+    row at the cell: each self-loop executed there earlier holds −0.01 + the best of the
+    cell's other primitives (`exact_self_loops`)."""
+
+    def begin_episode(self, obs: Observation) -> None:
+        self.executed: set[tuple[int, int]] = getattr(self, "executed", set())
+        self.checked = getattr(self, "checked", 0)
+        self._cell = obs.cell
+        super().begin_episode(obs)
+
+    def act(self, obs: Observation) -> int:
+        action = super().act(obs)
+        s = self._ep.view.index
+        row = self._ep.table.q[s]
+        loops = {a for cell, a in self.executed if cell == s}
+        if loops and self.config.exact_self_loops:
+            best_other = max(q for a, q in enumerate(row) if a not in loops)
+            assert all(row[a] == STEP_REWARD + best_other for a in loops)
+            self.checked += 1
+        self._s, self._a = s, action
+        return action
+
+    def observe(self, action: int, reward: float, next_obs: Observation,
+                terminated: bool) -> None:
+        if next_obs.cell == self._cell and not terminated:
+            self.executed.add((self._s, action))
+        self._cell = next_obs.cell
+        super().observe(action, reward, next_obs, terminated)
+
+
+@pytest.mark.parametrize("exact", [True, False])
+def test_known_self_loops_are_valued_exactly_in_every_table(m1_priors, exact: bool) -> None:
+    """`exact_self_loops` (departure `self_loops`): the agent's memory of self-loops is the
+    executed stream's (every primitive that left it in its cell, the successful grab not
+    one), and whatever table a later pursuit acts by, a self-loop known at the cell holds
+    its Bellman value there, so a cold action level does not execute it again. The thesis's
+    TDRL keeps no such memory."""
+    world = make_world(parse_layout(TWO_ROOMS))
+    agent = _SelfLoopChecking(TDRLConfig(**{**plus_options(), "exact_self_loops": exact}),
+                              priors=m1_priors)
+    agent.begin_task(task_info(world), np.random.default_rng(3))
+    for _ in range(3):
+        assert run_episode(world, agent, max_primitives=20_000).success
+    known = {(s, a) for s, loops in agent._task.self_loops.items() for a in loops}
+    assert agent.executed                          # walls and empty grabs were met
+    assert known == (agent.executed if exact else set())
+    assert (agent.checked > 0) == exact

@@ -39,10 +39,11 @@ replacing traces, ties greedy); the pursuit is its episode, so traces reset at e
 pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
-`tdrl_plus`'s departures (`config.DEPARTURES`) change four places, each marked: a colder
+`tdrl_plus`'s departures (`config.DEPARTURES`) change five places, each marked: a colder
 action temperature, one-step updates of every other table, the known path exempt from
-InvFreq and eq. (5), and a search that does not return to instances it has stood on before
-the gold is first seen.
+InvFreq and eq. (5), a search that does not return to instances it has stood on before
+the gold is first seen, and self-loops already executed (a wall, an empty grab) valued
+exactly in every table.
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The
@@ -250,6 +251,9 @@ class TaskState:
     std: RunningStd = field(default_factory=RunningStd)
     rel: RelDiscr = field(default_factory=RelDiscr)
     subpaths: SubPaths = field(default_factory=SubPaths)
+    self_loops: dict[int, tuple[int, ...]] = field(default_factory=dict)
+    """(`exact_self_loops`, a departure) cell → the primitives executed there that left the
+    agent in it."""
     gen: int = 0
     """Bumped at every pursuit end and episode end: cached switch rankings go stale."""
     cached_cells: int = 0
@@ -563,6 +567,10 @@ class TDRLAgent:
         ep = self._ep
         view, table = ep.view, ep.table  # the observation's cell: `observe` moved it there
         row = table.row(view.index)
+        if self.config.exact_self_loops:
+            loops = self._task.self_loops.get(view.index)
+            if loops:
+                row = self._value_self_loops(table, view.index, row, loops)
         temp = ep.temperature
         if temp > 0.0:
             w_a = self.config.w_a  # without shaping, h_action is all zeros
@@ -575,6 +583,20 @@ class TDRLAgent:
         if not greedy:
             ep.exploratory += 1
         return action
+
+    @staticmethod
+    def _value_self_loops(table: QLambdaTable, s: int, row: list[float],
+                          loops: tuple[int, ...]) -> list[float]:
+        """(`exact_self_loops`) Write the Bellman value of each known self-loop at `s`,
+        −0.01 + the best of the other primitives, into `table`'s row; the row as it is now."""
+        others = [q for a, q in enumerate(row) if a not in loops]
+        if not others:
+            return row  # every primitive stays here: nothing to compare with
+        value = STEP_REWARD + max(others)
+        for a in loops:
+            table.q[s, a] = value
+            row[a] = value
+        return row
 
     def observe(self, action: int, reward: float, next_obs: Observation,
                 terminated: bool) -> None:
@@ -593,6 +615,10 @@ class TDRLAgent:
         pursuit.length += 1
         if s2 == s and not terminated:
             ep.unmoved += 1
+            if self.config.exact_self_loops:
+                loops = task.self_loops.get(s, ())
+                if action not in loops:
+                    task.self_loops[s] = (*loops, action)
         if ep.gold_seen_at is None and view.gold is not None:
             ep.gold_seen_at = ep.steps
         if terminated:

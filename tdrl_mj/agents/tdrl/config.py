@@ -27,7 +27,8 @@ INVFREQ_VISITS = ("passing", "all", "none")
 class TDRLConfig:
     """Everything that shapes one TDRL agent; `from_kwargs` accepts flat keyword options."""
 
-    BEFORE_FIELDS: ClassVar[dict[str, Any]] = {"invfreq_visits": "none"}
+    BEFORE_FIELDS: ClassVar[dict[str, Any]] = {"invfreq_visits": "none",
+                                             "exact_self_loops": False}
     """For a field added with a default that changed the behaviour: the value a run record
     made before the field existed ran with. A resume reads a record lacking the field as
     that value (`ResultsStore.unfinished`), so it is told apart from today's default."""
@@ -110,6 +111,14 @@ class TDRLConfig:
     this one remembers where it has been until there is a goal to head for. (Where it has
     been is the executed-transition graph, which `oracle_distances`, analysis only, fills
     with the whole map.)"""
+    exact_self_loops: bool = False
+    """Departure `self_loops`: a primitive the agent has executed at a cell and that left it
+    there (a wall, a grab away from the gold) is valued exactly in every table, from then
+    on in the task: Q_g(s, a) = −0.01 + max over the cell's other primitives, the Bellman
+    value of a known self-loop in a deterministic world (a self-loop is never the best
+    primitive). Without it each subgoal's table rediscovers the walls of every cell it
+    crosses, and the flat temperature keeps retrying them: a fifth of TDRL's first-episode
+    primitives repeat a self-loop the agent has already executed (M1–M8)."""
     oracle_distances: bool = False
     """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
     `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""
@@ -167,6 +176,7 @@ DEPARTURES: dict[str, dict[str, Any]] = {
     "offpolicy": {"offpolicy_updates": True},
     "known_path": {"known_path_exempt": True},
     "search_memory": {"revisit_factor": 0.1},
+    "self_loops": {"exact_self_loops": True},
 }
 """`tdrl_plus`'s departures from the thesis, each as the config values that switch it on.
 Only departures that earned their place on the training families are listed (see
