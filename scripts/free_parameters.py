@@ -44,7 +44,7 @@ from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.repro_sizes import size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
-from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
+from tdrl_mj.experiments.store import StoreError, SweepConfig, atomic_write_json
 from tdrl_mj.experiments.sweep import run_sweep
 from tdrl_mj.experiments.tasks import TRAIN_FAMILIES
 
@@ -232,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
     executor = make_executor("local", workers=args.workers)
     try:
         rows = measure(out, plan, executor, args.priors)
+    except StoreError as exc:   # runs made otherwise in --out: one line
+        print(f"free_parameters.py: error: {exc}", file=sys.stderr)
+        return 2
     finally:
         executor.close()
     command = recorded_command(COMMAND, args, f"--priors {args.priors}" if args.priors else "")

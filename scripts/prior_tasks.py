@@ -39,7 +39,7 @@ from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.repro_sizes import EPISODES, size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
 from tdrl_mj.experiments.reproduce import PROFILES, Settings, prepare_trained, priors_spec
-from tdrl_mj.experiments.store import SweepConfig, atomic_write_json
+from tdrl_mj.experiments.store import StoreError, SweepConfig, atomic_write_json
 from tdrl_mj.experiments.sweep import run_sweep
 
 NAME = "prior_tasks"
@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     executor = make_executor("local", workers=args.workers)
     try:
         rows = measure(out, plan, executor)
-    except PriorsError as exc:   # a prior directory trained otherwise: one line
+    except (PriorsError, StoreError) as exc:  # trained or run otherwise: one line
         print(f"prior_tasks.py: error: {exc}", file=sys.stderr)
         return 2
     finally:

@@ -5,6 +5,7 @@ resumes (no run is done twice, the priors are not retrained)."""
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -39,6 +40,7 @@ from tdrl_mj.experiments.reproduce import (
     Settings,
     compact_record,
     priors_spec,
+    spec_changes,
     sweeps_for,
 )
 from tdrl_mj.experiments.runner import strip_timing
@@ -168,6 +170,30 @@ def test_other_settings_in_the_same_directory_are_refused(quick: Path,
                                                           capsys: pytest.CaptureFixture) -> None:
     assert main(_args(quick, "--runs", "3")) == 2
     assert "other settings" in capsys.readouterr().err
+
+
+def test_a_cached_prior_set_survives_a_tdrl_field_added_since_unless_it_changed_behaviour(
+        ) -> None:
+    """A prior set's spec names the achievability agent's whole TDRLConfig. A field added
+    later whose default is the old behaviour (here `exact_self_loops`, a `tdrl_plus`
+    departure) is missing from an older spec and is no change; one whose default changed
+    the behaviour (`invfreq_visits`, `TDRLConfig.BEFORE_FIELDS`) reads as what the set was
+    trained with, and refuses it; so does any setting the spec holds otherwise."""
+    spec = priors_spec(Settings(profile=PROFILES["quick"], out=Path("unused"), backend="grid",
+                                runs=2, episodes=6, workers=1, executor="local",
+                                ray_address=None, priors=None, seed=0, command="test"))
+    assert spec_changes(json.loads(json.dumps(spec)), spec) == []
+    older = copy.deepcopy(spec)
+    del older["achievability_agent"]["exact_self_loops"]
+    assert spec_changes(older, spec) == []
+    del older["achievability_agent"]["invfreq_visits"]
+    assert spec_changes(older, spec) == [
+        "achievability_agent.invfreq_visits 'none' → 'passing'"]
+    other = copy.deepcopy(spec)
+    other["train_config"]["epochs"] += 1
+    assert spec_changes(other, spec) == [
+        f"train_config.epochs {spec['train_config']['epochs'] + 1} → "
+        f"{spec['train_config']['epochs']}"]
 
 
 def _comp(metric: str, ratio: Interval, poi: Interval | None = None) -> Comparison:

@@ -101,6 +101,7 @@ from tdrl_mj.experiments.store import (
     atomic_write_json,
     git_commit,
     git_dirty,
+    setting_changes,
 )
 from tdrl_mj.experiments.sweep import check_tasks, first_episodes, holds_runs, run_sweep
 from tdrl_mj.experiments.tasks import (
@@ -297,14 +298,29 @@ def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings) -> Pri
     the directory holds anything else, else trained there."""
     spec_path = root / PRIORS_SPEC
     if spec_path.is_file():
-        if json.loads(spec_path.read_text(encoding="utf-8")) != json.loads(json.dumps(spec)):
-            raise PriorsError(f"{root} holds priors trained with other settings; use another "
-                              f"--out, or --priors {root} to reuse them as they are")
+        changes = spec_changes(json.loads(spec_path.read_text(encoding="utf-8")), spec)
+        if changes:
+            raise PriorsError(f"{root} holds priors trained with other settings "
+                              f"({', '.join(changes)}); use another --out, or --priors "
+                              f"{root} to reuse them as they are")
         return PriorsInfo(root, "cached (same training spec, not retrained)", spec)
     if root.exists() and any(root.iterdir()):
         raise PriorsError(f"{root} is not empty and has no {PRIORS_SPEC} (use another --out)")
     train_into(root, spec, settings)
     return PriorsInfo(root, "trained by this invocation", spec)
+
+
+def spec_changes(stored: dict[str, Any], spec: dict[str, Any]) -> list[str]:
+    """How a cached prior set's training spec differs from `spec` (`store.setting_changes`):
+    a TDRL setting added since the set was trained reads as what it ran with
+    (`TDRLConfig.BEFORE_FIELDS`), so a field that leaves the achievability agent's
+    behaviour alone does not force every cached set to be retrained, and one that changed
+    it does."""
+    stored = copy.deepcopy(stored)
+    agent = stored.get("achievability_agent")
+    if isinstance(agent, dict):
+        stored["achievability_agent"] = {**TDRLConfig.BEFORE_FIELDS, **agent}
+    return setting_changes(stored, spec)
 
 
 def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:

@@ -428,6 +428,14 @@ def config_drift(stored: Any, expected: dict[str, Any]) -> str:
     return f"another agent configuration ({', '.join(changes)})" if changes else ""
 
 
+def setting_changes(stored: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """``name stored → now`` for each setting (nested ones dotted) that `stored` holds and
+    `now` holds otherwise or lacks; one only `now` has was added since: no change (the rule
+    of `config_drift`, for the specs a cached prior set is checked by)."""
+    return [f"{name} {old!r} → {new!r}"
+            for name, old, new in _differences(stored, json.loads(json.dumps(now)))]
+
+
 def provenance_drift(stored: dict[str, str], expected: dict[str, str]) -> str:
     """How a record's ``provenance`` differs from `expected`, worded for `StoreError`."""
     changes = [f"{name} {stored.get(name, 'none')} → {expected.get(name, 'none')}"
