@@ -597,7 +597,7 @@ class _SelfLoopChecking(TDRLAgent):
             best_other = max(q for a, q in enumerate(row) if a not in loops)
             assert all(row[a] == STEP_REWARD + best_other for a in loops)
             self.checked += 1
-        self._s, self._a = s, action
+        self._s = s
         return action
 
     def observe(self, action: int, reward: float, next_obs: Observation,
@@ -625,3 +625,7 @@ def test_known_self_loops_are_valued_exactly_in_every_table(m1_priors, exact: bo
     assert agent.executed                          # walls and empty grabs were met
     assert known == (agent.executed if exact else set())
     assert (agent.checked > 0) == exact
+    clone = TDRLAgent(agent.config, priors=m1_priors)     # the memory survives a state_dict
+    clone.begin_task(task_info(world), np.random.default_rng(3))
+    clone.load_state_dict(agent.state_dict())
+    assert clone._task.self_loops == agent._task.self_loops

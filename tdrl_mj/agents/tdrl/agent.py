@@ -951,7 +951,8 @@ class TDRLAgent:
                          for k in self._task.tables},
                 "achievability": self._task.ach.to_dict(), "conf": self._task.conf.conf,
                 "best_length": self._task.conf.best_length, "gold_cell": self._task.gold_cell,
-                "edges": sorted(self._task.graph.edges), "invfreq": self._task.invfreq.snapshot()}
+                "edges": sorted(self._task.graph.edges), "invfreq": self._task.invfreq.snapshot(),
+                "self_loops": {str(s): list(a) for s, a in self._task.self_loops.items()}}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore tables and statistics saved by `state_dict` (after `begin_task`)."""
@@ -969,4 +970,6 @@ class TDRLAgent:
         self._task.gold_cell = state["gold_cell"]
         for u, v in state["edges"]:
             self._task.graph.add(int(u), int(v))
+        self._task.self_loops = {int(s): tuple(int(a) for a in loops)
+                                 for s, loops in state.get("self_loops", {}).items()}
         self.episode = int(state["episode"])

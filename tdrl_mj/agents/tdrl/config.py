@@ -117,8 +117,9 @@ class TDRLConfig:
     on in the task: Q_g(s, a) = −0.01 + max over the cell's other primitives, the Bellman
     value of a known self-loop in a deterministic world (a self-loop is never the best
     primitive). Without it each subgoal's table rediscovers the walls of every cell it
-    crosses, and the flat temperature keeps retrying them: a fifth of TDRL's first-episode
-    primitives repeat a self-loop the agent has already executed (M1–M8)."""
+    crosses, and the action level keeps retrying them: a fifth of TDRL's first-episode
+    primitives, and a sixth of TDRL+'s without this, repeat a self-loop the agent has
+    already executed in the task (M1–M8, sides 17 and 33)."""
     oracle_distances: bool = False
     """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
     `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""
