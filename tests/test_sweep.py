@@ -130,7 +130,7 @@ def test_a_record_from_before_a_departure_existed_reads_as_without_it() -> None:
     for method, differs in (("tdrl_plus", True), ("tdrl", False)):
         now = expected_agent_config(method, {})
         older = {k: v for k, v in now.config.items() if k != "exact_self_loops"}
-        drift = config_drift({**now.before, **older}, now.config)
+        drift = config_drift(older, now.config, now.before)   # as `unfinished` asks
         assert ("exact_self_loops False → True" in drift) == differs, (method, drift)
 
 

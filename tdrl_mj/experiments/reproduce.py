@@ -311,16 +311,13 @@ def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings) -> Pri
 
 
 def spec_changes(stored: dict[str, Any], spec: dict[str, Any]) -> list[str]:
-    """How a cached prior set's training spec differs from `spec` (`store.setting_changes`):
-    a TDRL setting added since the set was trained reads as what it ran with
-    (`TDRLConfig.BEFORE_FIELDS`), so a field that leaves the achievability agent's
-    behaviour alone does not force every cached set to be retrained, and one that changed
-    it does."""
-    stored = copy.deepcopy(stored)
-    agent = stored.get("achievability_agent")
-    if isinstance(agent, dict):
-        stored["achievability_agent"] = {**TDRLConfig.BEFORE_FIELDS, **agent}
-    return setting_changes(stored, spec)
+    """How a cached prior set's training spec differs from `spec`, by the rule run records
+    are checked by (`store.setting_changes`): a TDRL setting added since the set was trained
+    reads as what it ran with (`TDRLConfig.BEFORE_FIELDS`), so a field that leaves the
+    achievability agent's behaviour alone does not force every cached set to be retrained,
+    and one that changed it does."""
+    return setting_changes(stored, spec,
+                           before={"achievability_agent": TDRLConfig.BEFORE_FIELDS})
 
 
 def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:

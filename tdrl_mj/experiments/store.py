@@ -358,10 +358,7 @@ class ResultsStore:
             if key not in expected:
                 expected[key] = expected_agent_config(spec.method, dict(spec.agent_kwargs))
             now = expected[key]
-            stored = record.get("agent_config")
-            if isinstance(stored, dict):
-                stored = {**now.before, **stored}   # a field added since: what it ran with
-            drift = config_drift(stored, now.config)
+            drift = config_drift(record.get("agent_config"), now.config, now.before)
             if not drift and record.get("provenance", {}) != now.provenance:
                 drift = provenance_drift(record.get("provenance", {}), now.provenance)
             if drift:
@@ -413,27 +410,43 @@ class ResultsStore:
                     tmp.unlink()
 
 
-def config_drift(stored: Any, expected: dict[str, Any]) -> str:
-    """How a record's ``agent_config`` differs from `expected` ('' when it does not), as
-    ``name stored → now`` for each differing setting (nested ones dotted, directories left
-    out: see `ResultsStore.unfinished`). A setting the record lacks is an option added
-    since: not a difference, its default being the behaviour from before it existed — or,
-    where the default changed the behaviour, the caller fills in what the record ran with
-    (`TDRLConfig.BEFORE_FIELDS`). An option the record has and the config lost is one."""
+def config_drift(stored: Any, expected: dict[str, Any],
+                 before: dict[str, Any] | None = None) -> str:
+    """How a record's ``agent_config`` differs from `expected` ('' when it does not), in
+    `setting_changes`' terms with directories left out (see `ResultsStore.unfinished`);
+    `before` is what a record lacking a later-added field ran with (the config class's
+    ``BEFORE_FIELDS``)."""
     if not isinstance(stored, dict):
         return "no agent_config (a record older than that field)"
-    now = json.loads(json.dumps(expected))
-    changes = [f"{name} {old!r} → {new!r}" for name, old, new in _differences(stored, now)
-               if name.split(".")[-1] not in PATH_KWARGS]
+    changes = setting_changes(stored, expected, before=before, skip=PATH_KWARGS)
     return f"another agent configuration ({', '.join(changes)})" if changes else ""
 
 
-def setting_changes(stored: dict[str, Any], now: dict[str, Any]) -> list[str]:
-    """``name stored → now`` for each setting (nested ones dotted) that `stored` holds and
-    `now` holds otherwise or lacks; one only `now` has was added since: no change (the rule
-    of `config_drift`, for the specs a cached prior set is checked by)."""
+def setting_changes(stored: dict[str, Any], now: dict[str, Any], *,
+                    before: dict[str, Any] | None = None,
+                    skip: Iterable[str] = ()) -> list[str]:
+    """``name stored → now`` for each setting (nested ones dotted, those named in `skip`
+    left out) that `stored` holds and `now` holds otherwise or lacks. A setting only `now`
+    has is an option added since, its default the behaviour from before it existed: no
+    change — unless `before` (nested like the settings) says what a `stored` lacking it ran
+    with, for a field whose default changed the behaviour. The one rule for run records
+    (`config_drift`) and the specs a cached prior set is checked by."""
+    skipped = set(skip)
     return [f"{name} {old!r} → {new!r}"
-            for name, old, new in _differences(stored, json.loads(json.dumps(now)))]
+            for name, old, new in _differences(_with_before(stored, before or {}),
+                                               json.loads(json.dumps(now)))
+            if name.split(".")[-1] not in skipped]
+
+
+def _with_before(stored: dict[str, Any], before: dict[str, Any]) -> dict[str, Any]:
+    """`stored` with each setting of `before` it lacks filled in (nested dicts merged)."""
+    out = dict(stored)
+    for name, value in before.items():
+        if name not in out:
+            out[name] = value
+        elif isinstance(value, dict) and isinstance(out[name], dict):
+            out[name] = _with_before(out[name], value)
+    return out
 
 
 def provenance_drift(stored: dict[str, str], expected: dict[str, str]) -> str:
