@@ -164,50 +164,77 @@ def scores_of(config: SweepConfig, out: Path, executor: Executor) -> list:
     return score_runs({config.methods[0]: store.records(config.methods[0])})[config.methods[0]]
 
 
-def ratio(mine: list, ql: list, metric: str) -> float:
-    comp = compare({METHOD: mine, "ql": ql}, METHOD, "ql", metric)
+def ratio(mine: list, ql: list, metric: str, method: str = METHOD) -> float:
+    comp = compare({method: mine, "ql": ql}, method, "ql", metric)
     if comp is None:
         raise SystemExit(f"no paired runs for {metric}")
     return comp.ratio.point
 
 
+Scores = tuple[dict[int, list], list]
+"""One method's scores at one base seed: side → its first-episode runs, and its 16 × 40
+convergence runs."""
+
+
+def baseline_scores(out: Path, plan: Plan, seed: int, executor: Executor) -> Scores:
+    """Flat Q(λ)'s runs at `seed`, in ``out/ql/s<seed>``: what every ratio divides by."""
+    where = out / "ql" / f"s{seed}"
+    first = {side: scores_of(first_config(plan, side, seed, "ql", {}, None),
+                             where / f"first-{side}", executor) for side in plan.sides}
+    return first, scores_of(convergence_config(plan, seed, "ql", {}, None),
+                            where / "convergence", executor)
+
+
+def variant_scores(where: Path, plan: Plan, seed: int, method: str,
+                   overrides: dict[str, Any], executor: Executor, priors: str | None
+                   ) -> Scores:
+    """`method` with `overrides` at `seed`, its runs in `where`."""
+    first = {side: scores_of(first_config(plan, side, seed, method, overrides, priors),
+                             where / f"first-{side}", executor) for side in plan.sides}
+    return first, scores_of(convergence_config(plan, seed, method, overrides, priors),
+                            where / "convergence", executor)
+
+
+def row_of(name: str, overrides: dict[str, Any], seed: int, mine: Scores, ql: Scores,
+           method: str = METHOD) -> Row:
+    """One table row: `mine`'s ratios to Q(λ)'s and both near-optimal counts."""
+    first = {str(side): ratio(runs, ql[0][side], "first", method)
+             for side, runs in mine[0].items()}
+    conv, ql_conv = mine[1], ql[1]
+    row = Row(name, dict(overrides), seed, first, ratio(conv, ql_conv, "total", method),
+              near=sum(s.near_reached for s in conv),
+              near_ql=sum(s.near_reached for s in ql_conv), runs=len(conv))
+    print(f"{name} (seed {seed}): first " + " / ".join(f"{v:.3f}" for v in first.values())
+          + f", total {row.total:.3f}, near-optimal {row.near}/{row.runs}", flush=True)
+    return row
+
+
 def measure(out: Path, plan: Plan, executor: Executor, priors: str | None) -> list[Row]:
     rows = []
     for seed in plan.seeds:
-        ql_first = {side: scores_of(first_config(plan, side, seed, "ql", {}, None),
-                                    out / "ql" / f"s{seed}" / f"first-{side}", executor)
-                    for side in plan.sides}
-        ql_conv = scores_of(convergence_config(plan, seed, "ql", {}, None),
-                            out / "ql" / f"s{seed}" / "convergence", executor)
+        ql = baseline_scores(out, plan, seed, executor)
         for name, overrides in plan.variants:
-            where = out / slug(name) / f"s{seed}"
-            first = {str(side): ratio(scores_of(
-                first_config(plan, side, seed, METHOD, overrides, priors),
-                where / f"first-{side}", executor), ql_first[side], "first")
-                for side in plan.sides}
-            conv = scores_of(convergence_config(plan, seed, METHOD, overrides, priors),
-                             where / "convergence", executor)
-            row = Row(name, dict(overrides), seed, first, ratio(conv, ql_conv, "total"),
-                      near=sum(s.near_reached for s in conv),
-                      near_ql=sum(s.near_reached for s in ql_conv), runs=len(conv))
-            rows.append(row)
-            print(f"{name} (seed {seed}): first " + " / ".join(f"{v:.3f}" for v in first.values())
-                  + f", total {row.total:.3f}, near-optimal {row.near}/{row.runs}", flush=True)
+            mine = variant_scores(out / slug(name) / f"s{seed}", plan, seed, METHOD,
+                                  overrides, executor, priors)
+            rows.append(row_of(name, overrides, seed, mine, ql))
     return rows
 
 
-def markdown(rows: list[Row], plan: Plan, command: str) -> str:
+def protocol(plan: Plan) -> str:
+    """What the ratio table's columns measured, in one sentence pair."""
+    return (f"First episodes: {plan.first_runs} paired slots per side, IQM ratio of primitives "
+            f"÷ optimal to Q(λ)'s. Total and near-optimal: {plan.convergence_runs} runs × "
+            f"{plan.convergence_episodes} episodes at side 17 (Q(λ)'s near-optimal count in "
+            "parentheses).")
+
+
+def ratio_table(rows: list[Row], plan: Plan) -> list[str]:
+    """One line per variant of `plan`, its ratios to Q(λ) at every seed side by side."""
     sides = " / ".join(map(str, plan.sides))
     head = "| variant | " + " | ".join(
         f"seed {s}: first ÷ Q(λ), sides {sides} | seed {s}: total ÷ Q(λ) | seed {s}: "
         "near-optimal" for s in plan.seeds) + " |"
-    lines = ["# The faithful TDRL's free parameters (training families M1–M8, grid)", "",
-             f"Command: `{command}`", "",
-             f"First episodes: {plan.first_runs} paired slots per side, IQM ratio of primitives "
-             f"÷ optimal to Q(λ)'s. Total and near-optimal: {plan.convergence_runs} runs × "
-             f"{plan.convergence_episodes} episodes at side 17 (Q(λ)'s near-optimal count in "
-             "parentheses).", "",
-             head, "|---|" + "---|---|---|" * len(plan.seeds)]
+    lines = [head, "|---|" + "---|---|---|" * len(plan.seeds)]
     for name, _ in plan.variants:
         cells = [name]
         for seed in plan.seeds:
@@ -215,6 +242,12 @@ def markdown(rows: list[Row], plan: Plan, command: str) -> str:
             cells += [" / ".join(f"{v:.2f}" for v in row.first.values()), f"{row.total:.2f}",
                       f"{row.near} of {row.runs} ({row.near_ql})"]
         lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def markdown(rows: list[Row], plan: Plan, command: str) -> str:
+    lines = ["# The faithful TDRL's free parameters (training families M1–M8, grid)", "",
+             f"Command: `{command}`", "", protocol(plan), "", *ratio_table(rows, plan)]
     return "\n".join(lines) + "\n"
 
 

@@ -181,7 +181,8 @@ DEPARTURES: dict[str, dict[str, Any]] = {
 }
 """`tdrl_plus`'s departures from the thesis, each as the config values that switch it on.
 Only departures that earned their place on the training families are listed (see
-`docs/ALGORITHM.md` for the measurements, including the ones that did not)."""
+`docs/ALGORITHM.md` for the measurements, including the ones that did not;
+`scripts/departures.py` measures every listed one again, each against TDRL+ less it)."""
 
 
 def plus_options(without: str | None = None) -> dict[str, Any]:

@@ -1,0 +1,98 @@
+"""`scripts/departures.py --quick` end to end: what each departure buys is the ratio its twin
+runs' records give (IQMs recomputed here), each method's records run with its own departures,
+the seeds pool without pairing across seeds, and a rerun runs nothing again."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from scipy import stats
+
+from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
+
+
+@pytest.fixture(scope="module")
+def quick(run_quick_script) -> tuple[Path, object]:
+    return run_quick_script("departures")
+
+
+def _records(path: Path, method: str) -> dict[int, dict]:
+    return {(data := json.loads(p.read_text()))["run_index"]: data
+            for p in sorted((path / "runs" / method).glob("*.json"))}
+
+
+def _iqm_ratio(mine: dict[int, float], theirs: dict[int, float]) -> float:
+    keys = sorted(theirs)
+    assert sorted(mine) == keys
+    return (stats.trim_mean([mine[i] for i in keys], 0.25)
+            / stats.trim_mean([theirs[i] for i in keys], 0.25))
+
+
+def _first(records: dict[int, dict]) -> dict[int, float]:
+    return {i: r["episodes"][0]["primitives"] / r["optimal"] for i, r in records.items()}
+
+
+def _total(records: dict[int, dict]) -> dict[int, float]:
+    return {i: sum(e["primitives"] for e in r["episodes"]) / r["optimal"]
+            for i, r in records.items()}
+
+
+def test_what_a_departure_buys_is_its_twins_records(quick) -> None:
+    out, script = quick
+    report = json.loads((out / "departures.json").read_text())
+    (seed,) = script.QUICK.seeds
+    assert [b["departure"] for b in report["departures"]] == ["self_loops"]
+    found = report["departures"][0]
+    plus = out / script.slug("tdrl_plus") / f"s{seed}"
+    twin = out / script.slug("tdrl_plus_without_self_loops") / f"s{seed}"
+    for side in script.QUICK.sides:
+        mine = _records(plus / f"first-{side}", "tdrl_plus")
+        theirs = _records(twin / f"first-{side}", "tdrl_plus_without_self_loops")
+        assert found["first"][str(side)]["point"] == pytest.approx(
+            _iqm_ratio(_first(mine), _first(theirs)), rel=1e-12)
+    mine = _records(plus / "convergence", "tdrl_plus")
+    theirs = _records(twin / "convergence", "tdrl_plus_without_self_loops")
+    assert found["total"]["point"] == pytest.approx(
+        _iqm_ratio(_total(mine), _total(theirs)), rel=1e-12)
+    assert found["runs"] == len(mine) == script.QUICK.convergence_runs
+    text = (out / "departures.md").read_text()
+    assert f"`python scripts/departures.py --out {out} --quick`" in text
+    assert "| self_loops |" in text and "| tdrl_plus_without_self_loops |" in text
+
+
+def test_each_method_runs_with_its_own_departures(quick) -> None:
+    out, script = quick
+    (seed,) = script.QUICK.seeds
+    for method, off in (("tdrl_plus", None), ("tdrl_plus_without_self_loops", "self_loops")):
+        records = _records(out / script.slug(method) / f"s{seed}" / "first-17", method)
+        assert records
+        for record in records.values():
+            for name, values in DEPARTURES.items():
+                defaults = {k: getattr(TDRLConfig(), k) for k in values}
+                want = defaults if name == off else values
+                assert {k: record["agent_config"][k] for k in values} == want, (method, name)
+
+
+def test_pooled_seeds_pair_only_within_a_seed(load_script) -> None:
+    script = load_script("departures")
+    from tdrl_mj.experiments.repro_stats import RunScore
+    fields = {f: 1.0 for f in RunScore.__dataclass_fields__}
+    fields.update(run_index=0, family="M1", task_id="t", near_reached=True,
+                  episodes_to_near=None, capped_episodes=0, near_t_reached=True,
+                  episodes_to_near_t=None)
+    runs = [[RunScore(**{**fields, "run_index": i}) for i in range(3)] for _ in range(2)]
+    indices = [s.run_index for s in script.pooled(runs)]
+    assert indices == [0, 1, 2, script.SEED_STRIDE, script.SEED_STRIDE + 1,
+                       script.SEED_STRIDE + 2]
+
+
+def test_rerun_runs_nothing_again(quick) -> None:
+    out, script = quick
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
+    old = json.loads((out / "departures.json").read_text())
+    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
+    after = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
+    assert after == before
+    assert json.loads((out / "departures.json").read_text()) == old
