@@ -16,7 +16,7 @@ by seed, as `free_parameters.py` prints them. ``departures.json`` and the run re
 into ``--out``, the table ``departures.md`` into ``--report`` (default: ``--out``); a rerun
 reuses every finished run.
 
-    python scripts/departures.py --out runs/departures --report docs   # (~12 min)
+    python scripts/departures.py --out runs/departures --report docs   # (~7 min)
     python scripts/departures.py --quick --out /tmp/dep                # CI (< 1 min)
 
 docs/ALGORITHM.md (`tdrl_plus`: our departures) reads its tables. The `__main__` guard

@@ -216,7 +216,7 @@ def measure(out: Path, plan: Plan, executor: Executor, priors: str | None) -> li
         for name, overrides in plan.variants:
             mine = variant_scores(out / slug(name) / f"s{seed}", plan, seed, METHOD,
                                   overrides, executor, priors)
-            rows.append(row_of(name, overrides, seed, mine, ql))
+            rows.append(row_of(name, overrides, seed, mine, ql, METHOD))
     return rows
 
 

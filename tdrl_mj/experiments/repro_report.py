@@ -22,6 +22,7 @@ from tdrl_mj.experiments.repro_maps import IN_WORLD_STARTS, Table2Eval, Table2Re
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
     EARLY_EPISODES,
+    FAR_FACTOR,
     LABELS,
     LAST_EPISODES,
     METHOD_FAMILIES,
@@ -34,6 +35,7 @@ from tdrl_mj.experiments.repro_stats import (
     MethodStats,
     PursuitStats,
     Unconverged,
+    paired_later_episodes,
     part_verdict,
     poi_verdict,
     pursuit_stats,
@@ -157,8 +159,10 @@ def departures_section(analysis: Analysis) -> list[str]:
         return []
     out = ["## What each departure buys", "",
            "TDRL+ against TDRL+ less one departure (paired runs): a ratio below 1 is what the "
-           "departure buys on that score. The departures and the measurements that chose "
-           "them (training families only) are in `docs/ALGORITHM.md`.", "", COMPARISON_HEAD]
+           "departure buys on that score, here on the held-out families. The departures and "
+           "the measurements that chose them (training families only) are in "
+           "`docs/ALGORITHM.md`; `python scripts/departures.py` measures all of them again "
+           "there, the same way (`docs/departures.md`).", "", COMPARISON_HEAD]
     out += [comparison_row("–", c, part_verdict(c)) for c in analysis.departures]
     return out
 
@@ -281,6 +285,9 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
         out.append(f"On the first episode alone {LABELS[comp.a]} is cheaper (ratio "
                    f"{first.ratio.format(3)}); the "
                    "difference arises in the later episodes.")
+        later = _later_split(analysis, comp.a, comp.b)
+        if later is not None:
+            out.append(later)
     if a.capped_episodes:
         out.append(f"{LABELS[a.method]} hit the per-episode cap in "
                    f"{_plural(a.capped_episodes, 'episode')} of "
@@ -290,6 +297,23 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
         out.append(f"The interval includes 1 with {comp.runs} paired runs: this sample cannot "
                    "tell the two apart.")
     return out
+
+
+def _later_split(analysis: Analysis, a: str, b: str) -> str | None:
+    """Where the later episodes' difference lies: the sentence, from the paired records."""
+    records = getattr(analysis, "records", {})
+    if not records.get(a) or not records.get(b):
+        return None
+    la, lb = paired_later_episodes(records[a], records[b])
+    if not la.runs:
+        return None
+    rest = (la.primitives - la.far_primitives) - (lb.primitives - lb.far_primitives)
+    return (f"After the first episode {LABELS[a]} executes {la.primitives:,} primitives and "
+            f"{LABELS[b]} {lb.primitives:,} (sums over the {la.runs} paired runs). The "
+            f"episodes still costing more than {FAR_FACTOR:g} × optimal hold "
+            f"{la.far_primitives:,} of {LABELS[a]}'s ({_plural(la.far_episodes, 'episode')}) "
+            f"and {lb.far_primitives:,} of {LABELS[b]}'s ({lb.far_episodes}); the other "
+            f"episodes differ by {rest:+,} primitives.")
 
 
 def failures_section(analysis: Analysis) -> list[str]:

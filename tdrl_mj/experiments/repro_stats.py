@@ -163,6 +163,43 @@ def unconverged(records: Sequence[Mapping[str, Any]], scores: Sequence[RunScore]
                        worst_late=max((s.late_ratio for _, s in missed), default=None))
 
 
+FAR_FACTOR = 5.0
+"""An episode still far from the optimum costs more than this many times the optimal path."""
+
+
+@dataclass(frozen=True)
+class LaterEpisodes:
+    """Where one method's cost after the first episode lies, summed over a set of runs: in
+    the episodes still far from the optimum, or in the routine ones."""
+
+    runs: int
+    primitives: int
+    far_primitives: int
+    """Of `primitives`, those of episodes costing more than `FAR_FACTOR` × optimal."""
+    far_episodes: int
+
+
+def later_episodes(records: Sequence[Mapping[str, Any]], factor: float = FAR_FACTOR
+                   ) -> LaterEpisodes:
+    """`LaterEpisodes` of `records`: every episode after each run's first."""
+    later = [e for r in records for e in r["episodes"][1:]]
+    far = [e for e in later if float(e["ratio"]) > factor]
+    return LaterEpisodes(runs=len(records), primitives=sum(int(e["primitives"]) for e in later),
+                         far_primitives=sum(int(e["primitives"]) for e in far),
+                         far_episodes=len(far))
+
+
+def paired_later_episodes(records_a: Sequence[Mapping[str, Any]],
+                          records_b: Sequence[Mapping[str, Any]]
+                          ) -> tuple[LaterEpisodes, LaterEpisodes]:
+    """`later_episodes` of A and of B over the runs both finished (matched by run index,
+    as `compare` pairs them)."""
+    index_b = {r["run_index"] for r in records_b}
+    common = {r["run_index"] for r in records_a} & index_b
+    return (later_episodes([r for r in records_a if r["run_index"] in common]),
+            later_episodes([r for r in records_b if r["run_index"] in common]))
+
+
 def ratio_matrix(records: Sequence[Mapping[str, Any]]) -> np.ndarray:
     """(runs, episodes) relative path lengths; runs of unequal length are cut to the
     shortest (a sweep in progress never has them: all runs share E)."""
