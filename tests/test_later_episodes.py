@@ -55,7 +55,7 @@ def test_the_sentence_splits_the_later_difference() -> None:
     lines = _conditions_for(first_high=0.3)
     (line,) = [ln for ln in lines if ln.startswith("After the first episode")]
     assert "TDRL executes 121 primitives and Q(λ) (flat) 50" in line
-    assert "hold 90 of TDRL's (1 episode) and 0 of Q(λ) (flat)'s (0)" in line
+    assert "hold 90 of the first (1 episode) and 0 of the second (0)" in line
     assert "the other episodes differ by -19 primitives" in line
 
 

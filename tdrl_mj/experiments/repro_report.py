@@ -311,9 +311,9 @@ def _later_split(analysis: Analysis, a: str, b: str) -> str | None:
     return (f"After the first episode {LABELS[a]} executes {la.primitives:,} primitives and "
             f"{LABELS[b]} {lb.primitives:,} (sums over the {la.runs} paired runs). The "
             f"episodes still costing more than {FAR_FACTOR:g} × optimal hold "
-            f"{la.far_primitives:,} of {LABELS[a]}'s ({_plural(la.far_episodes, 'episode')}) "
-            f"and {lb.far_primitives:,} of {LABELS[b]}'s ({lb.far_episodes}); the other "
-            f"episodes differ by {rest:+,} primitives.")
+            f"{la.far_primitives:,} of the first ({_plural(la.far_episodes, 'episode')}) and "
+            f"{lb.far_primitives:,} of the second ({lb.far_episodes}); the other episodes "
+            f"differ by {rest:+,} primitives.")
 
 
 def failures_section(analysis: Analysis) -> list[str]:
