@@ -1,13 +1,16 @@
 """Shared test set-up: headless rendering must be chosen before anything imports mujoco;
-`load_script` imports an experiment script of ``scripts/`` as a module."""
+`load_script` imports an experiment script of ``scripts/`` as a module, and the scripts'
+tests recompute their numbers from the run records with `sweep_records` and `iqm_ratio`."""
 
 import importlib.util
+import json
 import os
 import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from scipy import stats
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -38,3 +41,28 @@ def run_quick_script(tmp_path_factory: pytest.TempPathFactory, load_script):
         assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
         return out, script
     return run
+
+
+def _sweep_records(path: Path, method: str) -> dict[int, dict]:
+    return {(data := json.loads(p.read_text()))["run_index"]: data
+            for p in sorted((path / "runs" / method).glob("*.json"))}
+
+
+def _iqm_ratio(mine: dict[int, float], theirs: dict[int, float]) -> float:
+    keys = sorted(theirs)
+    assert sorted(mine) == keys
+    return (stats.trim_mean([mine[i] for i in keys], 0.25)
+            / stats.trim_mean([theirs[i] for i in keys], 0.25))
+
+
+@pytest.fixture(scope="session")
+def sweep_records():
+    """`sweep_records(directory, method)` → {run index: record} of one sweep directory."""
+    return _sweep_records
+
+
+@pytest.fixture(scope="session")
+def iqm_ratio():
+    """`iqm_ratio(mine, theirs)`: IQM(mine) / IQM(theirs) over the same run indices (the
+    interquartile mean as scipy computes it, beside the project's own)."""
+    return _iqm_ratio

@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 import pytest
-from scipy import stats
 
 from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
 
@@ -16,18 +15,6 @@ from tdrl_mj.agents.tdrl.config import DEPARTURES, TDRLConfig
 @pytest.fixture(scope="module")
 def quick(run_quick_script) -> tuple[Path, object]:
     return run_quick_script("departures")
-
-
-def _records(path: Path, method: str) -> dict[int, dict]:
-    return {(data := json.loads(p.read_text()))["run_index"]: data
-            for p in sorted((path / "runs" / method).glob("*.json"))}
-
-
-def _iqm_ratio(mine: dict[int, float], theirs: dict[int, float]) -> float:
-    keys = sorted(theirs)
-    assert sorted(mine) == keys
-    return (stats.trim_mean([mine[i] for i in keys], 0.25)
-            / stats.trim_mean([theirs[i] for i in keys], 0.25))
 
 
 def _first(records: dict[int, dict]) -> dict[int, float]:
@@ -39,7 +26,7 @@ def _total(records: dict[int, dict]) -> dict[int, float]:
             for i, r in records.items()}
 
 
-def test_what_a_departure_buys_is_its_twins_records(quick) -> None:
+def test_what_a_departure_buys_is_its_twins_records(quick, sweep_records, iqm_ratio) -> None:
     out, script = quick
     report = json.loads((out / "departures.json").read_text())
     (seed,) = script.QUICK.seeds
@@ -48,25 +35,25 @@ def test_what_a_departure_buys_is_its_twins_records(quick) -> None:
     plus = out / script.slug("tdrl_plus") / f"s{seed}"
     twin = out / script.slug("tdrl_plus_without_self_loops") / f"s{seed}"
     for side in script.QUICK.sides:
-        mine = _records(plus / f"first-{side}", "tdrl_plus")
-        theirs = _records(twin / f"first-{side}", "tdrl_plus_without_self_loops")
+        mine = sweep_records(plus / f"first-{side}", "tdrl_plus")
+        theirs = sweep_records(twin / f"first-{side}", "tdrl_plus_without_self_loops")
         assert found["first"][str(side)]["point"] == pytest.approx(
-            _iqm_ratio(_first(mine), _first(theirs)), rel=1e-12)
-    mine = _records(plus / "convergence", "tdrl_plus")
-    theirs = _records(twin / "convergence", "tdrl_plus_without_self_loops")
+            iqm_ratio(_first(mine), _first(theirs)), rel=1e-12)
+    mine = sweep_records(plus / "convergence", "tdrl_plus")
+    theirs = sweep_records(twin / "convergence", "tdrl_plus_without_self_loops")
     assert found["total"]["point"] == pytest.approx(
-        _iqm_ratio(_total(mine), _total(theirs)), rel=1e-12)
+        iqm_ratio(_total(mine), _total(theirs)), rel=1e-12)
     assert found["runs"] == len(mine) == script.QUICK.convergence_runs
     text = (out / "departures.md").read_text()
     assert f"`python scripts/departures.py --out {out} --quick`" in text
     assert "| self_loops |" in text and "| tdrl_plus_without_self_loops |" in text
 
 
-def test_each_method_runs_with_its_own_departures(quick) -> None:
+def test_each_method_runs_with_its_own_departures(quick, sweep_records) -> None:
     out, script = quick
     (seed,) = script.QUICK.seeds
     for method, off in (("tdrl_plus", None), ("tdrl_plus_without_self_loops", "self_loops")):
-        records = _records(out / script.slug(method) / f"s{seed}" / "first-17", method)
+        records = sweep_records(out / script.slug(method) / f"s{seed}" / "first-17", method)
         assert records
         for record in records.values():
             for name, values in DEPARTURES.items():

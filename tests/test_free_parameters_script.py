@@ -9,7 +9,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 import pytest
-from scipy import stats
 
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.metrics import near_optimal_index
@@ -20,19 +19,7 @@ def quick(run_quick_script) -> tuple[Path, object]:
     return run_quick_script("free_parameters")
 
 
-def _records(path: Path, method: str) -> dict[int, dict]:
-    return {(data := json.loads(p.read_text()))["run_index"]: data
-            for p in sorted((path / "runs" / method).glob("*.json"))}
-
-
-def _iqm_ratio(mine: dict[int, float], ql: dict[int, float]) -> float:
-    keys = sorted(ql)
-    assert sorted(mine) == keys
-    return (stats.trim_mean([mine[i] for i in keys], 0.25)
-            / stats.trim_mean([ql[i] for i in keys], 0.25))
-
-
-def test_ratios_and_counts_are_the_records(quick) -> None:
+def test_ratios_and_counts_are_the_records(quick, sweep_records, iqm_ratio) -> None:
     out, script = quick
     report = json.loads((out / "free_parameters.json").read_text())
     plan = script.QUICK
@@ -41,19 +28,19 @@ def test_ratios_and_counts_are_the_records(quick) -> None:
     for row in report["rows"]:
         seed, where = row["seed"], out / script.slug(row["variant"]) / f"s{row['seed']}"
         for side in plan.sides:
-            ql = _records(out / "ql" / f"s{seed}" / f"first-{side}", "ql")
-            mine = _records(where / f"first-{side}", "tdrl")
+            ql = sweep_records(out / "ql" / f"s{seed}" / f"first-{side}", "ql")
+            mine = sweep_records(where / f"first-{side}", "tdrl")
             first = lambda rs: {i: r["episodes"][0]["primitives"] / r["optimal"]  # noqa: E731
                                 for i, r in rs.items()}
             assert row["first"][str(side)] == pytest.approx(
-                _iqm_ratio(first(mine), first(ql)), rel=1e-12)
+                iqm_ratio(first(mine), first(ql)), rel=1e-12)
             assert all(r["agent_config"][k] == v for r in mine.values()
                        for k, v in row["overrides"].items())
-        ql = _records(out / "ql" / f"s{seed}" / "convergence", "ql")
-        mine = _records(where / "convergence", "tdrl")
+        ql = sweep_records(out / "ql" / f"s{seed}" / "convergence", "ql")
+        mine = sweep_records(where / "convergence", "tdrl")
         total = lambda rs: {i: sum(e["primitives"] for e in r["episodes"])  # noqa: E731
                             / r["optimal"] for i, r in rs.items()}
-        assert row["total"] == pytest.approx(_iqm_ratio(total(mine), total(ql)), rel=1e-12)
+        assert row["total"] == pytest.approx(iqm_ratio(total(mine), total(ql)), rel=1e-12)
         near = lambda rs: sum(near_optimal_index(  # noqa: E731
             [e["ratio"] for e in r["episodes"]], [e["success"] for e in r["episodes"]])
             is not None for r in rs.values())
@@ -63,9 +50,9 @@ def test_ratios_and_counts_are_the_records(quick) -> None:
     assert all(f"| {name} |" in text for name, _ in plan.variants)
 
 
-def test_the_chosen_row_is_the_method_itself(quick) -> None:
+def test_the_chosen_row_is_the_method_itself(quick, sweep_records) -> None:
     out, script = quick
-    records = _records(out / script.slug(script.CHOSEN_NAME) / "s7" / "first-17", "tdrl")
+    records = sweep_records(out / script.slug(script.CHOSEN_NAME) / "s7" / "first-17", "tdrl")
     defaults = json.loads(json.dumps(asdict(TDRLConfig())))
     assert records and all(r["agent_config"] == defaults for r in records.values())
 
