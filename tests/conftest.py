@@ -66,3 +66,20 @@ def iqm_ratio():
     """`iqm_ratio(mine, theirs)`: IQM(mine) / IQM(theirs) over the same run indices (the
     interquartile mean as scipy computes it, beside the project's own)."""
     return _iqm_ratio
+
+
+def _run_stamps(out: Path) -> dict[Path, int]:
+    return {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
+
+
+@pytest.fixture(scope="session")
+def rerun_is_idle():
+    """`rerun_is_idle(out, script, name)`: the script's ``--quick`` profile run again into
+    `out` writes no run record and leaves its ``<name>.json`` as it was (a resume reuses
+    every finished run)."""
+    def check(out: Path, script: ModuleType, name: str) -> None:
+        before, old = _run_stamps(out), json.loads((out / f"{name}.json").read_text())
+        assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
+        assert _run_stamps(out) == before
+        assert json.loads((out / f"{name}.json").read_text()) == old
+    return check

@@ -75,11 +75,5 @@ def test_pooled_seeds_pair_only_within_a_seed(load_script) -> None:
                        script.SEED_STRIDE + 2]
 
 
-def test_rerun_runs_nothing_again(quick) -> None:
-    out, script = quick
-    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
-    old = json.loads((out / "departures.json").read_text())
-    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
-    after = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
-    assert after == before
-    assert json.loads((out / "departures.json").read_text()) == old
+def test_rerun_runs_nothing_again(quick, rerun_is_idle) -> None:
+    rerun_is_idle(*quick, "departures")

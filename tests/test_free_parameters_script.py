@@ -57,14 +57,8 @@ def test_the_chosen_row_is_the_method_itself(quick, sweep_records) -> None:
     assert records and all(r["agent_config"] == defaults for r in records.values())
 
 
-def test_rerun_runs_nothing_again(quick) -> None:
-    out, script = quick
-    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
-    old = json.loads((out / "free_parameters.json").read_text())
-    assert script.main(["--quick", "--out", str(out), "--workers", "1"]) == 0
-    after = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "runs" in p.parts}
-    assert after == before
-    assert json.loads((out / "free_parameters.json").read_text()) == old
+def test_rerun_runs_nothing_again(quick, rerun_is_idle) -> None:
+    rerun_is_idle(*quick, "free_parameters")
 
 
 def test_a_misspelt_override_fails_before_any_run(load_script) -> None:
