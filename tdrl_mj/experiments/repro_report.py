@@ -301,7 +301,7 @@ def _conditions(comp: Comparison, verdict: str, a: MethodStats, b: MethodStats,
 
 def _later_split(analysis: Analysis, a: str, b: str) -> str | None:
     """Where the later episodes' difference lies: the sentence, from the paired records."""
-    records = getattr(analysis, "records", {})
+    records = analysis.records
     if not records.get(a) or not records.get(b):
         return None
     la, lb = paired_later_episodes(records[a], records[b])

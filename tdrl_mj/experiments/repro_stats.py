@@ -164,7 +164,10 @@ def unconverged(records: Sequence[Mapping[str, Any]], scores: Sequence[RunScore]
 
 
 FAR_FACTOR = 5.0
-"""An episode still far from the optimum costs more than this many times the optimal path."""
+"""An episode still far from the optimum costs more than this many times the optimal path:
+well above the 1.1 of near-optimal and the 1.75 × at which the runs that lock in end, well
+below the first episodes' 20–100 ×, so it separates a search or a long detour from a route
+walked with a few extra steps."""
 
 
 @dataclass(frozen=True)
