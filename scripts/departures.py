@@ -42,6 +42,7 @@ from scripts.free_parameters import (
     Row,
     Scores,
     baseline_scores,
+    paired_ratio,
     protocol,
     ratio_table,
     row_of,
@@ -51,7 +52,7 @@ from scripts.free_parameters import (
 from tdrl_mj.agents.tdrl import DEPARTURES, PLUS, plus_ablation
 from tdrl_mj.experiments.executor import Executor, make_executor
 from tdrl_mj.experiments.metrics import Interval
-from tdrl_mj.experiments.repro_stats import RunScore, compare
+from tdrl_mj.experiments.repro_stats import RunScore
 from tdrl_mj.experiments.store import StoreError, atomic_write_json
 
 NAME = "departures"
@@ -86,14 +87,6 @@ def pooled(per_seed: list[list[RunScore]]) -> list[RunScore]:
     """One list of runs from the seeds' lists, their run indices kept apart by seed."""
     return [replace(s, run_index=k * SEED_STRIDE + s.run_index)
             for k, runs in enumerate(per_seed) for s in runs]
-
-
-def paired_ratio(mine: list[RunScore], theirs: list[RunScore], a: str, b: str,
-                 metric: str) -> Interval:
-    comp = compare({a: mine, b: theirs}, a, b, metric)
-    if comp is None:
-        raise SystemExit(f"no paired runs of {a} and {b} for {metric}")
-    return comp.ratio
 
 
 def buys(departure: str, scores: dict[str, list[Scores]], sides: tuple[int, ...]) -> Buys:

@@ -42,6 +42,7 @@ from scripts.common import (
 )
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.metrics import Interval
 from tdrl_mj.experiments.repro_sizes import size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
 from tdrl_mj.experiments.store import StoreError, SweepConfig, atomic_write_json
@@ -164,11 +165,16 @@ def scores_of(config: SweepConfig, out: Path, executor: Executor) -> list:
     return score_runs({config.methods[0]: store.records(config.methods[0])})[config.methods[0]]
 
 
-def ratio(mine: list, ql: list, metric: str, method: str = METHOD) -> float:
-    comp = compare({method: mine, "ql": ql}, method, "ql", metric)
+def paired_ratio(mine: list, theirs: list, a: str, b: str, metric: str) -> Interval:
+    """IQM(A) ÷ IQM(B) on `metric` over the paired runs, with its bootstrap interval."""
+    comp = compare({a: mine, b: theirs}, a, b, metric)
     if comp is None:
-        raise SystemExit(f"no paired runs for {metric}")
-    return comp.ratio.point
+        raise SystemExit(f"no paired runs of {a} and {b} for {metric}")
+    return comp.ratio
+
+
+def ratio(mine: list, ql: list, metric: str, method: str = METHOD) -> float:
+    return paired_ratio(mine, ql, method, "ql", metric).point
 
 
 Scores = tuple[dict[int, list], list]

@@ -124,11 +124,11 @@ def test_a_record_from_before_a_departure_existed_reads_as_without_it() -> None:
     `TDRLConfig.BEFORE_FIELDS` reads it as off, so a resume refuses it beside today's
     `tdrl_plus` rather than taking it for a run with the departure on, while the faithful
     method, which keeps the thesis's form, is unaffected."""
-    from tdrl_mj.experiments.runner import expected_agent_config
+    from tdrl_mj.experiments.runner import expected_run
     from tdrl_mj.experiments.store import config_drift
 
     for method, differs in (("tdrl_plus", True), ("tdrl", False)):
-        now = expected_agent_config(method, {})
+        now = expected_run(method, {})
         older = {k: v for k, v in now.config.items() if k != "exact_self_loops"}
         drift = config_drift(older, now.config, now.before)   # as `unfinished` asks
         assert ("exact_self_loops False → True" in drift) == differs, (method, drift)

@@ -46,7 +46,7 @@ def fingerprint(arrays: dict[str, np.ndarray], settings: Any) -> str:
 
 
 def file_stamp(*paths: Path) -> tuple[Any, ...]:
-    """(inode, mtime, size) of each file that exists: a set saved again in the same place
+    """(name, inode, mtime, size) of each file that exists: a set saved again in the same place
     gets another stamp, so a memo keyed on it never serves the set it replaced."""
     return tuple((p.name, st.st_ino, st.st_mtime_ns, st.st_size)
                  for p in paths if p.is_file() for st in [p.stat()])

@@ -348,7 +348,7 @@ def agent_provenance(agent: Agent) -> dict[str, str]:
 
 
 class ExpectedRun(NamedTuple):
-    """What a run of a method would store now (`expected_agent_config`), in stored form."""
+    """What a run of a method would store now (`expected_run`), in stored form."""
 
     config: dict[str, Any]
     """Its ``agent_config``."""
@@ -359,7 +359,7 @@ class ExpectedRun(NamedTuple):
     ``BEFORE_FIELDS``)."""
 
 
-def expected_agent_config(method: str, agent_kwargs: dict[str, Any]) -> ExpectedRun:
+def expected_run(method: str, agent_kwargs: dict[str, Any]) -> ExpectedRun:
     """What a run of `method` with `agent_kwargs` would store now, without running it:
     building an agent is cheap, and its provenance loads the prior set or model once per
     process. A resumed sweep compares it with its records' (`ResultsStore.unfinished`), so

@@ -42,7 +42,7 @@ from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.runner import (
     DEFAULT_MAX_PRIMITIVES,
     ExpectedRun,
-    expected_agent_config,
+    expected_run,
 )
 from tdrl_mj.experiments.tasks import RunSlot, make_tasks
 from tdrl_mj.world.generate import DEFAULT_SIZE
@@ -342,7 +342,7 @@ class ResultsStore:
         """The run specs (each with ``method``, ``task`` and ``agent_kwargs``) this store holds
         no sound record of. A record held is checked against the agent configuration and
         the provenance (the prior set's or model's fingerprint) the spec would run with now
-        (`expected_agent_config`): one made otherwise — a default changed since, a prior set
+        (`expected_run`): one made otherwise — a default changed since, a prior set
         retrained in place, a record older than these fields — raises `StoreError` naming
         the method and what differs, instead of being resumed beside runs of the new
         configuration. Directories (`PATH_KWARGS`) are left to the manifest, which compares
@@ -356,11 +356,10 @@ class ResultsStore:
                 continue
             key = (spec.method, json.dumps(spec.agent_kwargs, sort_keys=True, default=str))
             if key not in expected:
-                expected[key] = expected_agent_config(spec.method, dict(spec.agent_kwargs))
+                expected[key] = expected_run(spec.method, dict(spec.agent_kwargs))
             now = expected[key]
-            drift = config_drift(record.get("agent_config"), now.config, now.before)
-            if not drift and record.get("provenance", {}) != now.provenance:
-                drift = provenance_drift(record.get("provenance", {}), now.provenance)
+            drift = (config_drift(record.get("agent_config"), now.config, now.before)
+                     or provenance_drift(record.get("provenance", {}), now.provenance))
             if drift:
                 raise StoreError(
                     f"{self.root / 'runs' / spec.method} holds {spec.method} runs made with "
@@ -450,12 +449,13 @@ def _with_before(stored: dict[str, Any], before: dict[str, Any]) -> dict[str, An
 
 
 def provenance_drift(stored: dict[str, str], expected: dict[str, str]) -> str:
-    """How a record's ``provenance`` differs from `expected`, worded for `StoreError`."""
+    """How a record's ``provenance`` differs from `expected` ('' when it does not), worded
+    for `StoreError`."""
     changes = [f"{name} {stored.get(name, 'none')} → {expected.get(name, 'none')}"
                for name in sorted(set(stored) | set(expected))
                if stored.get(name) != expected.get(name)]
     return (f"another prior set or model than the one it would use now (fingerprint "
-            f"{', '.join(changes)})")
+            f"{', '.join(changes)})") if changes else ""
 
 
 def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = ""
