@@ -97,11 +97,13 @@ def prior_spec(plan: Plan, tasks: int, seed: int) -> dict[str, Any]:
     return spec
 
 
-def prepare_priors(plan: Plan, tasks: int, seed: int, root: Path) -> Priors:
+def prepare_priors(plan: Plan, tasks: int, seed: int, root: Path,
+                   executor: Executor | None = None) -> Priors:
     """The unsplit prior set in `root`: reused when its spec matches, refused when it was
-    trained otherwise, trained otherwise (`reproduce.prepare_trained`, atomically)."""
+    trained otherwise, trained otherwise (`reproduce.prepare_trained`, atomically, its
+    tasks learned on `executor`'s workers)."""
     settings = prior_settings(plan, tasks, seed, root.parent)
-    prepare_trained(root, prior_spec(plan, tasks, seed), settings)
+    prepare_trained(root, prior_spec(plan, tasks, seed), settings, executor=executor)
     return Priors.load(root / "unsplit")
 
 
@@ -139,7 +141,7 @@ def measure(out: Path, plan: Plan, executor: Executor) -> list[Row]:
         for seed in plan.seeds:
             tag = f"t{tasks}-s{seed}"
             root = out / "priors" / tag
-            priors = prepare_priors(plan, tasks, seed, root)
+            priors = prepare_priors(plan, tasks, seed, root, executor)
             table2 = repro_maps.table2_report(priors, layout).priors
             by_side = {side: ratios(out, plan, side, root, tag, executor) for side in plan.sides}
             rows.append(Row(

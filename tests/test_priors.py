@@ -313,3 +313,90 @@ def test_bad_gold_samples_are_refused(tmp_path: Path, capsys: pytest.CaptureFixt
     err = capsys.readouterr().err
     assert "unknown --gold-samples 'nearby' (use one of in_sight, everywhere)" in err
     assert not (tmp_path / "p").exists()
+
+
+def _saved(priors: Priors, where: Path) -> dict[str, bytes]:
+    """Every file of a saved prior set, by name: what a run reads."""
+    priors.save(where)
+    return {p.name: p.read_bytes() for p in sorted(where.iterdir())}
+
+
+def test_training_on_workers_and_from_shared_tasks_saves_the_same_sets(tmp_path: Path
+                                                                       ) -> None:
+    """`train_priors` on a two-worker executor, and a training that starts from another's
+    learned tasks (`learned`, as the reproduction's gold prior set does), save prior sets
+    bitwise equal to the inline training's; tasks learned for another seed are refused."""
+    from tdrl_mj.experiments.executor import LocalExecutor
+
+    layouts = [Task("M1", 5).layout(), Task("M4", 6, True).layout(), Task("M3", 2).layout()]
+    held = [Task("M9", 1).layout()]
+    cfg = replace(QUICK, val_every=2)
+    inline = train_priors(layouts, seed=3, cfg=cfg, heldout=held)
+    executor = LocalExecutor(2)
+    try:
+        pooled = train_priors(layouts, seed=3, cfg=cfg, heldout=held, executor=executor)
+    finally:
+        executor.close()
+    assert inline.tasks is not None
+    shared = train_priors(layouts, seed=3, cfg=replace(cfg, gold_samples="in_sight"),
+                          variants=("unsplit",), heldout=held, learned=inline.tasks)
+    fresh = train_priors(layouts, seed=3, cfg=replace(cfg, gold_samples="in_sight"),
+                         variants=("unsplit",), heldout=held)
+    for variant in ("unsplit", "split"):
+        want = _saved(inline.priors[variant], tmp_path / "inline" / variant)
+        assert _saved(pooled.priors[variant], tmp_path / "pooled" / variant) == want
+    assert (_saved(shared.priors["unsplit"], tmp_path / "shared")
+            == _saved(fresh.priors["unsplit"], tmp_path / "fresh"))
+    assert (_saved(shared.priors["unsplit"], tmp_path / "shared2")
+            != _saved(inline.priors["unsplit"], tmp_path / "inline2"))   # gold_samples
+    with pytest.raises(ValueError, match="learned for other tasks, seed"):
+        train_priors(layouts, seed=4, cfg=cfg, variants=("unsplit",), heldout=held,
+                     learned=inline.tasks)
+    with pytest.raises(ValueError, match="learned for other tasks, seed"):
+        train_priors(layouts[:2], seed=3, cfg=cfg, variants=("unsplit",), heldout=held,
+                     learned=inline.tasks)
+
+
+def test_train_priors_command_on_workers_writes_the_same_set(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """`--workers 2` learns and fits in two processes and writes the set one process
+    writes, file for file (COMMAND.txt too: the option does not decide the set)."""
+    from tdrl_mj.cli import main, train_priors
+
+    monkeypatch.setattr(train_priors, "TrainConfig", lambda: QUICK)
+    argv = ["train-priors", "--families", "M4", "--tasks", "2", "--seed", "1",
+            "--heldout-tasks", "1", "--no-progress"]
+    for name, workers in (("one", "1"), ("two", "2")):
+        out = tmp_path / "sets" / name
+        assert main([*argv, "--out", str(out), "--workers", workers]) == 0
+    capsys.readouterr()
+    one, two = tmp_path / "sets" / "one", tmp_path / "sets" / "two"
+    names = sorted(str(p.relative_to(one)) for p in one.rglob("*") if p.is_file())
+    assert "split/weights.npz" in names and "unsplit/weights.npz" in names
+    for name in names:
+        a, b = (one / name).read_bytes(), (two / name).read_bytes()
+        assert a.replace(bytes(one), b"OUT") == b.replace(bytes(two), b"OUT"), name
+    assert main([*argv, "--out", str(tmp_path / "bad"), "--workers", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--workers" in err and len(err.splitlines()) == 1
+
+
+def test_bench_priors_times_both_ways_and_refuses_a_way_that_trains_another_set(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """`tdrl-mj bench priors` (tiny tasks here) prints both pairs with their ratios, and
+    fails when the faster way of a pair saves a different prior set."""
+    from tdrl_mj.experiments import bench_priors
+
+    layouts = [Task("M4", 6).layout(), Task("M1", 5).layout()]
+    monkeypatch.setattr(bench_priors, "_tasks", lambda quick: (
+        layouts, [Task("M9", 1).layout()], replace(QUICK, val_every=2)))
+    bench_priors.print_bench_priors(quick=True)
+    text = capsys.readouterr().out
+    assert "2 workers" in text and "× faster, the same sets bit for bit" in text
+    assert "from shared tasks" in text and "the same set bit for bit" in text
+    real = bench_priors.train_priors
+    monkeypatch.setattr(bench_priors, "train_priors", lambda *a, **kw: real(
+        *a, **{**kw, "seed": 1 if "executor" in kw else 0}))
+    with pytest.raises(AssertionError, match="'workers' saved different prior sets"):
+        bench_priors.print_bench_priors(quick=True)

@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 from tdrl_mj.cli import validate
 from tdrl_mj.cli.errors import CliError, reported
+from tdrl_mj.experiments.executor import LocalExecutor
 from tdrl_mj.experiments.store import atomic_directory
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, PRIOR_TASKS, make_tasks
 from tdrl_mj.experiments.training import GOLD_SAMPLES, TrainConfig, format_fit, train_priors
@@ -66,6 +67,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         f"(default: {','.join(HELD_OUT_FAMILIES)})")
     p.add_argument("--heldout-tasks", default=str(DEFAULT_HELDOUT_TASKS),
                    help=f"tasks of those families (default: {DEFAULT_HELDOUT_TASKS}; 0: none)")
+    p.add_argument("--workers", default="1",
+                   help="local processes that learn the tasks and train the variants "
+                        "(default: 1); the prior set is bitwise the same for any number")
     p.add_argument("--replace", action="store_true",
                    help="replace the prior set --out holds (default: refuse to touch it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -86,6 +90,7 @@ def train_command(args: argparse.Namespace) -> int:
     if args.epochs is not None:
         cfg = replace(cfg, epochs=validate.count(args.epochs, "--epochs", maximum=100_000,
                                                  reason="more would train for days"))
+    workers = validate.workers(args.workers)
     heldout_families, heldout_slots = heldout_tasks(args, families, seed)
     out = validate.out_dir(args.out)
     check_out(out, replace_set=args.replace)
@@ -100,12 +105,17 @@ def train_command(args: argparse.Namespace) -> int:
                     dynamic_ncols=True, **kwargs)
 
     command = command_line(args)
-    result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
-                          heldout=heldout,
-                          meta={"command": command, "families": list(families),
-                                "task_ids": [s.task.id for s in slots], "size": size,
-                                "heldout_families": list(heldout_families),
-                                "heldout_task_ids": [s.task.id for s in heldout_slots]})
+    executor = LocalExecutor(workers) if workers > 1 else None
+    try:
+        result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
+                              heldout=heldout, executor=executor,
+                              meta={"command": command, "families": list(families),
+                                    "task_ids": [s.task.id for s in slots], "size": size,
+                                    "heldout_families": list(heldout_families),
+                                    "heldout_task_ids": [s.task.id for s in heldout_slots]})
+    finally:
+        if executor is not None:
+            executor.close()
     with atomic_directory(out, replace_existing=True) as staging:
         for variant, priors in result.priors.items():
             priors.save(staging / variant)
@@ -196,8 +206,9 @@ def missing_types(layouts: list[Layout], *, split: bool) -> list[str]:
 
 
 def command_line(args: argparse.Namespace) -> str:
-    """The command in canonical form (every option spelled out), for COMMAND.txt: rerunning
-    it reproduces the prior set, whatever defaults change later."""
+    """The command in canonical form (every option that decides the set spelled out; not
+    `--workers`, which does not), for COMMAND.txt: rerunning it reproduces the prior set,
+    whatever defaults change later."""
     words = ["tdrl-mj", "train-priors", "--families", args.families, "--tasks", args.tasks,
              "--out", args.out, "--seed", args.seed, "--variant", args.variant,
              "--size", args.size, "--gold-samples", args.gold_samples,

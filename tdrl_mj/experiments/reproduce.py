@@ -9,7 +9,8 @@ Seven steps (more on the physics and with the baseline), each timed and printed:
 
 a. **priors** — `train_priors` on the training families M1–M8 (seeded, small), both corner
    variants, into ``<out>/priors`` (skipped when that directory holds priors of the same
-   training spec; refused when it holds others), or ``--priors DIR`` to reuse a set;
+   training spec; refused when it holds others), or ``--priors DIR`` to reuse a set; on the
+   sweeps' workers (the same set bit for bit as inline);
 b. **sweep** — 30 paired runs each on the held-out families M9, M10 (half transposed)
    through `run_sweep` into ``<out>/sweep`` (resumable, any executor): on the grid every
    method of `SWEEP_METHODS` (`ql`, the thesis's `tdrl` and its three ablations,
@@ -19,7 +20,8 @@ b′. **sweep_grid** (physics only) — every method of `SWEEP_METHODS` on the e
    model, same tasks and seeds, into ``<out>/sweep_grid``: C1–C6, the departures and the
    curves are judged there;
 g. **gold** — what the gold's priors know (`repro_gold`): a prior set that differs from
-   step a's only in `TrainConfig.gold_samples` (the other setting, unsplit), trained into
+   step a's only in `TrainConfig.gold_samples` (the other setting, unsplit), trained in the
+   background (from step a's learned tasks when step a trained now) into
    ``<out>/priors_gold_<setting>``, and the TDRL methods of C1–C5 rerun with it on the
    complete sweep's run slots into ``<out>/gold/<setting>`` (grid; skipped under --priors);
 c. **table1** — `ql`, `tdrl`, `tdrl_plus`, 30 paired runs on the thesis's own Table 1 world
@@ -110,7 +112,7 @@ from tdrl_mj.experiments.tasks import (
     TRAIN_FAMILIES,
     make_tasks,
 )
-from tdrl_mj.experiments.training import TrainConfig, train_priors
+from tdrl_mj.experiments.training import LearnedTasks, TrainConfig, train_priors
 from tdrl_mj.experiments.versions import lock_hash
 from tdrl_mj.world.generate import DEFAULT_SIZE
 
@@ -255,6 +257,9 @@ class PriorsInfo:
     dir: Path
     status: str
     spec: dict[str, Any]
+    tasks: LearnedTasks | None = field(default=None, compare=False, repr=False)
+    """The tasks this invocation learned to train the set (None when it was cached or
+    given): step g's set, which differs only in `gold_samples`, starts from them."""
 
 
 def priors_spec(settings: Settings) -> dict[str, Any]:
@@ -270,9 +275,10 @@ def priors_spec(settings: Settings) -> dict[str, Any]:
             "heldout_tasks": settings.profile.prior_heldout_tasks}
 
 
-def prepare_priors(settings: Settings) -> PriorsInfo:
-    """Reuse --priors DIR, or the cached <out>/priors, or train them there (`PriorsError`
-    when the directory cannot serve: one line for the command layer)."""
+def prepare_priors(settings: Settings, executor: Executor | None = None) -> PriorsInfo:
+    """Reuse --priors DIR, or the cached <out>/priors, or train them there on `executor`'s
+    workers (`PriorsError` when the directory cannot serve: one line for the command
+    layer)."""
     if settings.priors is not None:
         for split in (False, True):
             if resolve_priors(settings.priors, split).split_corners != split:
@@ -280,7 +286,7 @@ def prepare_priors(settings: Settings) -> PriorsInfo:
                                   "needs both variants (unsplit/ and split/ subfolders)")
         return PriorsInfo(Path(settings.priors), "given (--priors)", {"dir": settings.priors})
     return prepare_trained((settings.out / "priors").resolve(), priors_spec(settings),
-                           settings)
+                           settings, executor=executor)
 
 
 def gold_priors_spec(spec: dict[str, Any]) -> dict[str, Any]:
@@ -293,9 +299,12 @@ def gold_priors_spec(spec: dict[str, Any]) -> dict[str, Any]:
     return spec
 
 
-def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings) -> PriorsInfo:
+def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings, *,
+                    executor: Executor | None = None, learned: LearnedTasks | None = None
+                    ) -> PriorsInfo:
     """The prior set of `spec` at `root`: cached when its spec file matches, refused when
-    the directory holds anything else, else trained there."""
+    the directory holds anything else, else trained there (on `executor`'s workers, from
+    `learned` tasks when given and they are this spec's: `LearnedTasks.serves`)."""
     spec_path = root / PRIORS_SPEC
     if spec_path.is_file():
         changes = spec_changes(json.loads(spec_path.read_text(encoding="utf-8")), spec)
@@ -306,8 +315,8 @@ def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings) -> Pri
         return PriorsInfo(root, "cached (same training spec, not retrained)", spec)
     if root.exists() and any(root.iterdir()):
         raise PriorsError(f"{root} is not empty and has no {PRIORS_SPEC} (use another --out)")
-    train_into(root, spec, settings)
-    return PriorsInfo(root, "trained by this invocation", spec)
+    tasks = train_into(root, spec, settings, executor=executor, learned=learned)
+    return PriorsInfo(root, "trained by this invocation", spec, tasks)
 
 
 def spec_changes(stored: dict[str, Any], spec: dict[str, Any]) -> list[str]:
@@ -320,16 +329,21 @@ def spec_changes(stored: dict[str, Any], spec: dict[str, Any]) -> list[str]:
                            before={"achievability_agent": TDRLConfig.BEFORE_FIELDS})
 
 
-def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
+def train_into(root: Path, spec: dict[str, Any], settings: Settings, *,
+               executor: Executor | None = None, learned: LearnedTasks | None = None
+               ) -> LearnedTasks | None:
     """Train the spec's variants and save them; the spec file is written last (marks
-    success)."""
+    success). Returns the tasks learned for it (`TrainResult.tasks`)."""
     slots = make_tasks(spec["families"], spec["tasks"], spec["seed"])
     layouts = [s.task.layout(size=spec["size"]) for s in slots]
     held = (make_tasks(spec["heldout_families"], spec["heldout_tasks"], spec["seed"])
             if spec["heldout_tasks"] else [])
+    heldout = [s.task.layout(size=spec["size"]) for s in held]
     cfg = TrainConfig(**spec["train_config"])
+    if learned is not None and not learned.serves(layouts, heldout, spec["seed"], cfg):
+        learned = None
     result = train_priors(layouts, seed=spec["seed"], cfg=cfg, variants=spec["variants"],
-                          heldout=[s.task.layout(size=spec["size"]) for s in held],
+                          heldout=heldout, executor=executor, learned=learned,
                           meta={"command": settings.command, "families": spec["families"],
                                 "task_ids": [s.task.id for s in slots], "size": spec["size"],
                                 "heldout_families": spec["heldout_families"],
@@ -339,6 +353,7 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings) -> None:
             priors.save(staging / variant)
         (staging / "COMMAND.txt").write_text(settings.command + "\n", encoding="utf-8")
         atomic_write_json(staging / PRIORS_SPEC, spec)
+    return result.tasks
 
 
 # --------------------------------------------------------------------------- baseline
@@ -507,11 +522,15 @@ def gold_config(settings: Settings, sweeps: Sweeps, setting: str) -> SweepConfig
 
 
 def start_gold_priors(settings: Settings, priors: PriorsInfo, background: Background) -> None:
-    """Step g's prior set, started in the background (nothing under --priors DIR)."""
+    """Step g's prior set, started in the background (nothing under --priors DIR), from the
+    tasks step a learned when it trained now (the two specs differ only in what the learned
+    tasks teach, `gold_priors_spec`: the set is bitwise the one learned from scratch)."""
     setting = gold_setting(priors)
     if setting is not None:
-        background.start("gold priors", prepare_trained, gold_priors_root(settings, setting),
-                         gold_priors_spec(priors.spec), settings)
+        background.start("gold priors", functools.partial(prepare_trained,
+                                                          learned=priors.tasks),
+                         gold_priors_root(settings, setting), gold_priors_spec(priors.spec),
+                         settings)
 
 
 def run_gold(settings: Settings, sweeps: Sweeps, priors: PriorsInfo, executor: Executor,
@@ -654,15 +673,24 @@ def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]],
     repro_figures.curve_figures(settings.out / "figures", records, footer)
 
 
+TABLE2_PRIORS = "table2 priors"
+"""`Background`'s name for `in_world_table2_priors` (about 10 s of one core), started with
+the others and taken by the outputs step, so that every invocation, a resume too, trains it
+beside other work instead of before Table 2."""
+
+
 def in_world_table2_priors(settings: Settings) -> Priors:
     """Table 2's capacity row: step a's training settings, on the Table 1 world itself."""
     spec = priors_spec(settings)
     return repro_maps.in_world_priors(TrainConfig(**spec["train_config"]), settings.seed)
 
 
-def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, Any]
+def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, Any],
+                in_world: Callable[[], Priors]
                 ) -> tuple[repro_maps.Table2Report, dict[str, list[dict[str, Any]]]]:
-    """Figs. 19–24 and table2.md; returns (Table 2 measured, the map runs' records)."""
+    """Figs. 19–24 and table2.md, Table 2's capacity row from `in_world()` (the nets of
+    `in_world_table2_priors`, asked for last: they may still be training in the
+    background); returns (Table 2 measured, the map runs' records)."""
     root = settings.out / "maps"
     recs = {m: repro_maps.map_records(root, m) for m in map_config["methods"]}
     layout = repro_maps.map_layout(0)
@@ -680,8 +708,7 @@ def map_outputs(settings: Settings, priors: PriorsInfo, map_config: dict[str, An
     repro_figures.map_figures(settings.out / "figures", layout, learned, pmaps, footers)
     table2 = repro_report.write_table2(settings.out / "table2.md", layout,
                                        repro_maps.table2_report(
-                                           unsplit, layout, recs["tdrl"],
-                                           in_world_table2_priors(settings)),
+                                           unsplit, layout, recs["tdrl"], in_world()),
                                        command=settings.command,
                                        priors_dir=portable_path(priors.dir))
     return table2, recs
@@ -705,9 +732,11 @@ def provenance(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
 
 
 def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
-                  priors: PriorsInfo, map_config: dict[str, Any], steps: Steps) -> str:
+                  priors: PriorsInfo, map_config: dict[str, Any], steps: Steps,
+                  in_world: Callable[[], Priors] | None = None) -> str:
     """Step e: figures, table2.md, claims.json and REPORT.md from the records on disk;
-    returns the step's one-line summary."""
+    returns the step's one-line summary. `in_world`: where Table 2's capacity row gets its
+    nets (default: `in_world_table2_priors`, trained here)."""
     began = time.perf_counter()
     (settings.out / "figures").mkdir(parents=True, exist_ok=True)
     config, name = sweeps.complete
@@ -717,7 +746,8 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     physics = (None if sweeps.physics is None else
                analyse(load_records(settings, sweeps.physics), seed=settings.seed))
     curve_outputs(settings, records, config.backend)
-    table2, map_recs = map_outputs(settings, priors, map_config)
+    table2, map_recs = map_outputs(settings, priors, map_config, in_world or functools.partial(
+        in_world_table2_priors, settings))
     claims = {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)}
     if physics is not None:
         claims["physics"] = claims_json(physics)
@@ -816,13 +846,14 @@ def _environment(values: dict[str, str]) -> Iterator[None]:
 
 class Background:
     """Single-threaded preparations started as soon as their inputs exist, in one spawned
-    process, so that they overlap the sweeps: step g's prior set and the baseline's sb3
-    pretraining (together ~2 minutes of one core). Beside a sweep that keeps every core
-    busy they cost half their time instead of all of it. Jobs run in the order started;
-    `take(name)` waits for one and re-raises its error (the same one-line errors as when
-    run in place). Disabled (Ray, or one worker), every job runs in place when taken. Both
-    jobs write their directories atomically (`store.atomic_directory`), so closing early
-    (an error, Ctrl-C) kills the process without leaving half a directory behind."""
+    process, so that they overlap the sweeps: step g's prior set, the baseline's sb3
+    pretraining and Table 2's in-world nets (2–4 minutes of one core, most of it sb3's).
+    Beside a sweep that keeps every core busy they cost half their time instead of all of
+    it. Jobs run in the order started; `take(name)` waits for one and re-raises its error
+    (the same one-line errors as when run in place). Disabled (Ray, or one worker), every
+    job runs in place when taken. The jobs that write directories write them atomically
+    (`store.atomic_directory`), so closing early (an error, Ctrl-C) kills the process
+    without leaving half a directory behind."""
 
     def __init__(self, enabled: bool) -> None:
         self._pool = None
@@ -871,22 +902,28 @@ def reproduce(settings: Settings) -> ReproResult:
     optional = (settings.backend != "grid", settings.profile.baseline)  # sweep_grid, baseline
     steps = Steps(7 + sum(optional))
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
-    with steps.step("priors") as note:
-        priors = prepare_priors(settings)
-        note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
-    sweeps = sweeps_for(settings, priors.dir)
-    table1 = table1_config(settings, priors.dir)
-    sizes = size_sources(settings, sweeps, priors.dir)
-    map_config = maps_config(settings, priors.dir)
-    for config in (sweeps.main, sweeps.grid, table1, *(s.config for s in sizes.values())):
-        if config is not None:
-            check_tasks(config)
     executor = make_executor(settings.executor, workers=settings.workers,
                              address=settings.ray_address)
+    try:
+        with steps.step("priors") as note:
+            priors = prepare_priors(settings, executor)
+            note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
+        sweeps = sweeps_for(settings, priors.dir)
+        table1 = table1_config(settings, priors.dir)
+        sizes = size_sources(settings, sweeps, priors.dir)
+        map_config = maps_config(settings, priors.dir)
+        for config in (sweeps.main, sweeps.grid, table1, *(s.config for s in sizes.values())):
+            if config is not None:
+                check_tasks(config)
+    except BaseException:
+        executor.close()
+        raise
     background = Background(settings.executor == "local" and settings.workers > 1)
     start_gold_priors(settings, priors, background)
     if settings.profile.baseline:
-        background.start("sb3 model", prepare_baseline, settings, priors)
+        background.start("sb3 model", prepare_baseline, settings,
+                         replace(priors, tasks=None))   # the tasks: step g's, not sb3's
+    background.start(TABLE2_PRIORS, in_world_table2_priors, settings)
     try:
         with steps.step("sweep") as note:
             done, kept = run_reproduction_sweep(settings, sweeps.main, executor)
@@ -922,11 +959,13 @@ def reproduce(settings: Settings) -> ReproResult:
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
+        executor.close()
+        with steps.step("outputs") as note:
+            note["text"] = write_outputs(settings, sweeps, table1, priors, map_config, steps,
+                                         functools.partial(background.take, TABLE2_PRIORS))
     finally:
         background.close()
         executor.close()
-    with steps.step("outputs") as note:
-        note["text"] = write_outputs(settings, sweeps, table1, priors, map_config, steps)
     total = steps.elapsed()
     entry = {"command": settings.command, "seconds": steps.seconds, "total": total,
              "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}

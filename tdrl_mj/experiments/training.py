@@ -56,6 +56,7 @@ from tdrl_mj.agents.tdrl.priors import (
 )
 from tdrl_mj.agents.tdrl.utility import dstar_powers, h_utility
 from tdrl_mj.envs.backends import StepResult, World
+from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, start_run
 from tdrl_mj.world.actions import NUM_ACTIONS, Action
 from tdrl_mj.world.features import FeatureLayout, instance_feature, max_distance
@@ -434,80 +435,167 @@ def collect_achievability(priors: Priors, layouts: Sequence[Layout], cfg: TrainC
 
 
 # --------------------------------------------------------------------------- pipeline
+LEARNING_FIELDS = ("max_episodes", "max_primitives", "near_optimal_ratio",
+                   "near_optimal_window", "extra_starts")
+"""The `TrainConfig` fields `learn_task` reads: two trainings that agree on these (and on
+tasks and seed) learn the same tasks, whatever they do with them afterwards."""
+
+
+def learning_settings(cfg: TrainConfig) -> tuple[Any, ...]:
+    return tuple(getattr(cfg, name) for name in LEARNING_FIELDS)
+
+
+@dataclass(frozen=True)
+class LearnedTasks:
+    """Steps 1–2 of the pipeline for a whole training: the solved training tasks and the
+    solved held-out tasks, with what decided them. A prior set that differs from another
+    only in how samples become nets (`TrainConfig.gold_samples`, the variants) can start
+    from the other's `LearnedTasks` instead of learning every task again (`train_priors`'
+    `learned`); `serves` says whether it may."""
+
+    tasks: list[LearnedTask]
+    heldout: list[LearnedTask]
+    seed: int
+    learning: tuple[Any, ...]
+    """`learning_settings` of the config they were learned with."""
+
+    def serves(self, layouts: Sequence[Layout], heldout: Sequence[Layout], seed: int,
+               cfg: TrainConfig) -> bool:
+        return (self.seed == seed and self.learning == learning_settings(cfg)
+                and [t.layout for t in self.tasks] == list(layouts)
+                and [t.layout for t in self.heldout] == list(heldout))
+
+
+def _learn_job(job: tuple[int, Layout, tuple[int, ...], TrainConfig]) -> LearnedTask:
+    """One task of `learn_tasks` (a top-level function: an executor pickles it)."""
+    _, layout, key, cfg = job
+    return learn_task(layout, np.random.default_rng(list(key)), cfg)
+
+
+def learn_tasks(layouts: Sequence[Layout], heldout: Sequence[Layout], *, seed: int,
+                cfg: TrainConfig, executor: Executor | None = None,
+                progress: Callable[..., Any] | None = None) -> LearnedTasks:
+    """Learn every training task (stream [seed, i]) and held-out task (stream [seed, i, 1]),
+    on `executor`'s workers or inline: each task is a pure function of its layout, stream
+    and config, so the result is the same either way, bit for bit."""
+    jobs = [(i, layout, (seed, i), cfg) for i, layout in enumerate(layouts)]
+    jobs += [(len(jobs) + i, layout, (seed, i, 1), cfg) for i, layout in enumerate(heldout)]
+    done = (executor.imap(_learn_job, jobs) if executor is not None
+            else ((job, _learn_job(job)) for job in jobs))
+    bar = progress or (lambda it, **_: it)
+    solved = {job[0]: task for job, task in bar(done, total=len(jobs), desc="learn tasks",
+                                                  unit="task")}
+    ordered = [solved[i] for i in range(len(jobs))]
+    return LearnedTasks(ordered[:len(layouts)], ordered[len(layouts):], seed,
+                        learning_settings(cfg))
+
+
+@dataclass(frozen=True)
+class VariantJob:
+    """Steps 3–5 for one variant: everything `train_variant` needs, picklable."""
+
+    variant: str
+    learned: LearnedTasks
+    cfg: TrainConfig
+    meta: dict[str, Any]
+
+
+def train_variant(job: VariantJob, progress: Callable[..., Any] | None = None
+                  ) -> tuple[Priors, int]:
+    """One variant's prior set from the learned tasks: samples, nets, held-out scores,
+    achievability. Returns the set and the primitives its achievability runs executed."""
+    import torch
+
+    bar = progress or (lambda it, **_: it)
+    variant, learned, cfg, seed = job.variant, job.learned.tasks, job.cfg, job.learned.seed
+    split = variant == "split"
+    samples = Samples()
+    for i, task in enumerate(learned):
+        task_samples(task, split, i, samples, cfg)
+    nets = fit_all(samples, cfg, seed,
+                   progress=lambda names: bar(names, desc=f"fit {variant}", unit="net"))
+    if job.learned.heldout:
+        held_samples = Samples()
+        for i, task in enumerate(job.learned.heldout):
+            task_samples(task, split, i, held_samples, cfg)
+        heldout_fit(nets, held_samples)
+    priors = Priors(feature_layout=FeatureLayout.for_corners(split).describe(),
+                    types=tuple(t.value for t in subgoal_types(split)), split_corners=split,
+                    nets=nets, achievability=Achievability(),
+                    distance_scale=cfg.distance_scale, p_prior=cfg.p,
+                    gold_samples=cfg.gold_samples,
+                    meta={**job.meta, "train_config": asdict(cfg), "tasks": len(learned),
+                          "seed": seed, "torch_version": torch.__version__,
+                          "samples": {n: len(samples.task[n]) for n in samples.names()},
+                          "mean_learn_episodes": float(np.mean([t.episodes
+                                                                for t in learned]))})
+    k = min(cfg.achievability_tasks, len(learned))
+    spent: list[int] = []
+    priors.achievability = collect_achievability(
+        priors, [t.layout for t in learned[:k]], cfg, seed, split_corners=split,
+        progress=lambda items: bar(items, desc=f"achievability {variant}", unit="task"),
+        spent=spent)
+    return priors, sum(spent)
+
+
 @dataclass
 class TrainResult:
     priors: dict[str, Priors]
     learned: list[LearnedTask]
     seconds: float
+    tasks: LearnedTasks | None = None
+    """The learned training and held-out tasks, for a training that may share them."""
 
 
 def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | None = None,
                  variants: Sequence[str] = ("unsplit", "split"),
                  meta: dict[str, Any] | None = None,
                  progress: Callable[..., Any] | None = None,
-                 heldout: Sequence[Layout] = ()) -> TrainResult:
+                 heldout: Sequence[Layout] = (), executor: Executor | None = None,
+                 learned: LearnedTasks | None = None) -> TrainResult:
     """The whole pipeline over `layouts` (training tasks, start and gold placed).
 
     `heldout`: tasks of families kept out of training, learned and sampled the same way
     only to score the finished nets on them (`heldout_fit`); they change neither the nets,
-    nor the achievability, nor the primitive budget (`meta['primitives']`)."""
-    import torch
+    nor the achievability, nor the primitive budget (`meta['primitives']`).
 
+    `executor`: where the tasks are learned and the variants trained (one job per task,
+    then one per variant); None runs everything inline with a progress bar per net. The
+    prior sets are bitwise the same either way (every job is a pure function of its
+    inputs, and the nets train single-threaded). `learned`: the tasks another training
+    with the same tasks, seed and `LEARNING_FIELDS` learned (`TrainResult.tasks`),
+    instead of learning them again; `ValueError` if they are not those.
+    """
     cfg = cfg or TrainConfig()
     if cfg.gold_samples not in GOLD_SAMPLES:
         raise ValueError(f"gold_samples must be one of {', '.join(GOLD_SAMPLES)}, "
                          f"got {cfg.gold_samples!r}")
+    if learned is not None and not learned.serves(layouts, heldout, seed, cfg):
+        raise ValueError("the learned tasks given were learned for other tasks, seed or "
+                         f"learning settings ({', '.join(LEARNING_FIELDS)})")
     began = time.perf_counter()
-    bar = progress or (lambda it, **_: it)
-    learned: list[LearnedTask] = []
-    achievability: dict[str, int] = {}
-    for i, layout in bar(list(enumerate(layouts)), desc="learn tasks", unit="task"):
-        learned.append(learn_task(layout, np.random.default_rng([seed, i]), cfg))
-    held = [learn_task(layout, np.random.default_rng([seed, i, 1]), cfg)   # own streams
-            for i, layout in bar(list(enumerate(heldout)), desc="learn held-out tasks",
-                                 unit="task")]
-    out: dict[str, Priors] = {}
-    for variant in variants:
-        split = variant == "split"
-        samples = Samples()
-        for i, task in enumerate(learned):
-            task_samples(task, split, i, samples, cfg)
-        nets = fit_all(samples, cfg, seed,
-                       progress=lambda names, v=variant: bar(names, desc=f"fit {v}",
-                                                              unit="net"))
-        if held:
-            held_samples = Samples()
-            for i, task in enumerate(held):
-                task_samples(task, split, i, held_samples, cfg)
-            heldout_fit(nets, held_samples)
-        layout_desc = FeatureLayout.for_corners(split).describe()
-        priors = Priors(feature_layout=layout_desc,
-                        types=tuple(t.value for t in subgoal_types(split)), split_corners=split,
-                        nets=nets, achievability=Achievability(),
-                        distance_scale=cfg.distance_scale, p_prior=cfg.p,
-                        gold_samples=cfg.gold_samples,
-                        meta={**(meta or {}), "train_config": asdict(cfg),
-                              "tasks": len(layouts), "seed": seed,
-                              "torch_version": torch.__version__,
-                              "samples": {n: len(samples.task[n]) for n in samples.names()},
-                              "mean_learn_episodes": float(np.mean([t.episodes
-                                                                    for t in learned]))})
-        k = min(cfg.achievability_tasks, len(layouts))
-        spent: list[int] = []
-        priors.achievability = collect_achievability(
-            priors, [t.layout for t in learned[:k]], cfg, seed, split_corners=split,
-            progress=lambda items, v=variant: bar(items, desc=f"achievability {v}",
-                                                  unit="task"), spent=spent)
-        achievability[variant] = sum(spent)
-        out[variant] = priors
-    count = primitive_count(learned, achievability)
+    if learned is None:
+        learned = learn_tasks(layouts, heldout, seed=seed, cfg=cfg, executor=executor,
+                              progress=progress)
+    jobs = [VariantJob(variant, learned, cfg, dict(meta or {})) for variant in variants]
+    if executor is None or len(jobs) == 1:
+        trained = [train_variant(job, progress) for job in jobs]
+    else:
+        bar = progress or (lambda it, **_: it)
+        finished = {job.variant: result for job, result in
+                    bar(executor.imap(train_variant, jobs), total=len(jobs),
+                        desc="fit and achievability", unit="variant")}
+        trained = [finished[job.variant] for job in jobs]
+    out = {job.variant: priors for job, (priors, _) in zip(jobs, trained, strict=True)}
+    count = primitive_count(learned.tasks, {job.variant: spent for job, (_, spent)
+                                            in zip(jobs, trained, strict=True)})
     for priors in out.values():
         priors.meta["primitives"] = count["primitives"]
         priors.meta["primitives_detail"] = count
-        if held:   # spent on scoring only: not part of the budget above
-            priors.meta["heldout_tasks"] = len(held)
-            priors.meta["heldout_primitives"] = sum(t.primitives for t in held)
-    return TrainResult(out, learned, time.perf_counter() - began)
+        if learned.heldout:   # spent on scoring only: not part of the budget above
+            priors.meta["heldout_tasks"] = len(learned.heldout)
+            priors.meta["heldout_primitives"] = sum(t.primitives for t in learned.heldout)
+    return TrainResult(out, learned.tasks, time.perf_counter() - began, learned)
 
 
 def primitive_count(learned: Sequence[LearnedTask], achievability: dict[str, int]
