@@ -29,6 +29,11 @@ For every training task:
 5. **Achievability**: run TDRL with the fitted nets on some training tasks and keep the
    histograms of its own pursuits (what the dynamic achievability models), normalised to a
    fixed mass per kind so that a new task's own pursuits soon outweigh them.
+
+Steps 1–2 are one job per task (`learn_tasks`), steps 3–5 one job per variant
+(`train_variant`); `train_priors` runs them inline or on an executor's workers, with the
+same sets bit for bit, and a training whose settings differ only after step 2 can start
+from another's learned tasks (`LearnedTasks`).
 """
 
 from __future__ import annotations
@@ -442,6 +447,7 @@ tasks and seed) learn the same tasks, whatever they do with them afterwards."""
 
 
 def learning_settings(cfg: TrainConfig) -> tuple[Any, ...]:
+    """The values of `LEARNING_FIELDS` in `cfg`."""
     return tuple(getattr(cfg, name) for name in LEARNING_FIELDS)
 
 
@@ -543,7 +549,7 @@ class TrainResult:
     priors: dict[str, Priors]
     learned: list[LearnedTask]
     seconds: float
-    tasks: LearnedTasks | None = None
+    tasks: LearnedTasks
     """The learned training and held-out tasks, for a training that may share them."""
 
 
@@ -560,7 +566,8 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
     nor the achievability, nor the primitive budget (`meta['primitives']`).
 
     `executor`: where the tasks are learned and the variants trained (one job per task,
-    then one per variant); None runs everything inline with a progress bar per net. The
+    then one per variant; a single variant is trained in place, with a progress bar per
+    net, as everything is when `executor` is None). The
     prior sets are bitwise the same either way (every job is a pure function of its
     inputs, and the nets train single-threaded). `learned`: the tasks another training
     with the same tasks, seed and `LEARNING_FIELDS` learned (`TrainResult.tasks`),
