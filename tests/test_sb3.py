@@ -247,3 +247,31 @@ def test_the_reproduction_baseline_step_uses_the_priors_budget_and_tasks(
     assert root == tmp_path / "sb3_dqn" == seen["root"] and status == "pretrained now"
     assert seen["spec"]["budget_primitives"] == meta["primitives"] == 533_047
     assert seen["spec"]["tasks"] == meta["tasks"] and seen["spec"]["families"] == meta["families"]
+
+
+def test_the_memoised_encoding_is_encode_observation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`SB3DQNAgent._encode` gives `encode_observation`'s array, bit for bit, for repeated
+    cells, for the same cell with other features (the physics) and for another map shape;
+    its arrays are read-only, and the memo is emptied when it fills."""
+    from tdrl_mj.agents.base import Observation
+    from tdrl_mj.agents.sb3 import agent as sb3_agent
+    from tdrl_mj.agents.sb3.model import encode_observation
+    from tdrl_mj.world.features import max_distance
+
+    monkeypatch.setattr(sb3_agent, "ENCODING_MEMO", 5)
+    agent = sb3_agent.SB3DQNAgent()
+    rng = np.random.default_rng(0)
+    base = rng.uniform(0.0, 3.0, size=18)
+    observations = [Observation((r, c), features=base + k * 1e-9)
+                    for k in range(3) for r, c in ((1, 1), (2, 3), (1, 1))]
+    for shape in ((17, 17), (25, 25)):
+        agent._shape, agent._placeholder = shape, max_distance(shape)
+        for obs in observations * 2:
+            got = agent._encode(obs)
+            want = encode_observation(obs, shape, agent._placeholder, agent._scale)
+            assert got.tobytes() == want.tobytes() and got.dtype == want.dtype
+            assert not got.flags.writeable
+            assert len(agent._encoded) <= 5
+    assert agent._encode(observations[0]) is agent._encode(observations[0])
+    with pytest.raises(ValueError, match="needs feature observations"):
+        agent._encode(Observation((1, 1)))

@@ -33,6 +33,11 @@ from tdrl_mj.agents.sb3.model import (
 )
 from tdrl_mj.world.features import max_distance
 
+ENCODING_MEMO = 50_000
+"""Most encoded observations an agent keeps (`SB3DQNAgent._encode`). On the grid a cell's
+f(s) never changes, so a run needs one entry per cell; on the physics f(s) follows the
+base's pose and seldom repeats, and the memo is emptied whenever it fills."""
+
 
 class SB3DQNAgent:
     """DQN over (cell, f(s)) with continued learning from a pretrained Q-network.
@@ -61,6 +66,7 @@ class SB3DQNAgent:
         self._scale = 24.0
         self._x: np.ndarray | None = None
         self._x_of: Observation | None = None
+        self._encoded: dict[tuple[Any, ...], np.ndarray] = {}
         self._actions = 5
         self._epsilon = self.config.epsilon(0)
         self._steps = self._explored = 0
@@ -143,7 +149,23 @@ class SB3DQNAgent:
 
     # ----------------------------------------------------------------- helpers
     def _encode(self, obs: Observation) -> np.ndarray:
-        return encode_observation(obs, self._shape, self._placeholder, self._scale)
+        """`encode_observation`, memoised on everything it reads (the cell; f(s)'s dtype,
+        shape and bytes; the map's shape, the placeholder, the scale): ~35 µs a call
+        against ~2 µs for a lookup, once per primitive. The arrays are read-only (the replay
+        buffer copies them)."""
+        if obs.features is None:
+            return encode_observation(obs, self._shape, self._placeholder, self._scale)
+        f = np.asarray(obs.features)
+        key = (obs.cell, f.dtype.str, f.shape, f.tobytes(), self._shape, self._placeholder,
+               self._scale)
+        x = self._encoded.get(key)
+        if x is None:
+            if len(self._encoded) >= ENCODING_MEMO:
+                self._encoded.clear()
+            x = encode_observation(obs, self._shape, self._placeholder, self._scale)
+            x.setflags(write=False)
+            self._encoded[key] = x
+        return x
 
     def _require(self) -> DQNLearner:
         if self.learner is None or self._rng is None:
