@@ -105,7 +105,7 @@ def train_command(args: argparse.Namespace) -> int:
                     dynamic_ncols=True, **kwargs)
 
     command = command_line(args)
-    executor = LocalExecutor(workers) if workers > 1 else None
+    executor = LocalExecutor(workers, keep_pool=True) if workers > 1 else None  # both phases
     try:
         result = train_priors(layouts, seed=seed, cfg=cfg, variants=variants, progress=bar,
                               heldout=heldout, executor=executor,
