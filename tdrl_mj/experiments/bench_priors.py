@@ -91,7 +91,7 @@ def print_bench_priors(quick: bool = False) -> None:
                                      executor=executor), repeats, scratch)
             print(f"inline              : {inline:7.1f} s")
             print(f"{WORKERS} workers           : {pooled:7.1f} s  ({inline / pooled:.2f} × "
-                  "faster, the same sets bit for bit; includes the pool's start)")
+                  "faster, the same sets bit for bit; the first repeat starts the pool)")
             gold = replace(cfg, gold_samples="in_sight")
             fresh, shared, _ = _pair(
                 "shared", lambda: train_priors(layouts, seed=0, cfg=gold, variants=("unsplit",),
