@@ -184,11 +184,7 @@ convergence runs."""
 
 def baseline_scores(out: Path, plan: Plan, seed: int, executor: Executor) -> Scores:
     """Flat Q(λ)'s runs at `seed`, in ``out/ql/s<seed>``: what every ratio divides by."""
-    where = out / "ql" / f"s{seed}"
-    first = {side: scores_of(first_config(plan, side, seed, "ql", {}, None),
-                             where / f"first-{side}", executor) for side in plan.sides}
-    return first, scores_of(convergence_config(plan, seed, "ql", {}, None),
-                            where / "convergence", executor)
+    return variant_scores(out / "ql" / f"s{seed}", plan, seed, "ql", {}, executor, None)
 
 
 def variant_scores(where: Path, plan: Plan, seed: int, method: str,

@@ -1,13 +1,14 @@
 """Shared test set-up: headless rendering must be chosen before anything imports mujoco;
 `load_script` imports an experiment script of ``scripts/`` as a module, and the scripts'
-tests recompute their numbers from the run records with `sweep_records` and `iqm_ratio`."""
+tests recompute their numbers from the run records with `sweep_records`, `run_costs` and
+`iqm_ratio`."""
 
 import importlib.util
 import json
 import os
 import sys
 from pathlib import Path
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 
 import pytest
 from scipy import stats
@@ -53,6 +54,22 @@ def _iqm_ratio(mine: dict[int, float], theirs: dict[int, float]) -> float:
     assert sorted(mine) == keys
     return (stats.trim_mean([mine[i] for i in keys], 0.25)
             / stats.trim_mean([theirs[i] for i in keys], 0.25))
+
+
+def _first_costs(records: dict[int, dict]) -> dict[int, float]:
+    return {i: r["episodes"][0]["primitives"] / r["optimal"] for i, r in records.items()}
+
+
+def _total_costs(records: dict[int, dict]) -> dict[int, float]:
+    return {i: sum(e["primitives"] for e in r["episodes"]) / r["optimal"]
+            for i, r in records.items()}
+
+
+@pytest.fixture(scope="session")
+def run_costs():
+    """`run_costs.first(records)` / `run_costs.total(records)`: {run index: first-episode /
+    all primitives ÷ optimal} of `sweep_records`' records, what the scripts' ratios divide."""
+    return SimpleNamespace(first=_first_costs, total=_total_costs)
 
 
 @pytest.fixture(scope="session")

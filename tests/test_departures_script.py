@@ -17,16 +17,8 @@ def quick(run_quick_script) -> tuple[Path, object]:
     return run_quick_script("departures")
 
 
-def _first(records: dict[int, dict]) -> dict[int, float]:
-    return {i: r["episodes"][0]["primitives"] / r["optimal"] for i, r in records.items()}
-
-
-def _total(records: dict[int, dict]) -> dict[int, float]:
-    return {i: sum(e["primitives"] for e in r["episodes"]) / r["optimal"]
-            for i, r in records.items()}
-
-
-def test_what_a_departure_buys_is_its_twins_records(quick, sweep_records, iqm_ratio) -> None:
+def test_what_a_departure_buys_is_its_twins_records(quick, sweep_records, iqm_ratio,
+                                                    run_costs) -> None:
     out, script = quick
     report = json.loads((out / "departures.json").read_text())
     (seed,) = script.QUICK.seeds
@@ -38,11 +30,11 @@ def test_what_a_departure_buys_is_its_twins_records(quick, sweep_records, iqm_ra
         mine = sweep_records(plus / f"first-{side}", "tdrl_plus")
         theirs = sweep_records(twin / f"first-{side}", "tdrl_plus_without_self_loops")
         assert found["first"][str(side)]["point"] == pytest.approx(
-            iqm_ratio(_first(mine), _first(theirs)), rel=1e-12)
+            iqm_ratio(run_costs.first(mine), run_costs.first(theirs)), rel=1e-12)
     mine = sweep_records(plus / "convergence", "tdrl_plus")
     theirs = sweep_records(twin / "convergence", "tdrl_plus_without_self_loops")
     assert found["total"]["point"] == pytest.approx(
-        iqm_ratio(_total(mine), _total(theirs)), rel=1e-12)
+        iqm_ratio(run_costs.total(mine), run_costs.total(theirs)), rel=1e-12)
     assert found["runs"] == len(mine) == script.QUICK.convergence_runs
     text = (out / "departures.md").read_text()
     assert f"`python scripts/departures.py --out {out} --quick`" in text

@@ -19,7 +19,8 @@ def quick(run_quick_script) -> tuple[Path, object]:
     return run_quick_script("free_parameters")
 
 
-def test_ratios_and_counts_are_the_records(quick, sweep_records, iqm_ratio) -> None:
+def test_ratios_and_counts_are_the_records(quick, sweep_records, iqm_ratio, run_costs
+                                           ) -> None:
     out, script = quick
     report = json.loads((out / "free_parameters.json").read_text())
     plan = script.QUICK
@@ -30,17 +31,14 @@ def test_ratios_and_counts_are_the_records(quick, sweep_records, iqm_ratio) -> N
         for side in plan.sides:
             ql = sweep_records(out / "ql" / f"s{seed}" / f"first-{side}", "ql")
             mine = sweep_records(where / f"first-{side}", "tdrl")
-            first = lambda rs: {i: r["episodes"][0]["primitives"] / r["optimal"]  # noqa: E731
-                                for i, r in rs.items()}
             assert row["first"][str(side)] == pytest.approx(
-                iqm_ratio(first(mine), first(ql)), rel=1e-12)
+                iqm_ratio(run_costs.first(mine), run_costs.first(ql)), rel=1e-12)
             assert all(r["agent_config"][k] == v for r in mine.values()
                        for k, v in row["overrides"].items())
         ql = sweep_records(out / "ql" / f"s{seed}" / "convergence", "ql")
         mine = sweep_records(where / "convergence", "tdrl")
-        total = lambda rs: {i: sum(e["primitives"] for e in r["episodes"])  # noqa: E731
-                            / r["optimal"] for i, r in rs.items()}
-        assert row["total"] == pytest.approx(iqm_ratio(total(mine), total(ql)), rel=1e-12)
+        assert row["total"] == pytest.approx(
+            iqm_ratio(run_costs.total(mine), run_costs.total(ql)), rel=1e-12)
         near = lambda rs: sum(near_optimal_index(  # noqa: E731
             [e["ratio"] for e in r["episodes"]], [e["success"] for e in r["episodes"]])
             is not None for r in rs.values())

@@ -304,7 +304,7 @@ def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings, *,
                     ) -> PriorsInfo:
     """The prior set of `spec` at `root`: cached when its spec file matches, refused when
     the directory holds anything else, else trained there (on `executor`'s workers, from
-    `learned` tasks when given and they are this spec's: `LearnedTasks.serves`)."""
+    `learned` tasks when given: `train_priors` refuses tasks that are not this spec's)."""
     spec_path = root / PRIORS_SPEC
     if spec_path.is_file():
         changes = spec_changes(json.loads(spec_path.read_text(encoding="utf-8")), spec)
@@ -340,8 +340,6 @@ def train_into(root: Path, spec: dict[str, Any], settings: Settings, *,
             if spec["heldout_tasks"] else [])
     heldout = [s.task.layout(size=spec["size"]) for s in held]
     cfg = TrainConfig(**spec["train_config"])
-    if learned is not None and not learned.serves(layouts, heldout, spec["seed"], cfg):
-        learned = None
     result = train_priors(layouts, seed=spec["seed"], cfg=cfg, variants=spec["variants"],
                           heldout=heldout, executor=executor, learned=learned,
                           meta={"command": settings.command, "families": spec["families"],
@@ -902,9 +900,10 @@ def reproduce(settings: Settings) -> ReproResult:
     optional = (settings.backend != "grid", settings.profile.baseline)  # sweep_grid, baseline
     steps = Steps(7 + sum(optional))
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
-    executor = make_executor(settings.executor, workers=settings.workers,
-                             address=settings.ray_address)
-    try:
+    with contextlib.ExitStack() as closing:   # background first, then the pool
+        executor = make_executor(settings.executor, workers=settings.workers,
+                                 address=settings.ray_address)
+        closing.callback(executor.close)
         with steps.step("priors") as note:
             priors = prepare_priors(settings, executor)
             note["text"] = f"{priors.status}: {portable_path(priors.dir)}"
@@ -915,16 +914,13 @@ def reproduce(settings: Settings) -> ReproResult:
         for config in (sweeps.main, sweeps.grid, table1, *(s.config for s in sizes.values())):
             if config is not None:
                 check_tasks(config)
-    except BaseException:
-        executor.close()
-        raise
-    background = Background(settings.executor == "local" and settings.workers > 1)
-    start_gold_priors(settings, priors, background)
-    if settings.profile.baseline:
-        background.start("sb3 model", prepare_baseline, settings,
-                         replace(priors, tasks=None))   # the tasks: step g's, not sb3's
-    background.start(TABLE2_PRIORS, in_world_table2_priors, settings)
-    try:
+        background = Background(settings.executor == "local" and settings.workers > 1)
+        closing.callback(background.close)
+        start_gold_priors(settings, priors, background)
+        if settings.profile.baseline:
+            background.start("sb3 model", prepare_baseline, settings,
+                             replace(priors, tasks=None))   # the tasks: step g's, not sb3's
+        background.start(TABLE2_PRIORS, in_world_table2_priors, settings)
         with steps.step("sweep") as note:
             done, kept = run_reproduction_sweep(settings, sweeps.main, executor)
             note["text"] = (f"{done} runs done now, {kept} kept from before "
@@ -959,13 +955,9 @@ def reproduce(settings: Settings) -> ReproResult:
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
-        executor.close()
         with steps.step("outputs") as note:
             note["text"] = write_outputs(settings, sweeps, table1, priors, map_config, steps,
                                          functools.partial(background.take, TABLE2_PRIORS))
-    finally:
-        background.close()
-        executor.close()
     total = steps.elapsed()
     entry = {"command": settings.command, "seconds": steps.seconds, "total": total,
              "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}

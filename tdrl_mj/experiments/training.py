@@ -547,10 +547,14 @@ def train_variant(job: VariantJob, progress: Callable[..., Any] | None = None
 @dataclass
 class TrainResult:
     priors: dict[str, Priors]
-    learned: list[LearnedTask]
     seconds: float
     tasks: LearnedTasks
     """The learned training and held-out tasks, for a training that may share them."""
+
+    @property
+    def learned(self) -> list[LearnedTask]:
+        """The solved training tasks."""
+        return self.tasks.tasks
 
 
 def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | None = None,
@@ -602,7 +606,7 @@ def train_priors(layouts: Sequence[Layout], *, seed: int, cfg: TrainConfig | Non
         if learned.heldout:   # spent on scoring only: not part of the budget above
             priors.meta["heldout_tasks"] = len(learned.heldout)
             priors.meta["heldout_primitives"] = sum(t.primitives for t in learned.heldout)
-    return TrainResult(out, learned.tasks, time.perf_counter() - began, learned)
+    return TrainResult(out, time.perf_counter() - began, learned)
 
 
 def primitive_count(learned: Sequence[LearnedTask], achievability: dict[str, int]
