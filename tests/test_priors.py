@@ -397,6 +397,18 @@ def test_bench_priors_times_both_ways_and_refuses_a_way_that_trains_another_set(
     assert "from shared tasks" in text and "the same set bit for bit" in text
     real = bench_priors.train_priors
     monkeypatch.setattr(bench_priors, "train_priors", lambda *a, **kw: real(
-        *a, **{**kw, "seed": 1 if "executor" in kw else 0}))
+        *a, **{**kw, "seed": 2 if "executor" in kw else 0}))
     with pytest.raises(AssertionError, match="'workers' saved different prior sets"):
         bench_priors.print_bench_priors(quick=True)
+
+
+def test_a_prior_set_without_samples_of_a_type_is_refused_in_one_line() -> None:
+    """Two tiny tasks whose trajectories never see a convex corner (seed 1) cannot train
+    the split set: every net the agent asks for must exist, so training says which are
+    missing and the fix, instead of an agent failing on a missing net later."""
+    layouts = [Task("M4", 6).layout(), Task("M1", 5).layout()]
+    with pytest.raises(ValueError, match=r"no samples for the split prior net\(s\) "
+                                         r"h\.convex_corner, q\.convex_corner") as info:
+        train_priors(layouts, seed=1, cfg=replace(QUICK, val_every=2),
+                     heldout=[Task("M9", 1).layout()])
+    assert "\n" not in str(info.value) and "train on more tasks" in str(info.value)

@@ -166,7 +166,7 @@ def test_converges_to_the_bfs_optimum_on_a_small_map(seed: int) -> None:
     world = GridWorld(layout)
     # Convergence to the optimum needs exploration that never stops: a temperature floor.
     # (The default floor is 0, tuned for short runs; it can settle on a detour for good.)
-    agent = QLambdaAgent(QLambdaConfig(temperature_min=0.005))
+    agent = QLambdaAgent(QLambdaConfig(temperature0=0.01, temperature_min=0.005))
     agent.begin_task(task_info(world), np.random.default_rng(seed))
     records = [run_episode(world, agent, max_primitives=5_000) for _ in range(80)]
     assert all(r.success for r in records)

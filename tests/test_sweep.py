@@ -516,3 +516,25 @@ def test_physics_observer_skips_cells_tdrl_knows_and_changes_nothing() -> None:
     assert lazy[0] == full[0] and lazy[1] == full[1]
     assert sum(r["primitives"] for r in full[0]) + 3 == full[2]
     assert lazy[2] < full[2] / 2
+
+
+def test_git_dirty_leaves_out_the_runs_own_output_directory(tmp_path: Path) -> None:
+    """A resume rewriting a committed results/ is the run's own output: the report still
+    names a clean commit. A change anywhere else in the checkout is not."""
+    from tdrl_mj.experiments.store import git_dirty
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "REPORT.md").write_text("old\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "init")
+    assert git_dirty(tmp_path) is False
+    (tmp_path / "results" / "REPORT.md").write_text("new\n")
+    assert git_dirty(tmp_path) is True
+    assert git_dirty(tmp_path, exclude=tmp_path / "results") is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert git_dirty(tmp_path, exclude=tmp_path / "results") is True

@@ -264,18 +264,21 @@ def test_invfreq_counts_visits_as_the_thesis_words_it(m1_priors, mode: str) -> N
     assert inv.value(target) == (f1 if mode == "all" else 1.0)
 
     world = make_world(parse_layout(TWO_ROOMS))
-    agent = TDRLAgent(TDRLConfig(invfreq_visits=mode), priors=m1_priors)
-    agent.begin_task(task_info(world), np.random.default_rng(3))
-    run_episode(world, agent, max_primitives=2_000)
-    chosen = {TableKey.parse(key) for _, key, _ in agent._ep.decisions}
-    below = {key for key, value in agent._task.invfreq.snapshot().items() if value < 1.0}
-    instances = {key for key in chosen if not key.search and key != GOLD_KEY}
-    stood_on = agent._ep.reached - {GOLD_KEY}
-    if mode == "none":
-        assert below == {str(k) for k in chosen}
-    else:
-        assert {str(k) for k in instances | stood_on} <= below
-        assert stood_on - instances, "the episode should walk over an unchosen instance"
+    walked_over = 0
+    for seed in range(3, 9):
+        agent = TDRLAgent(TDRLConfig(invfreq_visits=mode), priors=m1_priors)
+        agent.begin_task(task_info(world), np.random.default_rng(seed))
+        run_episode(world, agent, max_primitives=2_000)
+        chosen = {TableKey.parse(key) for _, key, _ in agent._ep.decisions}
+        below = {key for key, value in agent._task.invfreq.snapshot().items() if value < 1.0}
+        instances = {key for key in chosen if not key.search and key != GOLD_KEY}
+        stood_on = agent._ep.reached - {GOLD_KEY}
+        if mode == "none":
+            assert below == {str(k) for k in chosen}
+        else:
+            assert {str(k) for k in instances | stood_on} <= below
+        walked_over += bool(stood_on - instances)
+    assert walked_over, "some episode should walk over an unchosen instance"
 
 
 def _gold(agent: TDRLAgent, obs: Observation):

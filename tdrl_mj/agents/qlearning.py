@@ -42,14 +42,15 @@ from tdrl_mj.agents.base import Observation, TaskInfo
 class QLambdaConfig:
     """Hyperparameters of Watkins Q(λ) with Boltzmann exploration (shared by every method).
 
-    Defaults measured on generated 17×17 tasks of the training families M1–M8 (192–384
-    paired runs per setting, `make_tasks("M1-M8", n, base_seed=7)`, Q = 0 at the start):
+    α, λ and the decay were measured on generated 17×17 tasks of the training families M1–M8
+    (192–384 paired runs per setting, `make_tasks("M1-M8", n, base_seed=7)`, Q = 0 at the
+    start, 50 and 100 episodes):
 
     ================================  =========  =============  ===============
     α, λ, T0 → T_min (decay 0.8)       1st ratio  near-opt runs  prims to near-opt
                                        (median)   (50 / 100 ep)  (median)
     ================================  =========  =============  ===============
-    0.7, 0.3, 0.01 → 0   (default)     93         0.87 / 0.89    11.7k
+    0.7, 0.3, 0.01 → 0                 93         0.87 / 0.89    11.7k
     0.7, 0.3, 0.01 → 0.001             93         0.80 / 0.82    12.4k
     1.0, 0.3, 0.01 → 0                 74         0.76 / —        9.8k
     0.7, 0.3, 0.05 → 0.002             112        0.79 / 0.86    18.2k
@@ -63,10 +64,14 @@ class QLambdaConfig:
     top mostly costs steps — the lower T0, the cheaper the first episode. Long traces
     (λ ≥ 0.8) credit the whole meandering first path and lock about 40 % of the runs into a
     detour for good; λ = 0 never locks in but needs twice the episodes. α near 1 suits the
-    deterministic grid. Pure greedy (T0 = 0) measured best, but it is not Boltzmann
-    exploration any more and never cuts a trace (Watkins would degenerate into naive
-    Q(λ)); TDRL also shares this schedule for its subgoal choice. So the default keeps a
-    small real temperature that falls to greedy within ~25 episodes.
+    deterministic grid.
+
+    T0 itself was chosen again on 2026-12-18, for the reproduction's budget (40 episodes,
+    the same families, two base seeds, 64 runs each; `scripts/action_schedule.py`,
+    docs/action_schedule.md): T0 = 0.0003 made Q(λ)'s first episode about a third cheaper
+    than 0.01 at side 17 and about half at side 33, its total about a fifth cheaper, and it became
+    near-optimal in 102 of 128 runs against 94 (0.001: 97, greedy: 94). TDRL's action level
+    runs this schedule too (§4.3.1), so T0 is chosen by the baseline's scores alone.
     """
 
     alpha: float = 0.7
@@ -78,15 +83,17 @@ class QLambdaConfig:
     gamma: float = 1.0
     """Discount; the thesis's task is undiscounted (thesis §4.1) — the step penalty alone
     makes shorter paths better."""
-    temperature0: float = 0.01
-    """Boltzmann temperature of episode 0. A one-step detour costs 0.02 in Q, so T0 = 0.01
-    still tries it with odds e^-2 per step: real exploration (≈ 12 % of the actions are
-    exploratory and cut traces over a 50-episode run) without drowning the optimism."""
+    temperature0: float = 0.0003
+    """Boltzmann temperature of episode 0. A one-step detour costs 0.02 in Q, so the
+    exploration is Q = 0's optimism about untried actions, with ties and near-ties (values
+    within a few 10⁻⁴, e.g. a row still close to its initial values) drawn at random; 0.01,
+    the default until 2026-12-18, tried detours with odds e^-2 per step and cost Q(λ) a
+    third more primitives in its first episode (docs/action_schedule.md)."""
     temperature_min: float = 0.0
     """Floor of the schedule; 0 makes late episodes greedy (ties broken at random), which
     is what the near-optimal criterion (ratio ≤ 1.1 for 5 episodes) rewards."""
     temperature_decay: float = 0.8
-    """Per-episode factor: T_e = T_min + (T0 − T_min) · decay^e (T ≈ 1e-4 by episode 20)."""
+    """Per-episode factor: T_e = T_min + (T0 − T_min) · decay^e (T ≈ 3·10⁻⁶ by episode 20)."""
 
     def __post_init__(self) -> None:
         checks = (("alpha", 0.0 < self.alpha <= 1.0, "in (0, 1]"),

@@ -442,7 +442,8 @@ def _mechanism_findings(stats: Mapping[str, PursuitStats],
 # --------------------------------------------------------------------------- report
 def provenance_section(p: Provenance, analysis: Analysis) -> list[str]:
     commit = p.git_commit or "unknown (not a git checkout)"
-    dirty = {True: " (uncommitted changes in tracked files)", False: " (clean)",
+    dirty = {True: " (uncommitted changes in tracked files outside this directory)",
+             False: " (clean)",
              None: ""}[p.git_dirty]
     runs = sum(len(v) for v in analysis.records.values())
     cfg = p.sweep_manifest.get("config", {})

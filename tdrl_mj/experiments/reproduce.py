@@ -719,7 +719,7 @@ def provenance(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
     physics = sweeps.physics
     return Provenance(
         command=settings.command, profile=settings.profile.name, git_commit=git_commit(),
-        git_dirty=git_dirty(),
+        git_dirty=git_dirty(exclude=settings.out),
         sweep_manifest=SweepStore(settings.out / name, config).manifest(), sweep_dir=name,
         physics_manifest=(None if physics is None else
                           SweepStore(settings.out / "sweep", physics).manifest()),

@@ -156,10 +156,23 @@ def git_commit(path: Path | None = None) -> str | None:
     return _git(["rev-parse", "HEAD"], path or Path(__file__).resolve().parent)
 
 
-def git_dirty(path: Path | None = None) -> bool | None:
-    """Whether tracked files differ from that commit (the commit alone would then lie)."""
-    status = _git(["status", "--porcelain", "--untracked-files=no"],
-                  path or Path(__file__).resolve().parent)
+def git_dirty(path: Path | None = None, *, exclude: Path | None = None) -> bool | None:
+    """Whether tracked files differ from that commit (the commit alone would then lie).
+
+    `exclude`: a directory whose changes do not count — the output directory of the run
+    asking, when it lies inside the checkout (a committed ``results/`` being rewritten by a
+    resume is the run's own output, not a change to the code that made it)."""
+    where = path or Path(__file__).resolve().parent
+    spec: list[str] = []
+    top = _git(["rev-parse", "--show-toplevel"], where)
+    if top is None:
+        return None
+    if exclude is not None:
+        out = Path(exclude).resolve()
+        if out.is_relative_to(Path(top).resolve()):
+            rel = out.relative_to(Path(top).resolve()).as_posix()
+            spec = ["--", ".", f":(exclude){rel}"] if rel != "." else ["--", ":(exclude)."]
+    status = _git(["status", "--porcelain", "--untracked-files=no", *spec], Path(top))
     return None if status is None else bool(status)
 
 

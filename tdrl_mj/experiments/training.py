@@ -506,6 +506,14 @@ class VariantJob:
     meta: dict[str, Any]
 
 
+def expected_nets(split_corners: bool) -> list[str]:
+    """The nets a prior set needs: H⁻ and Q⁻ per subgoal type (the gold has Q⁻ only, its
+    H is 1 by eq. 1) and H⁻_a. The agent asks for each of them."""
+    kinds = [t.value for t in subgoal_types(split_corners) if t is not SubgoalType.GOLD]
+    return [*(NET_NAMES_H.format(k) for k in kinds), *(NET_NAMES_Q.format(k) for k in kinds),
+            NET_NAMES_Q.format(SubgoalType.GOLD.value), "ha"]
+
+
 def train_variant(job: VariantJob, progress: Callable[..., Any] | None = None
                   ) -> tuple[Priors, int]:
     """One variant's prior set from the learned tasks: samples, nets, held-out scores,
@@ -520,6 +528,11 @@ def train_variant(job: VariantJob, progress: Callable[..., Any] | None = None
         task_samples(task, split, i, samples, cfg)
     nets = fit_all(samples, cfg, seed,
                    progress=lambda names: bar(names, desc=f"fit {variant}", unit="net"))
+    missing = [name for name in expected_nets(split) if name not in nets]
+    if missing:
+        raise ValueError(f"the {len(learned)} training tasks gave no samples for the "
+                         f"{variant} prior net(s) {', '.join(missing)} (no such subgoal was "
+                         "ever visible on their trajectories); train on more tasks")
     if job.learned.heldout:
         held_samples = Samples()
         for i, task in enumerate(job.learned.heldout):
