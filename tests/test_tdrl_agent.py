@@ -445,7 +445,7 @@ def test_tdrl_plus_is_tdrl_with_every_departure() -> None:
 
     faithful = make_agent("tdrl").config
     assert faithful == Config()
-    assert faithful.action_temperature_factor == 1.0 and not faithful.offpolicy_updates
+    assert not faithful.offpolicy_updates and not faithful.exact_self_loops
     assert not faithful.known_path_exempt
     plus = make_agent("tdrl_plus").config
     for name, values in DEPARTURES.items():
@@ -616,7 +616,7 @@ def test_known_self_loops_are_valued_exactly_in_every_table(m1_priors, exact: bo
     """`exact_self_loops` (departure `self_loops`): the agent's memory of self-loops is the
     executed stream's (every primitive that left it in its cell, the successful grab not
     one), and whatever table a later pursuit acts by, a self-loop known at the cell holds
-    its Bellman value there, so a cold action level does not execute it again. The thesis's
+    its Bellman value there, so a greedy action level does not execute it again. The thesis's
     TDRL keeps no such memory."""
     world = make_world(parse_layout(TWO_ROOMS))
     agent = _SelfLoopChecking(TDRLConfig(**{**plus_options(), "exact_self_loops": exact}),

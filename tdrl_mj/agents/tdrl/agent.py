@@ -39,8 +39,8 @@ replacing traces, ties greedy); the pursuit is its episode, so traces reset at e
 pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
-`tdrl_plus`'s departures (`config.DEPARTURES`) change five places, each marked: a colder
-action temperature, one-step updates of every other table, the known path exempt from
+`tdrl_plus`'s departures (`config.DEPARTURES`) change four places, each marked: one-step
+updates of every other table, the known path exempt from
 InvFreq and eq. (5), a search that does not return to instances it has stood on before
 the gold is first seen, and self-loops already executed (a wall, an empty grab) valued
 exactly in every table.
@@ -556,8 +556,7 @@ class TDRLAgent:
         self._task.rel.reset()
         view = self._view(obs)
         self._ep = EpisodeState(
-            temperature=(self.config.q.temperature(self.episode)
-                         * self.config.action_temperature_factor),
+            temperature=self.config.q.temperature(self.episode),
             sub_temperature=self.config.subgoal_temperature(self._task.conf.conf),
             start_cell=view.index, view=view,
             gold_seen_at=0 if view.gold is not None else None)

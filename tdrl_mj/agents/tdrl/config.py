@@ -2,9 +2,9 @@
 
 The defaults are the thesis's algorithm (`docs/ALGORITHM.md` quotes the passage behind each
 rule): the method ``tdrl`` uses them as they are, and its three ablations change one
-mechanism each. The action level shares `QLambdaConfig` with flat Q(λ) and, at
-``action_temperature_factor = 1``, its Boltzmann schedule too: TDRL and Q-learning run
-"both using the same exploration strategy for action selection" (§4.3.1).
+mechanism each. The action level shares `QLambdaConfig` with flat Q(λ), its Boltzmann
+schedule included: TDRL and Q-learning run "both using the same exploration strategy for
+action selection" (§4.3.1).
 
 Our own improvements are the `DEPARTURES` below: each is one field whose default is the
 thesis's form, switched on together by the method ``tdrl_plus`` and one at a time off by its
@@ -90,11 +90,6 @@ class TDRLConfig:
     """Convex and concave corners are separate subgoal types (§4.3.2); needs priors
     trained on the split feature layout."""
     # ------------------------------------------------------------ departures (tdrl_plus)
-    action_temperature_factor: float = 1.0
-    """Departure `cold_actions` at 0.1: the action level's Boltzmann temperature is flat
-    Q(λ)'s schedule × this factor. Q⁻-primed rows differ between primitives by about one
-    step cost (0.01), so at the flat temperature a primed table is followed little better
-    than at random."""
     offpolicy_updates: bool = False
     """Departure: every other existing table also learns each transition by one-step
     Q-learning (the thesis updates only "the Q value function for the selected subgoal",
@@ -130,8 +125,7 @@ class TDRLConfig:
     """Bound on the per-task cache of net outputs (cells × instances); a safety valve only."""
 
     def __post_init__(self) -> None:
-        checks = (("action_temperature_factor", self.action_temperature_factor > 0, "> 0"),
-                  ("revisit_factor", 0.0 < self.revisit_factor <= 1.0, "in (0, 1]"),
+        checks = (("revisit_factor", 0.0 < self.revisit_factor <= 1.0, "in (0, 1]"),
                   ("p_prior", self.p_prior > 0, "> 0"), ("p_online", self.p_online > 0, "> 0"),
                   ("f1", 0.0 < self.f1 < 1.0, "in (0, 1)"),
                   ("f2", 0.0 <= self.f2 < self.f1, "in [0, f1)"),
@@ -173,7 +167,6 @@ class TDRLConfig:
 
 
 DEPARTURES: dict[str, dict[str, Any]] = {
-    "cold_actions": {"action_temperature_factor": 0.1},
     "offpolicy": {"offpolicy_updates": True},
     "known_path": {"known_path_exempt": True},
     "search_memory": {"revisit_factor": 0.1},
