@@ -245,7 +245,7 @@ def test_the_reproduction_baseline_step_uses_the_priors_budget_and_tasks(
     root, status = reproduce.prepare_baseline(settings, priors)
     meta = resolve_priors(DEFAULT_DIR, False).meta
     assert root == tmp_path / "sb3_dqn" == seen["root"] and status == "pretrained now"
-    assert seen["spec"]["budget_primitives"] == meta["primitives"] == 533_047
+    assert seen["spec"]["budget_primitives"] == meta["primitives"] == 403_624
     assert seen["spec"]["tasks"] == meta["tasks"] and seen["spec"]["families"] == meta["families"]
 
 
