@@ -168,10 +168,11 @@ def git_dirty(path: Path | None = None, *, exclude: Path | None = None) -> bool 
     if top is None:
         return None
     if exclude is not None:
-        out = Path(exclude).resolve()
-        if out.is_relative_to(Path(top).resolve()):
-            rel = out.relative_to(Path(top).resolve()).as_posix()
-            spec = ["--", ".", f":(exclude){rel}"] if rel != "." else ["--", ":(exclude)."]
+        out, root = Path(exclude).resolve(), Path(top).resolve()
+        if out == root:
+            return False    # the whole checkout is the run's output: nothing else to change
+        if out.is_relative_to(root):
+            spec = ["--", ".", f":(exclude){out.relative_to(root).as_posix()}"]
     status = _git(["status", "--porcelain", "--untracked-files=no", *spec], Path(top))
     return None if status is None else bool(status)
 
