@@ -23,7 +23,7 @@ The `__main__` guard matters: local workers are spawned processes, which re-impo
 from __future__ import annotations
 
 import sys
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,17 +31,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout witho
 
 from scripts.common import (
     experiment_parser,
+    measure_on_pool,
     parse_experiment_args,
+    publish,
     recorded_command,
-    write_report,
 )
 from scripts.free_parameters import Plan, scores_of, slug
 from tdrl_mj.agents.qlearning import QLambdaConfig
 from tdrl_mj.agents.tdrl.config import TDRLConfig
-from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.metrics import iqm
 from tdrl_mj.experiments.repro_sizes import size_config
-from tdrl_mj.experiments.store import StoreError, SweepConfig, atomic_write_json
+from tdrl_mj.experiments.store import SweepConfig
 from tdrl_mj.experiments.tasks import TRAIN_FAMILIES
 
 NAME = "action_schedule"
@@ -186,21 +187,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_experiment_args(parser, argv)
     plan = QUICK if args.quick else FULL
     out = Path(args.out)
-    executor = make_executor("local", workers=args.workers)
-    try:
-        rows = measure(out, plan, executor)
-    except StoreError as exc:   # runs made otherwise in --out: one line
-        print(f"{NAME}.py: error: {exc}", file=sys.stderr)
+    rows = measure_on_pool(NAME, args.workers, lambda executor: measure(out, plan, executor))
+    if rows is None:
         return 2
-    finally:
-        executor.close()
     command = recorded_command(COMMAND, args)
-    atomic_write_json(out / f"{NAME}.json",
-                      {"command": command, "plan": asdict(replace(plan)),
-                       "rows": [asdict(r) for r in rows]})
-    text = markdown(rows, plan, command)
-    write_report(args, NAME, text)
-    print(text)
+    publish(args, NAME, {"command": command, "plan": asdict(plan),
+                         "rows": [asdict(r) for r in rows]}, markdown(rows, plan, command))
     return 0
 
 

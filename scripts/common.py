@@ -1,5 +1,5 @@
-"""What the experiment scripts of ``scripts/`` share: their common options, the command line
-they record, and the atomic write of their report.
+"""What the experiment scripts of ``scripts/`` share: their common options, the pool their
+runs go to, the command line they record, and the atomic writes of their results.
 
 Each script puts the checkout's root on ``sys.path`` first (so it runs without an install),
 which is also what makes ``from scripts.common import ...`` work from there.
@@ -8,7 +8,15 @@ which is also what makes ``from scripts.common import ...`` work from there.
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
+
+from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.store import StoreError, atomic_write_json
+
+T = TypeVar("T")
 
 
 def experiment_parser(description: str, name: str) -> argparse.ArgumentParser:
@@ -52,3 +60,26 @@ def write_report(args: argparse.Namespace, name: str, text: str) -> Path:
     tmp = report / f"{name}.md.tmp"
     tmp.write_text(text, encoding="utf-8")
     return tmp.replace(report / f"{name}.md")
+
+
+def measure_on_pool(name: str, workers: int, measure: Callable[[Executor], T],
+                    errors: tuple[type[Exception], ...] = (StoreError,)) -> T | None:
+    """`measure(executor)` on a pool of `workers` local processes, closed afterwards. One of
+    `errors` (runs or priors made otherwise in ``--out``) is printed as one line naming the
+    script, and gives None: the script then exits 2."""
+    executor = make_executor("local", workers=workers)
+    try:
+        return measure(executor)
+    except errors as exc:
+        print(f"{name}.py: error: {exc}", file=sys.stderr)
+        return None
+    finally:
+        executor.close()
+
+
+def publish(args: argparse.Namespace, name: str, payload: dict, text: str) -> None:
+    """Write ``<name>.json`` (`payload`) into ``--out`` and the table `text` as ``<name>.md``
+    into ``--report``, both atomically, and print the table."""
+    atomic_write_json(Path(args.out) / f"{name}.json", payload)
+    write_report(args, name, text)
+    print(text)

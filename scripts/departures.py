@@ -33,9 +33,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout witho
 
 from scripts.common import (
     experiment_parser,
+    measure_on_pool,
     parse_experiment_args,
+    publish,
     recorded_command,
-    write_report,
 )
 from scripts.free_parameters import (
     Plan,
@@ -50,10 +51,9 @@ from scripts.free_parameters import (
     variant_scores,
 )
 from tdrl_mj.agents.tdrl import DEPARTURES, PLUS, plus_ablation
-from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.metrics import Interval
 from tdrl_mj.experiments.repro_stats import RunScore
-from tdrl_mj.experiments.store import StoreError, atomic_write_json
 
 NAME = "departures"
 COMMAND = f"python scripts/{NAME}.py"
@@ -149,23 +149,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_experiment_args(parser, argv)
     plan = QUICK if args.quick else FULL
     out = Path(args.out)
-    executor = make_executor("local", workers=args.workers)
-    try:
-        rows, scores = measure(out, plan, executor)
-    except StoreError as exc:   # runs made otherwise in --out: one line
-        print(f"{NAME}.py: error: {exc}", file=sys.stderr)
+    measured = measure_on_pool(NAME, args.workers, lambda executor: measure(out, plan, executor))
+    if measured is None:
         return 2
-    finally:
-        executor.close()
+    rows, scores = measured
     found = [buys(d, scores, plan.sides) for d in departures_of(plan)]
     command = recorded_command(COMMAND, args)
-    atomic_write_json(out / f"{NAME}.json",
-                      {"command": command, "plan": asdict(plan),
-                       "departures": [asdict(b) for b in found],
-                       "rows": [asdict(r) for r in rows]})
-    text = markdown(found, rows, plan, command)
-    write_report(args, NAME, text)
-    print(text)
+    publish(args, NAME, {"command": command, "plan": asdict(plan),
+                         "departures": [asdict(b) for b in found],
+                         "rows": [asdict(r) for r in rows]},
+            markdown(found, rows, plan, command))
     return 0
 
 

@@ -36,16 +36,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a checkout witho
 
 from scripts.common import (
     experiment_parser,
+    measure_on_pool,
     parse_experiment_args,
+    publish,
     recorded_command,
-    write_report,
 )
 from tdrl_mj.agents.tdrl.config import TDRLConfig
-from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.metrics import Interval
 from tdrl_mj.experiments.repro_sizes import size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
-from tdrl_mj.experiments.store import StoreError, SweepConfig, atomic_write_json
+from tdrl_mj.experiments.store import SweepConfig
 from tdrl_mj.experiments.sweep import run_sweep
 from tdrl_mj.experiments.tasks import TRAIN_FAMILIES
 
@@ -264,21 +265,13 @@ def main(argv: list[str] | None = None) -> int:
                      "`tdrl-mj train-priors`)")
     plan = QUICK if args.quick else FULL
     out = Path(args.out)
-    executor = make_executor("local", workers=args.workers)
-    try:
-        rows = measure(out, plan, executor, args.priors)
-    except StoreError as exc:   # runs made otherwise in --out: one line
-        print(f"free_parameters.py: error: {exc}", file=sys.stderr)
+    rows = measure_on_pool(NAME, args.workers,
+                           lambda executor: measure(out, plan, executor, args.priors))
+    if rows is None:
         return 2
-    finally:
-        executor.close()
     command = recorded_command(COMMAND, args, f"--priors {args.priors}" if args.priors else "")
-    atomic_write_json(out / f"{NAME}.json",
-                      {"command": command, "plan": asdict(plan),
-                       "rows": [asdict(r) for r in rows]})
-    text = markdown(rows, plan, command)
-    write_report(args, NAME, text)
-    print(text)
+    publish(args, NAME, {"command": command, "plan": asdict(plan),
+                         "rows": [asdict(r) for r in rows]}, markdown(rows, plan, command))
     return 0
 
 

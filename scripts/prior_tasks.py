@@ -29,17 +29,18 @@ import numpy as np
 
 from scripts.common import (
     experiment_parser,
+    measure_on_pool,
     parse_experiment_args,
+    publish,
     recorded_command,
-    write_report,
 )
 from tdrl_mj.agents.tdrl.priors import Priors, PriorsError
 from tdrl_mj.experiments import repro_maps
-from tdrl_mj.experiments.executor import Executor, make_executor
+from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.repro_sizes import EPISODES, size_config
 from tdrl_mj.experiments.repro_stats import compare, score_runs
 from tdrl_mj.experiments.reproduce import PROFILES, Settings, prepare_trained, priors_spec
-from tdrl_mj.experiments.store import StoreError, SweepConfig, atomic_write_json
+from tdrl_mj.experiments.store import StoreError, SweepConfig
 from tdrl_mj.experiments.sweep import run_sweep
 
 NAME = "prior_tasks"
@@ -201,23 +202,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_experiment_args(experiment_parser(__doc__.splitlines()[0], NAME), argv)
     plan = QUICK if args.quick else FULL
     out = Path(args.out)
-    executor = make_executor("local", workers=args.workers)
-    try:
-        rows = measure(out, plan, executor)
-    except (PriorsError, StoreError) as exc:  # trained or run otherwise: one line
-        print(f"prior_tasks.py: error: {exc}", file=sys.stderr)
+    rows = measure_on_pool(NAME, args.workers, lambda executor: measure(out, plan, executor),
+                           errors=(PriorsError, StoreError))   # trained or run otherwise
+    if rows is None:
         return 2
-    finally:
-        executor.close()
     command = recorded_command(COMMAND, args)
-    atomic_write_json(out / f"{NAME}.json",
-                      {"command": command, "plan": asdict(plan),
-                       "rows": [asdict(r) for r in rows],
-                       "means": {str(t): mean_row([r for r in rows if r.tasks == t])
-                                 for t in plan.tasks}})
-    text = markdown(rows, plan, command)
-    write_report(args, NAME, text)
-    print(text)
+    publish(args, NAME, {"command": command, "plan": asdict(plan),
+                         "rows": [asdict(r) for r in rows],
+                         "means": {str(t): mean_row([r for r in rows if r.tasks == t])
+                                   for t in plan.tasks}},
+            markdown(rows, plan, command))
     return 0
 
 
