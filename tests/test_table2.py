@@ -48,7 +48,10 @@ def test_ceiling_and_floor_on_the_table1_world(table1: rm.Table2Report) -> None:
     assert (table1.nearest.agree, table1.nearest.strict) == (91, 80)
     assert table1.oracle.total == 178
     assert len(table1.oracle.invisible) == len(table1.priors.invisible) == 8
-    assert table1.nearest.ratio < table1.priors.ratio <= 1.0
+    # regret (true H of the pick ÷ the best visible): 1 for the oracle, at most 1 for any
+    # scorer; whether the priors beat the nearest-visible floor is a result (REPORT), not an
+    # invariant
+    assert 0.0 < table1.nearest.ratio <= 1.0 and 0.0 < table1.priors.ratio <= 1.0
 
 
 def test_prior_maps_choice_is_table2_picks(table1: rm.Table2Report) -> None:

@@ -40,10 +40,9 @@ pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
 `tdrl_plus`'s departures (`config.DEPARTURES`) change four places, each marked: one-step
-updates of every other table, the known path exempt from
-InvFreq and eq. (5), a search that does not return to instances it has stood on before
-the gold is first seen, and self-loops already executed (a wall, an empty grab) valued
-exactly in every table.
+updates of every other table, the known path exempt from InvFreq and eq. (5), a search
+that does not return to instances it has stood on before the gold is first seen, and
+self-loops already executed (a wall, an empty grab) valued exactly in every table.
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The
