@@ -23,7 +23,7 @@ The `__main__` guard matters: local workers are spawned processes, which re-impo
 from __future__ import annotations
 
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,19 +36,13 @@ from scripts.common import (
     publish,
     recorded_command,
 )
-from scripts.free_parameters import Plan, scores_of, slug
+from scripts.free_parameters import Plan, slug, variant_scores
 from tdrl_mj.agents.qlearning import QLambdaConfig
-from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.metrics import iqm
-from tdrl_mj.experiments.repro_sizes import size_config
-from tdrl_mj.experiments.store import SweepConfig
-from tdrl_mj.experiments.tasks import TRAIN_FAMILIES
 
 NAME = "action_schedule"
 COMMAND = f"python scripts/{NAME}.py"
-CONVERGENCE_CAP = 6_000
-"""The per-episode cap of the convergence runs (the reproduction's)."""
 TEMPERATURES = (0.01, 0.003, 0.001, 0.0003, 0.0)
 """T0 of episode 0 (0: greedy, ties at random). 0.01 was the default until 2026-12-18."""
 
@@ -94,43 +88,17 @@ def options(temperature0: float) -> dict[str, Any]:
     return {} if temperature0 == QLambdaConfig().temperature0 else {"temperature0": temperature0}
 
 
-def kwargs_of(method: str, temperature0: float) -> dict[str, dict[str, Any]]:
-    opts = options(temperature0)
-    if method == "tdrl":
-        TDRLConfig.from_kwargs(**dict(opts))
-    return {method: opts} if opts else {}
-
-
-def first_runs(plan: SchedulePlan, where: Path, method: str, t0: float, seed: int,
-               executor: Executor) -> dict[int, list]:
-    return {side: scores_of(size_config(side, "grid", plan.base.first_runs, seed,
-                                        kwargs_of(method, t0), methods=(method,),
-                                        families=TRAIN_FAMILIES),
-                            where / f"first-{side}", executor)
-            for side in plan.base.sides}
-
-
-def convergence_runs(plan: SchedulePlan, where: Path, method: str, t0: float, seed: int,
-                     runs: int, executor: Executor) -> list:
-    config = SweepConfig(methods=(method,), families=TRAIN_FAMILIES, runs=runs,
-                         episodes=plan.base.convergence_episodes, backend="grid",
-                         max_primitives=CONVERGENCE_CAP, seed=seed,
-                         agent_kwargs=kwargs_of(method, t0))
-    return scores_of(config, where / "convergence", executor)
-
-
 def _iqm(values: list[float]) -> float:
     return float(iqm(values))
 
 
 def row_of(plan: SchedulePlan, out: Path, t0: float, seed: int, executor: Executor) -> Row:
     where = {m: out / m / slug(f"T0 {t0:g}") / f"s{seed}" for m in ("ql", "tdrl")}
-    ql_first = first_runs(plan, where["ql"], "ql", t0, seed, executor)
-    ql_conv = convergence_runs(plan, where["ql"], "ql", t0, seed, plan.ql_convergence_runs,
-                               executor)
-    td_first = first_runs(plan, where["tdrl"], "tdrl", t0, seed, executor)
-    td_conv = convergence_runs(plan, where["tdrl"], "tdrl", t0, seed,
-                               plan.base.convergence_runs, executor)
+    ql_plan = replace(plan.base, convergence_runs=plan.ql_convergence_runs)
+    ql_first, ql_conv = variant_scores(where["ql"], ql_plan, seed, "ql", options(t0),
+                                       executor, None)
+    td_first, td_conv = variant_scores(where["tdrl"], plan.base, seed, "tdrl", options(t0),
+                                       executor, None)
     # tdrl's total is paired with Q(λ)'s first `convergence_runs` slots (the same tasks).
     paired = {s.run_index: s for s in ql_conv}
     row = Row(t0, seed,

@@ -41,6 +41,7 @@ from scripts.common import (
     publish,
     recorded_command,
 )
+from tdrl_mj.agents.registry import make_agent
 from tdrl_mj.agents.tdrl.config import TDRLConfig
 from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.metrics import Interval
@@ -152,12 +153,15 @@ def convergence_config(plan: Plan, seed: int, method: str, overrides: dict[str, 
 
 def agent_kwargs(method: str, overrides: dict[str, Any], priors: str | None
                  ) -> dict[str, dict[str, Any]]:
+    """The sweep's `agent_kwargs` for `method` with `overrides` (and, for TDRL, `priors`);
+    a misspelt override fails here, not in a worker."""
     if method == "ql":
-        return {}
+        make_agent("ql", **overrides)
+        return {"ql": dict(overrides)} if overrides else {}
     kwargs: dict[str, Any] = dict(overrides)
     if priors is not None:
         kwargs["priors"] = priors
-    TDRLConfig.from_kwargs(**dict(kwargs))   # a misspelt override fails here, not in a worker
+    TDRLConfig.from_kwargs(**dict(kwargs))
     return {method: kwargs}
 
 

@@ -33,10 +33,16 @@ from tdrl_mj.cli.errors import CliError, reported
 from tdrl_mj.experiments.executor import LocalExecutor
 from tdrl_mj.experiments.store import atomic_directory
 from tdrl_mj.experiments.tasks import HELD_OUT_FAMILIES, PRIOR_TASKS, make_tasks
-from tdrl_mj.experiments.training import GOLD_SAMPLES, TrainConfig, format_fit, train_priors
+from tdrl_mj.experiments.training import (
+    GOLD_SAMPLES,
+    TrainConfig,
+    format_fit,
+    subgoal_kinds,
+    train_priors,
+)
 from tdrl_mj.world.generate import DEFAULT_SIZE
 from tdrl_mj.world.layout import Layout
-from tdrl_mj.world.subgoals import SubgoalType, extract_subgoals, subgoal_types
+from tdrl_mj.world.subgoals import extract_subgoals
 
 VARIANT_CHOICES = ("both", "unsplit", "split")
 DEFAULT_GOLD_SAMPLES = TrainConfig.gold_samples
@@ -201,8 +207,9 @@ def trainable_variants(variant: str, layouts: list[Layout], families: tuple[str,
 
 def missing_types(layouts: list[Layout], *, split: bool) -> list[str]:
     """The non-gold subgoal types of a variant that no layout has an instance of."""
-    seen = {sg.kind for layout in layouts for sg in extract_subgoals(layout, split_corners=split)}
-    return [t.value for t in subgoal_types(split) if t is not SubgoalType.GOLD and t not in seen]
+    seen = {sg.kind.value for layout in layouts
+            for sg in extract_subgoals(layout, split_corners=split)}
+    return [kind for kind in subgoal_kinds(split) if kind not in seen]
 
 
 def command_line(args: argparse.Namespace) -> str:

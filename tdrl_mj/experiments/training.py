@@ -271,6 +271,11 @@ class Samples:
         return sorted(self.x)
 
 
+def subgoal_kinds(split_corners: bool) -> list[str]:
+    """The subgoal types other than the gold: those with an H⁻ net of their own."""
+    return [t.value for t in subgoal_types(split_corners) if t is not SubgoalType.GOLD]
+
+
 def task_samples(learned: LearnedTask, split_corners: bool, task_index: int,
                  samples: Samples, cfg: TrainConfig) -> None:
     """Add the H⁻, Q⁻ and H⁻_a targets of one solved task (see the module doc)."""
@@ -297,7 +302,7 @@ def task_samples(learned: LearnedTask, split_corners: bool, task_index: int,
                 success_steps(index(ga.cell)) if gb is gold else rev[gb.id][index(ga.cell)])
     dstar = dict(zip((sg.id for sg in instances),
                      dstar_powers(dist, instances.index(gold), p), strict=True))
-    kinds = [t.value for t in subgoal_types(split_corners) if t is not SubgoalType.GOLD]
+    kinds = subgoal_kinds(split_corners)
     by_kind = {k: [sg for sg in instances if sg.kind.value == k] for k in kinds}
     empty = encode_instance(None, scale)
     states = sorted({c for path in learned.trajectories for c in path})
@@ -509,7 +514,7 @@ class VariantJob:
 def expected_nets(split_corners: bool) -> list[str]:
     """The nets a prior set needs: H⁻ and Q⁻ per subgoal type (the gold has Q⁻ only, its
     H is 1 by eq. 1) and H⁻_a. The agent asks for each of them."""
-    kinds = [t.value for t in subgoal_types(split_corners) if t is not SubgoalType.GOLD]
+    kinds = subgoal_kinds(split_corners)
     return [*(NET_NAMES_H.format(k) for k in kinds), *(NET_NAMES_Q.format(k) for k in kinds),
             NET_NAMES_Q.format(SubgoalType.GOLD.value), "ha"]
 
