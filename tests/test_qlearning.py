@@ -17,7 +17,6 @@ from tdrl_mj.agents.qlearning import (
     boltzmann_probabilities,
 )
 from tdrl_mj.agents.registry import known_methods, make_agent
-from tdrl_mj.agents.tdrl.tables import TableBank, offpolicy_update_reference
 from tdrl_mj.experiments.runner import run_episode, task_info
 from tdrl_mj.world.grid import GridWorld
 from tdrl_mj.world.layout import parse_layout
@@ -212,24 +211,3 @@ def test_flat_agent_gets_no_features() -> None:
     assert seen and all(o.features is None and o.visible is None for o in seen)
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_stacked_offpolicy_update_equals_table_by_table(seed: int) -> None:
-    """`TableBank.offpolicy_update` (one vectorised step, with the stack growing as tables
-    are added) is bitwise the loop of `one_step_update` calls it replaces."""
-    rng = np.random.default_rng(seed)
-    cells, actions, n = 11, 5, 13
-    bank: TableBank[int] = TableBank(cells, actions, alpha=0.7, lam=0.3, gamma=1.0, capacity=2)
-    loose = {}
-    for key in range(n):
-        q = rng.normal(size=(cells, actions))
-        bank.add(key).q[:] = q
-        loose[key] = QLambdaTable(cells, actions, alpha=0.7, lam=0.3, gamma=1.0, q=q)
-    for _ in range(200):
-        s, s2 = (int(x) for x in rng.integers(cells, size=2))
-        a, skip = int(rng.integers(actions)), int(rng.integers(n))
-        done = rng.random(n) < 0.2
-        bank.offpolicy_update(skip, s, a, s2, done, 1.0, -0.01)
-        offpolicy_update_reference(loose, skip, s, a, s2, dict(enumerate(done.tolist())),
-                                   1.0, -0.01)
-    for key in range(n):
-        assert np.array_equal(bank[key].q, loose[key].q)

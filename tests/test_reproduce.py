@@ -215,6 +215,21 @@ def test_verdict_rules() -> None:
     assert part_verdict(_comp("first", Interval(0.9, 0.8, 0.95), bad)) == "held"
 
 
+def test_an_std_row_prints_its_share_of_resamples_without_an_interval() -> None:
+    """On an STD score P(A < B) is the share of resamples with A's band narrower: one
+    number, so the report must not dress it as an interval ([0.840, 0.840])."""
+    from tdrl_mj.experiments.repro_report import comparison_row
+
+    def comp(metric: str, poi: Interval) -> Comparison:
+        return Comparison("tdrl_split_corners", "tdrl", metric, 10, 1.0, 1.0,
+                          Interval(0.9, 0.6, 1.2), poi)
+
+    std_row = comparison_row("C6", comp("std", Interval(0.84, 0.84, 0.84)), "not shown")
+    assert "0.840 (share of resamples)" in std_row and "[0.840" not in std_row
+    total_row = comparison_row("C6", comp("total", Interval(0.5, 0.4, 0.6)), "not shown")
+    assert "0.500 [0.400, 0.600]" in total_row
+
+
 def test_our_bar_is_shown_beside_the_verdict_not_in_it() -> None:
     spec = CLAIMS[0]
     assert spec.id == "C1" and spec.bar == 0.5 and "significantly lower" in spec.text

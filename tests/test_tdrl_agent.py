@@ -377,52 +377,19 @@ def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> No
             0.75 * hp + 0.25 * cand.h_minus)
 
 
-def test_only_the_pursued_table_learns_unless_offpolicy(m1_priors) -> None:
-    """update_and_learn_Q works on "the Q value function for the selected subgoal" (§3.4.2);
-    `offpolicy_updates` (a departure) also updates every other existing table."""
-    for offpolicy in (False, True):
-        agent, _ = _agent_after_a_success(m1_priors, offpolicy_updates=offpolicy)
-        before = {k: t.q.copy() for k, t in agent._task.tables.items()}
-        assert len(before) > 1
-        world = make_world(parse_layout(TWO_ROOMS))
-        run_episode(world, agent, max_primitives=5)
-        pursued = {row[1] for row in agent._ep.decisions}
-        changed = {str(k) for k, t in agent._task.tables.items()
-                   if k in before and not np.array_equal(t.q, before[k])}
-        if offpolicy:
-            assert changed - pursued
-        else:
-            assert changed <= pursued
-
-
-def test_batched_rows_equal_the_one_by_one_loop(m1_priors) -> None:
-    """`_ensure_rows` batches the remembered instances' Q⁻ per type; every table's rows and
-    masks must come out bit for bit as the one-table-at-a-time reference gives them."""
-    import copy
-
-    layout = make_tasks("M10", 1, 2)[0].task.layout()
-    world = make_world(layout)
-    agent = TDRLAgent(TDRLConfig(offpolicy_updates=True), priors=m1_priors)
-    agent.begin_task(task_info(world), np.random.default_rng(4))
-    run_episode(world, agent, max_primitives=3_000)
-    observe = observer(world, agent)
-    keys = list(agent._task.tables)
-    assert len(keys) > 3
-    remembered = 0
-    for cell in layout.free_cells[::17]:
-        view = agent.view(observe(world.reset(cell)))
-        remembered += sum(agent._remembered_cell(k, view) is not None for k in keys)
-        bank = agent._task.tables
-        for k in keys:                       # forget the rows here, then fill them again
-            bank._seen[bank.slot(k), view.index] = False
-        batched, reference = copy.deepcopy(agent), copy.deepcopy(agent)
-        batched._ensure_rows(keys, batched.view(observe(world.reset(cell))))
-        reference._ensure_rows_reference(keys, reference.view(observe(world.reset(cell))))
-        for k in keys:
-            np.testing.assert_array_equal(batched._task.tables[k].q, reference._task.tables[k].q)
-            np.testing.assert_array_equal(batched._task.tables.seen_mask(k),
-                                          reference._task.tables.seen_mask(k))
-    assert remembered > 10      # the batched path was exercised
+def test_only_the_pursued_table_learns(m1_priors) -> None:
+    """update_and_learn_Q works on "the Q value function for the selected subgoal" (§3.4.2):
+    a table not pursued in the episode keeps every value, though the agent walks cells it
+    has rows at."""
+    agent, _ = _agent_after_a_success(m1_priors)
+    before = {k: t.q.copy() for k, t in agent._task.tables.items()}
+    world = make_world(parse_layout(TWO_ROOMS))
+    run_episode(world, agent, max_primitives=5)
+    pursued = {row[1] for row in agent._ep.decisions}
+    assert len(before) > len(pursued)            # some existing table is not pursued
+    changed = {str(k) for k, t in agent._task.tables.items()
+               if k in before and not np.array_equal(t.q, before[k])}
+    assert changed and changed <= pursued
 
 
 def test_dp_path_is_logged_and_never_exceeds_the_episode(m1_priors) -> None:
@@ -445,7 +412,7 @@ def test_tdrl_plus_is_tdrl_with_every_departure() -> None:
 
     faithful = make_agent("tdrl").config
     assert faithful == Config()
-    assert not faithful.offpolicy_updates and not faithful.exact_self_loops
+    assert not faithful.exact_self_loops
     assert not faithful.known_path_exempt
     plus = make_agent("tdrl_plus").config
     for name, values in DEPARTURES.items():
@@ -488,47 +455,6 @@ def test_table_keys_print_as_the_logs_show_them_and_parse_back() -> None:
                       (search_key("corner"), "search:corner"),
                       (search_key("gold"), "search:gold")):
         assert str(key) == text and TableKey.parse(text) == key
-
-
-def test_search_memory_discounts_instances_stood_on_until_the_gold_is_seen(m1_priors) -> None:
-    """`revisit_factor` (departure `search_memory`): before the gold has been seen in the
-    task, an instance whose cell the agent has stood on scores × the factor; once the gold is
-    known, or with the thesis's factor 1, nothing changes. After an episode, the instances
-    counted as visited are exactly those on the cells the episode's observations came from."""
-    world = make_world(parse_layout(TWO_ROOMS))
-    agent = TDRLAgent(TDRLConfig(revisit_factor=0.1), priors=m1_priors)
-    agent.begin_task(task_info(world), np.random.default_rng(2))
-    obs = observer(world, agent)(world.reset())
-    agent.begin_episode(obs)
-    view = agent.view(obs)
-    cand = next(c for c in agent.candidates(view) if not c.search and c.key != GOLD_KEY)
-    fresh = agent.score(view, cand).total
-    agent._task.graph.add(view.index, cand.cell)             # a step onto the instance
-    assert agent.score(view, cand).total == pytest.approx(0.1 * fresh)
-    agent.config = TDRLConfig(revisit_factor=1.0)            # the thesis: no memory
-    assert agent.score(view, cand).total == fresh
-    agent.config = TDRLConfig(revisit_factor=0.1)
-    agent._task.known[GOLD_KEY] = 0                          # the gold seen: no more search
-    assert agent.score(view, cand).total == fresh
-
-    agent = TDRLAgent(TDRLConfig(revisit_factor=0.1), priors=m1_priors)
-    agent.begin_task(task_info(world), np.random.default_rng(2))
-    sense, walked = observer(world, agent), set()
-
-    def observe_and_note(cell):
-        walked.add(cell[0] * world.layout.shape[1] + cell[1])
-        return sense(cell)
-
-    assert run_episode(world, agent, max_primitives=20_000, observe_fn=observe_and_note).success
-    instances = [c for c in (agent.candidates(agent.view(observer(world, agent)(cell)))
-                             for cell in world.layout.free_cells) for c in c
-                 if not c.search and c.key != GOLD_KEY]
-    del agent._task.known[GOLD_KEY]                          # ask as if still searching
-    assert instances and any(c.cell in walked for c in instances)
-    for c in instances:
-        assert agent._revisited_in_search(c) == (c.cell in walked), c.key
-    with pytest.raises(ValueError, match="revisit_factor"):
-        TDRLConfig(revisit_factor=0.0)
 
 
 class _StreamRecording(TDRLAgent):

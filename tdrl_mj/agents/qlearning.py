@@ -189,15 +189,6 @@ class QLambdaTable:
         self._pos: dict[int, int] = {}
         self._n = 0
 
-    def adopt(self, storage: np.ndarray) -> None:
-        """Keep Q in `storage` from now on (its current values copied there first): how
-        TDRL stacks its subgoal tables in one array (`agents.tdrl.tables.TableBank`)."""
-        if storage.shape != self.q.shape or not storage.flags.c_contiguous:
-            raise ValueError(f"storage must be a C-contiguous {self.q.shape} array")
-        storage[...] = self.q
-        self.q = storage
-        self._flat = storage.reshape(-1)  # a view: writes go to storage
-
     # ----------------------------------------------------------------- queries
     def row(self, state: int) -> list[float]:
         """Q(state, ·) as a Python list (cheap for a handful of actions)."""
@@ -260,14 +251,6 @@ class QLambdaTable:
         if self._n:
             self._e[:self._n] *= self.gamma * self.lam
         return False
-
-    def one_step_update(self, state: int, action: int, reward: float, next_state: int,
-                        terminated: bool) -> float:
-        """Plain one-step Q-learning, traces untouched: `tdrl_plus`'s off-policy update of
-        the other subgoals' tables with the same transition (its `offpolicy` departure)."""
-        flat, delta = self._td_error(state, action, reward, next_state, terminated)
-        self._flat[flat] += self.alpha * delta
-        return delta
 
     def _td_error(self, state: int, action: int, reward: float, next_state: int,
                   terminated: bool) -> tuple[int, float]:

@@ -87,7 +87,15 @@ def comparison_row(claim_id: str, comp: Comparison, verdict: str) -> str:
     return (f"| {claim_id} | {LABELS[comp.a]} vs {LABELS[comp.b]} | {comp.metric} | "
             f"{comp.runs} | {fmt(comp.iqm_a, 2)} | {fmt(comp.iqm_b, 2)} | "
             f"{comp.ratio.format(3)} | "
-            f"{comp.poi.format(3)} | {CLAIM_MARK[verdict]} |")
+            f"{poi_text(comp)} | {CLAIM_MARK[verdict]} |")
+
+
+def poi_text(comp: Comparison) -> str:
+    """P(A < B) with its interval; on an STD score the share of bootstrap resamples in
+    which A's band is narrower, which is one number (no interval of its own)."""
+    if comp.metric.startswith("std"):
+        return f"{comp.poi.point:.3f} (share of resamples)"
+    return comp.poi.format(3)
 
 
 COMPARISON_HEAD = ("| claim | A vs B | score | paired runs | IQM A | IQM B | IQM A ÷ IQM B "
@@ -136,7 +144,8 @@ def claims_section(analysis: Analysis, p: Provenance | None = None) -> list[str]
            "interval below ½) is shown beside their verdicts and is not part of them. C3–C6 "
            "compare learning curves (Figs. 14, 15, 17) and are judged on *total*, the area "
            "under the curve; C6's \"lower STD\" compares the across-run STD of the curve, "
-           "averaged over episodes.", "",
+           "averaged over episodes, and its P(A < B) is the share of bootstrap resamples in "
+           "which A's band is narrower (one number, no interval).", "",
            "| claim | thesis | source | " + " | ".join(
                f"{f} · {sc}" for f in METHOD_FAMILIES for sc in SCORINGS) + " |",
            "|---|---|---|" + "---|" * (len(METHOD_FAMILIES) * len(SCORINGS))]
@@ -212,7 +221,7 @@ def observations(result: ClaimResult, analysis: Analysis) -> list[str]:
         lines.append(f"- **{LABELS[comp.a]} vs {LABELS[comp.b]}, score *{comp.metric}***: "
                      f"IQM {fmt(comp.iqm_a, 2)} vs {fmt(comp.iqm_b, 2)}, ratio "
                      f"{comp.ratio.format(3)}, P(A < B) "
-                     f"{comp.poi.format(3)} — "
+                     f"{poi_text(comp)} — "
                      f"{_reading(comp, verdict)}.")
         lines += [f"  - {_curve_facts(s, thesis=comp.metric.endswith('_t'))}" for s in (a, b)]
         lines += [f"  - {text}" for text in _conditions(comp, verdict, a, b, analysis)]

@@ -52,8 +52,8 @@ Fig. 16: up to ~160 × an optimum of ~25), so 6,000 cuts no real first episode. 
 where a method gets stuck: every capped episode costs the full cap (REPORT.md counts them
 per method).
 
-Wall time of every invocation is in ``<out>/timing.json`` and in REPORT.md. All twelve
-methods of the time (`SWEEP_METHODS` has fourteen now) on the physics took 1,323 s on 2
+Wall time of every invocation is in ``<out>/timing.json`` and in REPORT.md. The twelve
+methods of that time (not today's twelve of `SWEEP_METHODS`) on the physics took 1,323 s on 2
 workers (the sweep alone 1,228 s, 2026-12-17), over twice the 10-minute budget; hence steps
 b and b′.
 """

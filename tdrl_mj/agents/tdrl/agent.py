@@ -39,10 +39,9 @@ replacing traces, ties greedy); the pursuit is its episode, so traces reset at e
 pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
-`tdrl_plus`'s departures (`config.DEPARTURES`) change four places, each marked: one-step
-updates of every other table, the known path exempt from InvFreq and eq. (5), a search
-that does not return to instances it has stood on before the gold is first seen, and
-self-loops already executed (a wall, an empty grab) valued exactly in every table.
+`tdrl_plus`'s departures (`config.DEPARTURES`) change two places, each marked: the known
+path exempt from InvFreq and eq. (5), and self-loops already executed (a wall, an empty
+grab) valued exactly in every table.
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The
@@ -57,7 +56,6 @@ as ``dp_path``.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
@@ -467,78 +465,32 @@ class TDRLAgent:
         return table
 
     def _prior_row(self, key: TableKey, view: CellView) -> np.ndarray | None:
-        """Q⁻ for table `key` at a cell: with f_g in sight, remembered (the instance's cell
-        is known but it is out of sight from here), or the type-level empty f_g."""
-        cell = self._remembered_cell(key, view)
+        """Q⁻ for table `key` at a cell: with f_g in sight (the view's own row), remembered
+        (the instance's cell is known but it is out of sight from here), or the type-level
+        empty f_g (a search, the gold out of sight, an instance not seen yet)."""
+        cell = None
+        if key not in view.q_rows and not key.search and key != GOLD_KEY:
+            cell = self._task.known.get(key)
         if cell is None:
-            return self._netless_row(key, view)
-        return self._remembered_rows(key.kind, view, [cell])[0]
-
-    @staticmethod
-    def _netless_row(key: TableKey, view: CellView) -> np.ndarray | None:
-        """`_prior_row` where no net is needed: the view's own row (in sight), else the
-        type-level empty-slot prior (a search, the gold out of sight, an unseen instance)."""
-        row = view.q_rows.get(key)
-        return row if row is not None else view.q_type.get(key.kind)
-
-    def _remembered_cell(self, key: TableKey, view: CellView) -> int | None:
-        """The cell of `key`'s instance when its Q⁻ at `view` is worked out from memory
-        (not in sight from here, but seen before); None when `_prior_row` needs no net."""
-        if key in view.q_rows or key.search or key == GOLD_KEY:
-            return None  # in sight; a search; the gold out of sight: its empty-slot prior
-        return self._task.known.get(key)
-
-    def _remembered_rows(self, kind: str, view: CellView, cells: Sequence[int]) -> np.ndarray:
-        """Q⁻ at `view` for instances of `kind` out of sight at known `cells`, one net
-        call for all of them (a row is what it would be alone: `Net.paired`)."""
+            row = view.q_rows.get(key)
+            return row if row is not None else view.q_type.get(key.kind)
         cols, rows = self._shape.cols, self._shape.rows
         here = cell_center(divmod(view.index, cols), rows)
-        enc = np.array([encode_instance(instance_feature(here, cell_center(divmod(c, cols), rows)),
-                                        self._shape.scale, in_sight=False) for c in cells])
-        return self.priors.q_minus(kind, view.state_enc, enc)
+        there = cell_center(divmod(cell, cols), rows)
+        enc = encode_instance(instance_feature(here, there), self._shape.scale, in_sight=False)
+        return self.priors.q_minus(key.kind, view.state_enc, enc[None, :])[0]
 
     def _ensure_row(self, key: TableKey, view: CellView) -> None:
         """Initialise `key`'s row at `view` (from Q⁻ with shaping, else 0) if it has none
         (asked after every primitive: the common case, a row already there, returns at once)."""
-        if not self._task.tables.seen(key, view.index):
-            self._ensure_rows((key,), view)
-
-    def _ensure_rows(self, keys: Iterable[TableKey], view: CellView) -> None:
-        """`_ensure_row` for many tables at one cell (`tdrl_plus`'s off-policy update needs
-        a row in every table), the remembered instances' Q⁻ batched per type. Rows are
-        independent and a batched row equals a lone one, so this is the one-by-one loop
-        (`_ensure_rows_reference`, tested equal) at a fraction of the net calls."""
         tables = self._task.tables
-        remembered: dict[str, list[tuple[TableKey, int]]] = {}
-        for key in keys:
-            if tables.seen(key, view.index):
-                continue
-            tables.mark(key, view.index)
-            if not self.config.shaping:
-                continue
-            cell = self._remembered_cell(key, view)
-            if cell is not None:
-                remembered.setdefault(key.kind, []).append((key, cell))
-                continue
-            row = self._netless_row(key, view)
+        if tables.seen(key, view.index):
+            return
+        tables.mark(key, view.index)
+        if self.config.shaping:
+            row = self._prior_row(key, view)
             if row is not None:
                 tables[key].q[view.index] = row
-        for kind, items in remembered.items():
-            rows = self._remembered_rows(kind, view, [cell for _, cell in items])
-            for (key, _), row in zip(items, rows, strict=True):
-                tables[key].q[view.index] = row
-
-    def _ensure_rows_reference(self, keys: Iterable[TableKey], view: CellView) -> None:
-        """The obvious loop `_ensure_rows` batches: one table, one `_prior_row`, at a time."""
-        tables = self._task.tables
-        for key in keys:
-            if tables.seen(key, view.index):
-                continue
-            tables.mark(key, view.index)
-            if self.config.shaping:
-                row = self._prior_row(key, view)
-                if row is not None:
-                    tables[key].q[view.index] = row
 
     def _reaches(self, key: TableKey, view: CellView, terminated: bool) -> bool:
         """Whether arriving at `view` completes the pursuit of `key`."""
@@ -626,7 +578,7 @@ class TDRLAgent:
         if view.here_keys and s2 != s:
             self._count_visits(view, pursuit.key)
         reached = self._reaches(pursuit.key, view, terminated)
-        self._learn(pursuit.key, prev, view, action, reached, terminated)
+        self._learn(pursuit.key, prev, view, action, reached)
         ep.view = view
         if terminated:
             self._end_pursuit(reached, "episode_end")
@@ -652,33 +604,13 @@ class TDRLAgent:
             if mode == "all" or key != target:
                 self._task.invfreq.chosen(key)
 
-    def _learn(self, key: TableKey, prev: CellView, view: CellView, action: int, reached: bool,
-               terminated: bool) -> None:
-        s, s2 = prev.index, view.index
-        current = self._ep.table
+    def _learn(self, key: TableKey, prev: CellView, view: CellView, action: int,
+               reached: bool) -> None:
+        """Q(λ) of the pursued subgoal's table on the transition: the thesis updates only
+        "the Q value function for the selected subgoal" (§3.4.2), every other table waits."""
         self._ensure_row(key, view)
-        current.update(s, action, REACH_REWARD if reached else STEP_REWARD, s2, reached)
-        if not self.config.offpolicy_updates:
-            return  # the thesis: only "the Q value function for the selected subgoal" learns
-        tables = self._task.tables
-        others = tables.unseen(key, (s, s2))
-        self._ensure_rows(others, prev)
-        self._ensure_rows(others, view)
-        tables.offpolicy_update(key, s, action, s2, self._reached_mask(view, terminated),
-                                REACH_REWARD, STEP_REWARD)
-
-    def _reached_mask(self, view: CellView, terminated: bool) -> np.ndarray:
-        """`_reaches` for every table at once, one bool per table in creation order."""
-        tables = self._task.tables
-        done = np.zeros(len(tables), dtype=bool)
-        hits = [*view.here_keys, *(search_key(kind) for kind in view.here_types)]
-        if terminated:
-            hits.append(GOLD_KEY)
-        for key in hits:
-            j = tables.slot(key)
-            if j is not None:
-                done[j] = True
-        return done
+        self._ep.table.update(prev.index, action, REACH_REWARD if reached else STEP_REWARD,
+                              view.index, reached)
 
     def end_episode(self) -> dict[str, Any]:
         ep, task = self._ep, self._task
@@ -760,20 +692,9 @@ class TDRLAgent:
         on_path = self.config.known_path_exempt and self._on_known_path(view.index, cand, hp)
         if on_path:
             inv = 1.0  # departure: the known way is followed
-        if self._revisited_in_search(cand):
-            inv *= self.config.revisit_factor  # departure: the search does not go back
         # Eq. (5) "compares the H+ value of the intended and encountered subgoals" (§3.7);
         # before G is reached there is no H⁺ and H* (= H⁻) stands in.
         return Score(hs * inv, hs if hp is None else hp, hs, on_path)
-
-    def _revisited_in_search(self, cand: Candidate) -> bool:
-        """(`revisit_factor`, a departure) `cand` is an instance whose cell the executed
-        transitions of this task reach (the agent has stood on it), and the gold has not
-        been seen yet: there is only the search. (A candidate is never at the agent's own
-        cell, so an unleft start cell, which has no edge yet, is never asked about.)"""
-        task = self._task
-        return (self.config.revisit_factor != 1.0 and not cand.search
-                and GOLD_KEY not in task.known and task.graph.visited(cand.cell))
 
     def _eq5_value(self, s: int, cand: Candidate) -> float:
         """`score(...).value` alone (H⁺, or H⁻ where there is none), without the InvFreq

@@ -90,22 +90,10 @@ class TDRLConfig:
     """Convex and concave corners are separate subgoal types (§4.3.2); needs priors
     trained on the split feature layout."""
     # ------------------------------------------------------------ departures (tdrl_plus)
-    offpolicy_updates: bool = False
-    """Departure: every other existing table also learns each transition by one-step
-    Q-learning (the thesis updates only "the Q value function for the selected subgoal",
-    §3.4.2)."""
     known_path_exempt: bool = False
     """Departure: where an executed path s → G is known, the final goal and every instance
     on a shortest such path (H⁺ = 1) are scored without InvFreq, and a pursuit of one of
     them is not switched away from by eq. (5): the known way is followed."""
-    revisit_factor: float = 1.0
-    """Departure `search_memory` at 0.1: until the gold has first been seen in this task, an
-    instance the agent has already stood on in this task scores × this factor. The thesis's
-    InvFreq recovers by f2 at every decision, so a search with no sight of the goal keeps
-    going back to the corners of rooms it has searched (its priors cannot tell them apart);
-    this one remembers where it has been until there is a goal to head for. (Where it has
-    been is the executed-transition graph, which `oracle_distances`, analysis only, fills
-    with the whole map.)"""
     exact_self_loops: bool = False
     """Departure `self_loops`: a primitive the agent has executed at a cell and that left it
     there (a wall, a grab away from the gold) is valued exactly in every table, from then
@@ -125,8 +113,7 @@ class TDRLConfig:
     """Bound on the per-task cache of net outputs (cells × instances); a safety valve only."""
 
     def __post_init__(self) -> None:
-        checks = (("revisit_factor", 0.0 < self.revisit_factor <= 1.0, "in (0, 1]"),
-                  ("p_prior", self.p_prior > 0, "> 0"), ("p_online", self.p_online > 0, "> 0"),
+        checks = (("p_prior", self.p_prior > 0, "> 0"), ("p_online", self.p_online > 0, "> 0"),
                   ("f1", 0.0 < self.f1 < 1.0, "in (0, 1)"),
                   ("f2", 0.0 <= self.f2 < self.f1, "in [0, f1)"),
                   ("invfreq_visits", self.invfreq_visits in INVFREQ_VISITS,
@@ -167,9 +154,7 @@ class TDRLConfig:
 
 
 DEPARTURES: dict[str, dict[str, Any]] = {
-    "offpolicy": {"offpolicy_updates": True},
     "known_path": {"known_path_exempt": True},
-    "search_memory": {"revisit_factor": 0.1},
     "self_loops": {"exact_self_loops": True},
 }
 """`tdrl_plus`'s departures from the thesis, each as the config values that switch it on.

@@ -133,7 +133,7 @@ class Net:
         """The net on [state, item] for every row of `items` (n, m): what the agent asks.
 
         Each row's float does not depend on the rows evaluated with it, so the agent may
-        batch its queries as it likes (`TDRLAgent._ensure_rows`) and get what one-by-one
+        batch its queries as it likes (`TDRLAgent._fill_priors`) and get what one-by-one
         queries give, bit for bit. BLAS's blocked products round a row differently with
         the batch's size and the row's place in it; here the state's share of the first
         layer is one fixed-shape product, each item's share is added input by input, and
