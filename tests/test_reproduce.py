@@ -19,6 +19,7 @@ from tdrl_mj.cli import main
 from tdrl_mj.experiments import repro_maps
 from tdrl_mj.experiments.repro_figures import FIGURES
 from tdrl_mj.experiments.repro_gold import GOLD_METHODS
+from tdrl_mj.experiments.repro_report import comparison_row
 from tdrl_mj.experiments.repro_sizes import cap_for
 from tdrl_mj.experiments.repro_stats import (
     CLAIMS,
@@ -218,8 +219,6 @@ def test_verdict_rules() -> None:
 def test_an_std_row_prints_its_share_of_resamples_without_an_interval() -> None:
     """On an STD score P(A < B) is the share of resamples with A's band narrower: one
     number, so the report must not dress it as an interval ([0.840, 0.840])."""
-    from tdrl_mj.experiments.repro_report import comparison_row
-
     def comp(metric: str, poi: Interval) -> Comparison:
         return Comparison("tdrl_split_corners", "tdrl", metric, 10, 1.0, 1.0,
                           Interval(0.9, 0.6, 1.2), poi)

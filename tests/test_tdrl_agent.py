@@ -379,8 +379,7 @@ def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> No
 
 def test_only_the_pursued_table_learns(m1_priors) -> None:
     """update_and_learn_Q works on "the Q value function for the selected subgoal" (§3.4.2):
-    a table not pursued in the episode keeps every value, though the agent walks cells it
-    has rows at."""
+    a table not pursued in the episode keeps every value, while a pursued one learns."""
     agent, _ = _agent_after_a_success(m1_priors)
     before = {k: t.q.copy() for k, t in agent._task.tables.items()}
     world = make_world(parse_layout(TWO_ROOMS))
