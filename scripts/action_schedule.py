@@ -36,7 +36,7 @@ from scripts.common import (
     publish,
     recorded_command,
 )
-from scripts.free_parameters import Plan, slug, variant_scores
+from scripts.free_parameters import Plan, ratio, slug, variant_scores
 from tdrl_mj.agents.qlearning import QLambdaConfig
 from tdrl_mj.experiments.executor import Executor
 from tdrl_mj.experiments.metrics import iqm
@@ -99,17 +99,14 @@ def row_of(plan: SchedulePlan, out: Path, t0: float, seed: int, executor: Execut
                                        executor, None)
     td_first, td_conv = variant_scores(where["tdrl"], plan.base, seed, "tdrl", options(t0),
                                        executor, None)
-    # tdrl's total is paired with Q(λ)'s first `convergence_runs` slots (the same tasks).
-    paired = {s.run_index: s for s in ql_conv}
+    # `ratio` pairs by run index: tdrl's total with Q(λ)'s first `convergence_runs` slots.
     row = Row(t0, seed,
               ql_first={str(k): _iqm([s.first for s in v]) for k, v in ql_first.items()},
               ql_total=_iqm([s.total for s in ql_conv]),
               ql_near=sum(s.near_reached for s in ql_conv), ql_runs=len(ql_conv),
-              tdrl_first_ratio={str(k): _iqm([s.first for s in v])
-                                / _iqm([s.first for s in ql_first[k]])
+              tdrl_first_ratio={str(k): ratio(v, ql_first[k], "first")
                                 for k, v in td_first.items()},
-              tdrl_total_ratio=_iqm([s.total for s in td_conv])
-              / _iqm([paired[s.run_index].total for s in td_conv]),
+              tdrl_total_ratio=ratio(td_conv, ql_conv, "total"),
               tdrl_near=sum(s.near_reached for s in td_conv), tdrl_runs=len(td_conv))
     print(f"T0 {t0:g} (seed {seed}): Q(λ) first "
           + " / ".join(f"{v:.1f}" for v in row.ql_first.values())

@@ -20,7 +20,7 @@ import pytest
 from tdrl_mj.agents.registry import make_agent, register_method
 from tdrl_mj.experiments.executor import LocalExecutor, RayExecutor
 from tdrl_mj.experiments.runner import observer, run_task, strip_timing
-from tdrl_mj.experiments.store import StoreError, SweepConfig, SweepStore
+from tdrl_mj.experiments.store import StoreError, SweepConfig, SweepStore, git_dirty
 from tdrl_mj.experiments.sweep import all_specs, run_sweep
 from tdrl_mj.experiments.tasks import (
     HELD_OUT_FAMILIES,
@@ -521,8 +521,6 @@ def test_physics_observer_skips_cells_tdrl_knows_and_changes_nothing() -> None:
 def test_git_dirty_leaves_out_the_runs_own_output_directory(tmp_path: Path) -> None:
     """A resume rewriting a committed results/ is the run's own output: the report still
     names a clean commit. A change anywhere else in the checkout is not."""
-    from tdrl_mj.experiments.store import git_dirty
-
     def git(*args: str) -> None:
         subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
 
