@@ -4,6 +4,8 @@ probability of improvement."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -49,6 +51,17 @@ def test_iqm_is_the_quarter_trimmed_mean() -> None:
     assert iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
     x = np.random.default_rng(0).exponential(size=(7, 41))
     np.testing.assert_allclose(iqm(x, axis=-1), stats.trim_mean(x, 0.25, axis=-1))
+
+
+def test_a_sweep_worker_does_not_import_scipy() -> None:
+    """Every spawned worker imports `sweep` (and through it this module) to run runs it never
+    summarises: scipy.stats, ~1.3 s of a core, is imported only when an IQM is taken."""
+    code = ("import sys, tdrl_mj.experiments.sweep, tdrl_mj.experiments.metrics as m; "
+            "print('scipy' in sys.modules); m.iqm([1.0, 2.0, 3.0, 4.0]); "
+            "print('scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split() == ["False", "True"]
 
 
 def test_bootstrap_agrees_with_scipy() -> None:

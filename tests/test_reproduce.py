@@ -36,6 +36,7 @@ from tdrl_mj.experiments.reproduce import (
     GRID_SWEEP,
     PHYSICS_METHODS,
     PROFILES,
+    SIZES_AND_BASELINE,
     SWEEP_METHODS,
     TABLE1_METHODS,
     Settings,
@@ -482,8 +483,8 @@ def test_smoke_profile_runs_every_step_of_the_full_profile(tmp_path: Path) -> No
                         episodes=3, workers=1, executor="local", ray_address=None,
                         priors=None, seed=0, command="smoke")
     first = reproduce(settings)
-    assert set(first.seconds) == {"priors", "sweep", GRID_SWEEP, "gold", "table1", "sizes",
-                                  "baseline", "maps", "outputs"}
+    assert set(first.seconds) == {"priors", "sweep", GRID_SWEEP, "gold", "table1",
+                                  SIZES_AND_BASELINE, "maps", "outputs"}
     claims = json.loads((out / "claims.json").read_text())
     assert {"physics", "sizes", "baseline", "gold", "thesis_table1"} <= set(claims)
     assert {(r["size"], r["backend"]) for r in claims["sizes"]} == {

@@ -219,6 +219,35 @@ def test_replay_sampling_uses_the_runs_generator_only() -> None:
     assert np.array_equal(np.random.get_state()[1], before)
 
 
+def test_the_lean_update_is_stock_sb3_dqn_bit_for_bit() -> None:
+    """`DQNLearner`'s two speed-ups change no bit: its buffer's batch equals SB3's own
+    `_get_samples` (values, dtypes, shapes), and 200 updates with both (our sampler, the
+    foreach Adam) leave the weights stock SB3 (its sampler, its single-tensor Adam) leaves."""
+    def learner() -> DQNLearner:
+        return DQNLearner(replace(TINY.dqn, learning_starts=0, train_freq=1), obs_dim=38,
+                          num_actions=5, net_arch=(64, 64), rng=np.random.default_rng(0))
+
+    ours, stock = learner(), learner()
+    buffer = stock.model.replay_buffer
+    buffer.sample = lambda batch_size, env=None: buffer.sample_reference(batch_size)
+    for group in stock.model.policy.optimizer.param_groups:
+        assert group["foreach"] is True
+        group["foreach"] = False
+    x = np.random.default_rng(1).normal(size=(201, 38)).astype(np.float32)
+    for i in range(200):
+        for one in (ours, stock):
+            one.add(x[i], i % 5, -0.01 * (i % 3), x[i + 1], i % 50 == 49)
+    assert ours.updates == stock.updates > 150
+    mine, theirs = ours.weights(), stock.weights()
+    assert all(mine[k].tobytes() == theirs[k].tobytes() for k in theirs)
+    state = ours.model.replay_buffer.rng.bit_generator.state
+    lean = ours.model.replay_buffer.sample(32)
+    ours.model.replay_buffer.rng.bit_generator.state = state
+    for a, b in zip(lean, ours.model.replay_buffer.sample_reference(32), strict=True):
+        assert (a is None and b is None) or (a.dtype == b.dtype and a.shape == b.shape
+                                             and a.numpy().tobytes() == b.numpy().tobytes())
+
+
 def test_the_shipped_model_matches_the_shipped_priors_budget() -> None:
     model = PretrainedModel.load(sb3_model.DEFAULT_DIR)
     priors = resolve_priors(None, False)

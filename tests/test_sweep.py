@@ -21,7 +21,7 @@ from tdrl_mj.agents.registry import make_agent, register_method
 from tdrl_mj.experiments.executor import LocalExecutor, RayExecutor
 from tdrl_mj.experiments.runner import observer, run_task, strip_timing
 from tdrl_mj.experiments.store import StoreError, SweepConfig, SweepStore, git_dirty
-from tdrl_mj.experiments.sweep import all_specs, run_sweep
+from tdrl_mj.experiments.sweep import all_specs, run_sweep, run_sweeps
 from tdrl_mj.experiments.tasks import (
     HELD_OUT_FAMILIES,
     TRAIN_FAMILIES,
@@ -226,6 +226,22 @@ def test_executors_give_identical_records(tmp_path: Path) -> None:
     reference = _records(inline)
     assert set(reference) == _expected_keys(SMALL)
     assert _records(pool) == reference
+
+
+def test_sweeps_in_one_queue_write_what_each_sweep_writes_alone(tmp_path: Path) -> None:
+    """`run_sweeps`: two sweeps (one of them half done already) as one queue on two
+    workers give each directory the records `run_sweep` gives it alone, and count per
+    sweep what they did."""
+    other = replace(SMALL, methods=("ql", "tdrl"), runs=2, episodes=2, size=21)
+    run_sweep(other, tmp_path / "joint_b", executor=LocalExecutor(1))
+    next((tmp_path / "joint_b" / "runs" / "tdrl").glob("*.json")).unlink()
+    results = run_sweeps([(SMALL, tmp_path / "joint_a"), (other, tmp_path / "joint_b")],
+                         executor=LocalExecutor(2))
+    assert [(r.completed, r.skipped) for r in results] == [(4, 0), (1, 3)]
+    run_sweep(other, tmp_path / "alone_b", executor=LocalExecutor(1))
+    assert _records(tmp_path / "joint_a") == _records_of_inline(tmp_path)
+    assert _records(tmp_path / "joint_b") == _records(tmp_path / "alone_b")
+    assert set(_records(tmp_path / "joint_b")) == _expected_keys(other)
 
 
 def _worker_pid(_: int) -> int:

@@ -5,7 +5,7 @@ line on stderr and exit status 2. Library code below raises ordinary exceptions 
 knows it is being run from here.
 
 Only the subcommand asked for is imported (all of them for ``--help``): `reproduce` pulls in
-scipy and matplotlib, `run` scipy, and `tdrl-mj map show` should not wait seconds for them.
+matplotlib, and `tdrl-mj map show` should not wait seconds for it.
 """
 
 from __future__ import annotations

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from tdrl_mj.experiments.runner import RunRecord
 
@@ -147,7 +146,12 @@ def as_scores(values: Iterable[float | int | None]) -> np.ndarray:
 
 # --------------------------------------------------------------------------- statistics
 def iqm(x: np.ndarray | Sequence[float], axis: int = -1) -> np.ndarray:
-    """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end)."""
+    """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end).
+
+    scipy is imported here, not at the top: every sweep worker imports this module (through
+    `sweep`) and never summarises, and `scipy.stats` costs each of them ~1.3 s of a core."""
+    from scipy import stats
+
     return stats.trim_mean(np.asarray(x, dtype=np.float64), 0.25, axis=axis)
 
 

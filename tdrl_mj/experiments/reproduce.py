@@ -5,7 +5,7 @@ whose options `tdrl_mj.cli.reproduce` turns into `Settings`).
     tdrl-mj reproduce --backend grid        # the same on the exact grid model
     tdrl-mj reproduce --quick --out /tmp/r  # grid, 2 runs, 6 episodes, tiny priors (< 60 s)
 
-Seven steps (more on the physics and with the baseline), each timed and printed:
+Seven steps (eight on the physics), each timed and printed:
 
 a. **priors** — `train_priors` on the training families M1–M8 (seeded, small), both corner
    variants, into ``<out>/priors`` (skipped when that directory holds priors of the same
@@ -35,7 +35,8 @@ c″. **baseline** (full profile) — the deep-RL baseline (`repro_baseline`): `
    pretrained into ``<out>/sb3_dqn`` (in the background from the start) on the priors'
    tasks and primitive budget, then run on a paired subset of the sweep's slots into
    ``<out>/baseline/<backend>``; `ql`, `tdrl` and `tdrl_plus` there are the main sweeps'
-   own runs, cut to those episodes;
+   own runs, cut to those episodes. Its runs share one queue, and so one step
+   (``sizes+baseline``), with step c′'s (`run_sizes_and_baseline`);
 d. **maps** — a few runs of `ql` and `tdrl` on the Table 1 world, their value maps
    extracted after learning, into ``<out>/maps`` (resumable the same way);
 e. **outputs** — ``figures/*.png`` (Figs. 14–24), ``table2.md``, ``REPORT.md`` and
@@ -68,7 +69,7 @@ import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -105,7 +106,13 @@ from tdrl_mj.experiments.store import (
     git_dirty,
     setting_changes,
 )
-from tdrl_mj.experiments.sweep import check_tasks, first_episodes, holds_runs, run_sweep
+from tdrl_mj.experiments.sweep import (
+    check_tasks,
+    first_episodes,
+    holds_runs,
+    run_sweep,
+    run_sweeps,
+)
 from tdrl_mj.experiments.tasks import (
     HELD_OUT_FAMILIES,
     PRIOR_TASKS,
@@ -498,6 +505,25 @@ def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Ex
     return result.completed, result.skipped
 
 
+def run_reproduction_sweeps(settings: Settings, sweeps: Sequence[tuple[SweepConfig, str]],
+                            executor: Executor, desc: str) -> list[tuple[int, int]]:
+    """`run_reproduction_sweep` of several (config, directory) pairs as one queue
+    (`sweep.run_sweeps`, in the order given); returns (done now, kept) of each."""
+    bar = _bar(settings, desc)
+
+    def on_plan(todo: int, done: int) -> None:
+        bar.reset(total=todo + done)
+        bar.update(done)
+
+    try:
+        results = run_sweeps([(config, settings.out / name) for config, name in sweeps],
+                             executor=executor, on_plan=on_plan,
+                             on_record=lambda _record: bar.update(1), transform=compact_record)
+    finally:
+        bar.close()
+    return [(r.completed, r.skipped) for r in results]
+
+
 # --------------------------------------------------------------------------- g. gold
 def gold_setting(priors: PriorsInfo) -> str | None:
     """The `gold_samples` step g measures: the other one than step a's set was trained
@@ -601,23 +627,21 @@ def source_for(sweeps: Sweeps, config: SweepConfig, directory: str) -> Source:
     return Source(config, directory)
 
 
-def run_source(settings: Settings, source: Source, executor: Executor) -> tuple[int, int, int]:
-    """Run what no main sweep serves; returns (runs done now, kept from before, read from
-    a main sweep)."""
-    done = kept = 0
-    if source.to_run is not None:
-        done, kept = run_reproduction_sweep(settings, source.to_run, executor,
-                                            source.directory)
-    return done, kept, source.config.runs * len(source.served)
+def run_sources(settings: Settings, sources: Sequence[Source], executor: Executor,
+                desc: str) -> list[tuple[int, int, int]]:
+    """Run what no main sweep serves of each source, all as one queue in the order given
+    (`run_reproduction_sweeps`: put the long runs first); returns, per source, (runs done
+    now, kept from before, read from a main sweep)."""
+    own = iter(run_reproduction_sweeps(
+        settings, [(s.to_run, s.directory) for s in sources if s.to_run is not None],
+        executor, desc))
+    return [(*(next(own) if s.to_run is not None else (0, 0)),
+             s.config.runs * len(s.served)) for s in sources]
 
 
-def run_sources(settings: Settings, sources: Iterable[Source], executor: Executor
-                ) -> tuple[int, int, int]:
-    """`run_source` of each, the counts summed."""
-    done = kept = served = 0
-    for source in sources:
-        d, k, r = run_source(settings, source, executor)
-        done, kept, served = done + d, kept + k, served + r
+def summed(counts: Sequence[tuple[int, int, int]]) -> tuple[int, int, int]:
+    """`run_sources`' counts summed over sources (zeros for none)."""
+    done, kept, served = (sum(c[i] for c in counts) for i in range(3))
     return done, kept, served
 
 
@@ -632,6 +656,48 @@ def load_source(settings: Settings, source: Source) -> dict[str, list[dict[str, 
         records.update({m: [first_episodes(r, source.config.episodes) for r in held[m]
                             if r["task_id"] in wanted] for m in source.served})
     return {m: records[m] for m in source.config.methods}
+
+
+SIZES_AND_BASELINE = "sizes+baseline"
+"""The step that runs the size sweep and the sb3 baseline as one queue (`run_sources`)."""
+
+
+def size_order(key: tuple[int, str]) -> tuple[bool, int]:
+    """Sort key of the size sweep's (side, backend) sources, slowest runs first: the
+    physics, then the bigger sides."""
+    side, backend = key
+    return backend != "physics", -side
+
+
+def run_sizes_and_baseline(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
+                           sizes: dict[tuple[int, str], Source], executor: Executor,
+                           background: Background) -> str:
+    """The size sweep and, in profiles with it, the baseline's runs (its model taken from
+    `background`), as one queue: the baseline's 35–50 s runs first, the size sweep's
+    first episodes (a few seconds each) behind them, so that no worker waits on the last
+    long run (run one after the other, the baseline's six runs on two workers left one
+    idle for 10–20 s). Returns the step's note."""
+    size_keys = sorted(sizes, key=size_order)
+    sources = [sizes[k] for k in size_keys]
+    model_note = ""
+    backends: dict[str, Source] = {}
+    if settings.profile.baseline:
+        model_dir, status = background.take("sb3 model")
+        backends = baseline_sources(settings, sweeps, priors.dir, model_dir)
+        for source in backends.values():
+            check_tasks(source.config)
+        model_note = f"sb3_dqn model {status}; "
+    counts = run_sources(settings, [*backends.values(), *sources], executor,
+                         SIZES_AND_BASELINE if backends else "sizes")
+    sdone, skept, sserved = summed(counts[len(backends):])
+    sides = ", ".join(f"{side} ({backend})" for side, backend in sizes)
+    note = (f"{sdone} first-episode runs at sides {sides} done now, {skept} kept from "
+            f"before, {sserved} read from the main sweeps")
+    if backends:
+        bdone, bkept, bserved = summed(counts[:len(backends)])
+        note = (f"{model_note}{bdone} baseline runs done now, {bkept} kept from before, "
+                f"{bserved} read from the sweeps; size sweep: {note}")
+    return note
 
 
 # --------------------------------------------------------------------------- c. maps
@@ -670,6 +736,15 @@ def curve_outputs(settings: Settings, records: dict[str, list[dict[str, Any]]],
               f"E = {settings.episodes}, M9/M10")
     repro_figures.curve_figures(settings.out / "figures", records, footer)
 
+
+def draw_curve_figures(settings: Settings, config: SweepConfig, name: str) -> None:
+    """`curve_outputs` from the records on disk: a `Background` job (about 5 s of one core)
+    that draws beside the outputs step's statistics instead of before them."""
+    curve_outputs(settings, load_records(settings, config, name), config.backend)
+
+
+CURVE_FIGURES = "curve figures"
+"""`Background`'s name for `draw_curve_figures`."""
 
 TABLE2_PRIORS = "table2 priors"
 """`Background`'s name for `in_world_table2_priors` (about 10 s of one core), started with
@@ -731,10 +806,12 @@ def provenance(settings: Settings, sweeps: Sweeps, priors: PriorsInfo,
 
 def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
                   priors: PriorsInfo, map_config: dict[str, Any], steps: Steps,
-                  in_world: Callable[[], Priors] | None = None) -> str:
+                  in_world: Callable[[], Priors] | None = None,
+                  curves_drawn: Callable[[], None] | None = None) -> str:
     """Step e: figures, table2.md, claims.json and REPORT.md from the records on disk;
     returns the step's one-line summary. `in_world`: where Table 2's capacity row gets its
-    nets (default: `in_world_table2_priors`, trained here)."""
+    nets (default: `in_world_table2_priors`, trained here); `curves_drawn`: waits for Figs.
+    14–18 drawn elsewhere (`draw_curve_figures` in the background; default: drawn here)."""
     began = time.perf_counter()
     (settings.out / "figures").mkdir(parents=True, exist_ok=True)
     config, name = sweeps.complete
@@ -743,7 +820,8 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     table1_analysis = analyse(load_records(settings, table1, "table1"), seed=settings.seed)
     physics = (None if sweeps.physics is None else
                analyse(load_records(settings, sweeps.physics), seed=settings.seed))
-    curve_outputs(settings, records, config.backend)
+    if curves_drawn is None:
+        curve_outputs(settings, records, config.backend)
     table2, map_recs = map_outputs(settings, priors, map_config, in_world or functools.partial(
         in_world_table2_priors, settings))
     claims = {**claims_json(analysis), TABLE1_LAYOUT: claims_json(table1_analysis)}
@@ -773,6 +851,8 @@ def write_outputs(settings: Settings, sweeps: Sweeps, table1: SweepConfig,
     if gold is not None:
         claims["gold"] = repro_gold.gold_json(gold)
     atomic_write_json(settings.out / "claims.json", claims)
+    if curves_drawn is not None:
+        curves_drawn()
     prov = provenance(settings, sweeps, priors, map_config, steps)
     prov.timings = {**steps.seconds, "outputs (before REPORT.md)": time.perf_counter() - began,
                     "total so far": steps.elapsed()}
@@ -845,9 +925,10 @@ def _environment(values: dict[str, str]) -> Iterator[None]:
 class Background:
     """Single-threaded preparations started as soon as their inputs exist, in one spawned
     process, so that they overlap the sweeps: step g's prior set, the baseline's sb3
-    pretraining and Table 2's in-world nets (2–4 minutes of one core, most of it sb3's).
-    Beside a sweep that keeps every core busy they cost half their time instead of all of
-    it. Jobs run in the order started; `take(name)` waits for one and re-raises its error
+    pretraining and Table 2's in-world nets (2–4 minutes of one core, most of it sb3's);
+    last, the learning-curve figures, beside the outputs step's statistics on the other
+    core. Beside a sweep that keeps every core busy they cost half their time instead of
+    all of it. Jobs run in the order started; `take(name)` waits for one and re-raises its error
     (the same one-line errors as when run in place). Disabled (Ray, or one worker), every
     job runs in place when taken. The jobs that write directories write them atomically
     (`store.atomic_directory`), so closing early (an error, Ctrl-C) kills the process
@@ -897,8 +978,7 @@ def reproduce(settings: Settings) -> ReproResult:
     Raises `PriorsError`, `StoreError` or `TaskError` (one line each) for a directory or
     task that cannot serve; the command layer prints them."""
     settings.out.mkdir(parents=True, exist_ok=True)
-    optional = (settings.backend != "grid", settings.profile.baseline)  # sweep_grid, baseline
-    steps = Steps(7 + sum(optional))
+    steps = Steps(7 + (settings.backend != "grid"))   # sweep_grid on the physics only
     print(f"reproduce ({settings.profile.name} profile): {settings.command}", flush=True)
     with contextlib.ExitStack() as closing:   # background first, then the pool
         executor = make_executor(settings.executor, workers=settings.workers,
@@ -938,26 +1018,18 @@ def reproduce(settings: Settings) -> ReproResult:
             tdone, tkept = run_reproduction_sweep(settings, table1, executor, "table1")
             note["text"] = (f"{tdone} runs on {TABLE1_LAYOUT} done now, {tkept} kept from "
                             "before")
-        with steps.step("sizes") as note:
-            sdone, skept, sserved = run_sources(settings, sizes.values(), executor)
-            sides = ", ".join(f"{side} ({backend})" for side, backend in sizes)
-            note["text"] = (f"{sdone} first-episode runs at sides {sides} done now, {skept} "
-                            f"kept from before, {sserved} read from the main sweeps")
-        if settings.profile.baseline:
-            with steps.step("baseline") as note:
-                model_dir, status = background.take("sb3 model")
-                backends = baseline_sources(settings, sweeps, priors.dir, model_dir)
-                for source in backends.values():
-                    check_tasks(source.config)
-                bdone, bkept, bserved = run_sources(settings, backends.values(), executor)
-                note["text"] = (f"sb3_dqn model {status}; {bdone} paired runs done now, "
-                                f"{bkept} kept from before, {bserved} read from the sweeps")
+        with steps.step(SIZES_AND_BASELINE if settings.profile.baseline else "sizes") as note:
+            note["text"] = run_sizes_and_baseline(settings, sweeps, priors, sizes, executor,
+                                                  background)
         with steps.step("maps") as note:
             mdone, mkept = run_maps(settings, map_config, executor)
             note["text"] = f"{mdone} value-map runs done now, {mkept} kept from before"
         with steps.step("outputs") as note:
+            (settings.out / "figures").mkdir(parents=True, exist_ok=True)
+            background.start(CURVE_FIGURES, draw_curve_figures, settings, *sweeps.complete)
             note["text"] = write_outputs(settings, sweeps, table1, priors, map_config, steps,
-                                         functools.partial(background.take, TABLE2_PRIORS))
+                                         functools.partial(background.take, TABLE2_PRIORS),
+                                         functools.partial(background.take, CURVE_FIGURES))
     total = steps.elapsed()
     entry = {"command": settings.command, "seconds": steps.seconds, "total": total,
              "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}

@@ -9,7 +9,7 @@ picklable unit of work: a `RunSpec` in, a record dict out.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -121,6 +121,43 @@ def run_sweep(config: SweepConfig, out: Path | str, *, executor: Executor | None
     completed = store.fill(todo, execute_run, executor or LocalExecutor(1),
                            transform=transform, on_record=on_record)
     return SweepResult(store, completed, done)
+
+
+def execute_tagged(item: tuple[int, RunSpec]) -> tuple[int, dict[str, Any]]:
+    """`execute_run` of a (sweep index, spec) pair, the index passed through: the unit of
+    work of `run_sweeps`, which sends the runs of several sweeps to one executor."""
+    index, spec = item
+    return index, execute_run(spec)
+
+
+def run_sweeps(sweeps: Sequence[tuple[SweepConfig, Path | str]], *,
+               executor: Executor | None = None,
+               on_record: Callable[[dict[str, Any]], None] | None = None,
+               on_plan: Callable[[int, int], None] | None = None,
+               transform: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+               ) -> list[SweepResult]:
+    """`run_sweep` of every (config, out) at once: their runs go to `executor` as one
+    queue, the sweeps in the order given (each slot-major), so a worker that finishes
+    early takes the next sweep's runs instead of waiting for the slowest run of this one
+    (put the sweeps of long runs first). Each record is written to its own sweep's
+    directory as it arrives; the records are those `run_sweep` writes one sweep at a time
+    (a run is a pure function of its spec; tests/test_sweep.py compares the two).
+    `on_plan(todo, done)` is called once, with the totals."""
+    stores = [SweepStore.open(out, config) for config, out in sweeps]
+    plans = [plan(config, store) for (config, _), store in zip(sweeps, stores, strict=True)]
+    if on_plan is not None:
+        on_plan(sum(len(todo) for todo, _ in plans), sum(done for _, done in plans))
+    items = [(index, spec) for index, (todo, _) in enumerate(plans) for spec in todo]
+    completed = [0] * len(stores)
+    for _, (index, record) in (executor or LocalExecutor(1)).imap(execute_tagged, items):
+        if transform is not None:
+            record = transform(record)
+        stores[index].write(record)
+        completed[index] += 1
+        if on_record is not None:
+            on_record(record)
+    return [SweepResult(store, n, done)
+            for store, n, (_, done) in zip(stores, completed, plans, strict=True)]
 
 
 def summaries(config: SweepConfig, store: SweepStore, *, reps: int = 2_000,

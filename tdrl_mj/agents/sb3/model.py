@@ -98,18 +98,44 @@ def _seeded_buffer_class() -> type:
     """`ReplayBuffer` whose `sample` draws from an explicit Generator (`rng` kwarg)."""
     _, _ = require_sb3()
     from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
     class SeededReplayBuffer(ReplayBuffer):
-        """SB3's buffer, sampled with the run's Generator. With one env, `_get_samples`'s
-        own env-index draw is `randint(0, 1)`, always 0, so no global state decides."""
+        """SB3's buffer, sampled with the run's Generator, one env (the harness drives one
+        world), no observation or reward normalisation (DQN passes no VecNormalize).
+
+        `sample` draws the batch's indices from `rng`, then gathers the batch itself
+        instead of through SB3's `_get_samples`, which asks the global `np.random` for
+        env indices (`randint(0, 1)`: zeros, no state consumed) and converts with copies:
+        ~180 µs a batch against ~90 µs here, once per DQN update. The tensors equal
+        `_get_samples`'s, dtype and bits (`sample_reference`, tests/test_sb3.py)."""
 
         def __init__(self, *args: Any, rng: np.random.Generator, **kwargs: Any) -> None:
             super().__init__(*args, **kwargs)
+            if self.n_envs != 1 or self.optimize_memory_usage:
+                raise ValueError("SeededReplayBuffer serves one env without "
+                                 "optimize_memory_usage")
             self.rng = rng
 
-        def sample(self, batch_size: int, env: Any = None) -> Any:
+        def _batch_indices(self, batch_size: int) -> np.ndarray:
             upper = self.buffer_size if self.full else self.pos
-            return self._get_samples(self.rng.integers(0, upper, size=batch_size), env=env)
+            return self.rng.integers(0, upper, size=batch_size)
+
+        def sample(self, batch_size: int, env: Any = None) -> Any:
+            if env is not None:
+                raise ValueError("SeededReplayBuffer does not normalise (env must be None)")
+            torch = require_sb3()[0]
+            idx = self._batch_indices(batch_size)
+            dones = self.dones[idx, 0] * (1 - self.timeouts[idx, 0])
+            data = (self.observations[idx, 0, :], self.actions[idx, 0, :],
+                    self.next_observations[idx, 0, :], dones.reshape(-1, 1),
+                    self.rewards[idx, 0].reshape(-1, 1))
+            return ReplayBufferSamples(*(torch.from_numpy(np.ascontiguousarray(a))
+                                         for a in data))
+
+        def sample_reference(self, batch_size: int) -> Any:
+            """The same batch through SB3's own `_get_samples` (the same `rng` draw)."""
+            return self._get_samples(self._batch_indices(batch_size), env=None)
 
     return SeededReplayBuffer
 
@@ -158,7 +184,10 @@ class DQNLearner:
                 max_grad_norm=cfg.max_grad_norm, device="cpu", seed=None,
                 replay_buffer_class=_seeded_buffer_class(),
                 replay_buffer_kwargs={"rng": rng, "handle_timeout_termination": False},
-                policy_kwargs={"net_arch": list(net_arch)})
+                policy_kwargs={"net_arch": list(net_arch),
+                               "optimizer_kwargs": {"foreach": True}})
+        # foreach: Adam's multi-tensor step, ~25 % cheaper on CPU than the single-tensor
+        # one SB3 gets by default there, and bit for bit the same weights (tested)
         self.model.set_logger(Logger(folder=None, output_formats=[]))
         self.q_net = self.model.policy.q_net
         if weights is not None:
