@@ -248,6 +248,21 @@ def test_the_lean_update_is_stock_sb3_dqn_bit_for_bit() -> None:
                                              and a.numpy().tobytes() == b.numpy().tobytes())
 
 
+def test_the_bench_times_our_update_beside_stock_sb3s_on_equal_weights() -> None:
+    """`tdrl-mj bench agent`'s sb3 line: both learners time the same updates (a few here)
+    and, fed the same buffer and draws, end with the same weights."""
+    from tdrl_mj.experiments import bench_agent
+
+    costs = bench_agent.dqn_update_costs(updates=3, repeats=1)
+    assert costs["ours_ms"] > 0 and costs["stock_ms"] > 0
+    assert costs["ratio"] == pytest.approx(costs["ours_ms"] / costs["stock_ms"])
+    ours, stock = bench_agent._dqn_learner(False), bench_agent._dqn_learner(True)
+    for learner in (ours, stock):
+        for _ in range(5):
+            learner.model.train(gradient_steps=1, batch_size=32)
+    assert all(ours.weights()[k].tobytes() == v.tobytes() for k, v in stock.weights().items())
+
+
 def test_the_shipped_model_matches_the_shipped_priors_budget() -> None:
     model = PretrainedModel.load(sb3_model.DEFAULT_DIR)
     priors = resolve_priors(None, False)

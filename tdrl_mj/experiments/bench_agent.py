@@ -1,5 +1,5 @@
-"""`tdrl-mj bench agent`: Q(λ) speed on the grid backend, the harness's overhead, and the
-cost per primitive of the TDRL agents beside Q(λ)'s.
+"""`tdrl-mj bench agent`: Q(λ) speed on the grid backend, the harness's overhead, the cost
+per primitive of the TDRL agents beside Q(λ)'s, and `sb3_dqn`'s update against stock SB3's.
 
 Both numbers come from one process, measured side by side: the same agent class and world,
 seeded alike, driven once by a minimal hand-written loop and once by `run_episode`. Seeded
@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.qlearning import QLambdaAgent, QLambdaConfig, QLambdaTable
+from tdrl_mj.agents.sb3.model import SB3MissingError
 from tdrl_mj.envs.backends import World
 from tdrl_mj.envs.reward import reward
 from tdrl_mj.experiments.runner import DEFAULT_MAX_PRIMITIVES, run_episode, run_task, start_run
@@ -108,6 +110,43 @@ def agent_costs(*, episodes: int = 10, repeats: int = 3, seed: int = 0,
                 "vs_first": (best[m] / steps[m]) / base} for m in methods}
 
 
+def _dqn_learner(stock: bool) -> Any:
+    """A `DQNLearner` with the held-out config and 3,000 random transitions; `stock`: SB3's
+    own batch gathering and single-tensor Adam instead of ours (the same weights, tested)."""
+    from tdrl_mj.agents.sb3.config import DQNConfig
+    from tdrl_mj.agents.sb3.model import DQNLearner
+
+    learner = DQNLearner(DQNConfig(), obs_dim=38, num_actions=5, net_arch=(64, 64),
+                         rng=np.random.default_rng(0))
+    buffer = learner.model.replay_buffer
+    if stock:
+        buffer.sample = lambda batch_size, env=None: buffer.sample_reference(batch_size)
+        for group in learner.model.policy.optimizer.param_groups:
+            group["foreach"] = False
+    data = np.random.default_rng(1)
+    for _ in range(3_000):
+        buffer.add(data.random(38).astype(np.float32), data.random(38).astype(np.float32),
+                   np.array([data.integers(5)]), np.array([-0.01]), np.array([False]), [{}])
+    return learner
+
+
+def dqn_update_costs(*, updates: int = 300, repeats: int = 5) -> dict[str, float]:
+    """ms per `DQN.train` call (batch 32, one gradient step) of `sb3_dqn`'s learner and of
+    stock SB3's, alternating rounds, the fastest of each; the update is most of
+    `sb3_dqn`'s time (one every 4 primitives) and of the reproduction's baseline."""
+    learners = {"ours": _dqn_learner(False), "stock": _dqn_learner(True)}
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        for name, learner in learners.items():
+            began = time.perf_counter()
+            for _ in range(updates):
+                learner.model.train(gradient_steps=1, batch_size=32)
+            took = (time.perf_counter() - began) / updates
+            best[name] = min(best.get(name, took), took)
+    return {"ours_ms": 1e3 * best["ours"], "stock_ms": 1e3 * best["stock"],
+            "ratio": best["ours"] / best["stock"]}
+
+
 def measure(*, episodes: int = 30, repeats: int = 5, seed: int = 0) -> dict[str, float]:
     """Side-by-side timings; returns the numbers `print_bench_agent` prints."""
     layout = _layout()
@@ -140,3 +179,10 @@ def print_bench_agent(quick: bool = False) -> None:
     for method, row in costs.items():
         print(f"{method:<9} / primitive : {row['us_per_primitive']:>10.1f} µs "
               f"({row['vs_first']:.2f} × {AGENT_METHODS[0]}, {row['primitives']:.0f} primitives)")
+    try:
+        dqn = dqn_update_costs(updates=100 if quick else 300, repeats=3 if quick else 5)
+    except SB3MissingError as exc:
+        print(f"sb3_dqn update        : not measured ({exc})")
+        return
+    print(f"sb3_dqn update        : {dqn['ours_ms']:>10.2f} ms  ({dqn['ratio']:.2f} × stock "
+          f"SB3's {dqn['stock_ms']:.2f} ms, the same weights)")
