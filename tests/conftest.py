@@ -1,11 +1,12 @@
 """Shared test set-up: headless rendering must be chosen before anything imports mujoco;
 `load_script` imports an experiment script of ``scripts/`` as a module, and the scripts'
 tests recompute their numbers from the run records with `sweep_records`, `run_costs` and
-`iqm_ratio`."""
+`iqm_ratio`; `modules_loaded` says what an import pulls into a fresh interpreter."""
 
 import importlib.util
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
@@ -83,6 +84,20 @@ def iqm_ratio():
     """`iqm_ratio(mine, theirs)`: IQM(mine) / IQM(theirs) over the same run indices (the
     interquartile mean as scipy computes it, beside the project's own)."""
     return _iqm_ratio
+
+
+def _modules_loaded(code: str, modules: tuple[str, ...]) -> list[bool]:
+    probe = "; ".join(f"print({m!r} in sys.modules)" for m in modules)
+    out = subprocess.run([sys.executable, "-c", f"import sys; {code}; {probe}"],
+                         capture_output=True, text=True, check=True)
+    return [line == "True" for line in out.stdout.split()]
+
+
+@pytest.fixture(scope="session")
+def modules_loaded():
+    """`modules_loaded(code, modules)`: run `code` in a fresh interpreter, then say of each
+    module name whether it is imported (what an import costs a process is decided there)."""
+    return _modules_loaded
 
 
 def _run_stamps(out: Path) -> dict[Path, int]:

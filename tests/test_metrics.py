@@ -4,8 +4,6 @@ probability of improvement."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -53,15 +51,12 @@ def test_iqm_is_the_quarter_trimmed_mean() -> None:
     np.testing.assert_allclose(iqm(x, axis=-1), stats.trim_mean(x, 0.25, axis=-1))
 
 
-def test_a_sweep_worker_does_not_import_scipy() -> None:
+def test_a_sweep_worker_does_not_import_scipy(modules_loaded) -> None:
     """Every spawned worker imports `sweep` (and through it this module) to run runs it never
     summarises: scipy.stats, ~1.3 s of a core, is imported only when an IQM is taken."""
-    code = ("import sys, tdrl_mj.experiments.sweep, tdrl_mj.experiments.metrics as m; "
-            "print('scipy' in sys.modules); m.iqm([1.0, 2.0, 3.0, 4.0]); "
-            "print('scipy' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.split() == ["False", "True"]
+    assert modules_loaded("import tdrl_mj.experiments.sweep", ("scipy",)) == [False]
+    assert modules_loaded("import tdrl_mj.experiments.metrics as m; m.iqm([1.0, 2.0])",
+                          ("scipy",)) == [True]
 
 
 def test_bootstrap_agrees_with_scipy() -> None:

@@ -5,8 +5,6 @@ and the one-line errors (SB3 missing, a wrong model directory)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -52,13 +50,10 @@ def model_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-def test_import_tdrl_mj_does_not_import_torch() -> None:
-    code = ("import sys, tdrl_mj, tdrl_mj.agents; from tdrl_mj.agents import known_methods; "
-            "assert 'sb3_dqn' in known_methods(); "
-            "print('torch' in sys.modules, 'stable_baselines3' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.split() == ["False", "False"]
+def test_import_tdrl_mj_does_not_import_torch(modules_loaded) -> None:
+    code = ("import tdrl_mj, tdrl_mj.agents; from tdrl_mj.agents import known_methods; "
+            "assert 'sb3_dqn' in known_methods()")
+    assert modules_loaded(code, ("torch", "stable_baselines3")) == [False, False]
 
 
 def test_the_method_registers_and_runs_two_episodes_on_the_grid(model_dir: Path) -> None:
