@@ -928,8 +928,8 @@ class Background:
     pretraining and Table 2's in-world nets (2–4 minutes of one core, most of it sb3's);
     last, the learning-curve figures, beside the outputs step's statistics on the other
     core. Beside a sweep that keeps every core busy they cost half their time instead of
-    all of it. Jobs run in the order started; `take(name)` waits for one and re-raises its error
-    (the same one-line errors as when run in place). Disabled (Ray, or one worker), every
+    all of it. Jobs run in the order started; `take(name)` waits for one and re-raises its
+    error (the same one-line errors as when run in place). Disabled (Ray, or one worker), every
     job runs in place when taken. The jobs that write directories write them atomically
     (`store.atomic_directory`), so closing early (an error, Ctrl-C) kills the process
     without leaving half a directory behind."""

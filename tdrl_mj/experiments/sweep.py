@@ -114,13 +114,8 @@ def run_sweep(config: SweepConfig, out: Path | str, *, executor: Executor | None
     """Execute what `out` lacks of `config`; `on_plan(todo, done)` is called once before
     the first run, `on_record(record)` after each record is safely on disk. `transform`
     makes the stored form of a record (the reproduction's compaction): written once."""
-    store = SweepStore.open(out, config)
-    todo, done = plan(config, store)
-    if on_plan is not None:
-        on_plan(len(todo), done)
-    completed = store.fill(todo, execute_run, executor or LocalExecutor(1),
-                           transform=transform, on_record=on_record)
-    return SweepResult(store, completed, done)
+    return run_sweeps([(config, out)], executor=executor, on_record=on_record,
+                      on_plan=on_plan, transform=transform)[0]
 
 
 def execute_tagged(item: tuple[int, RunSpec]) -> tuple[int, dict[str, Any]]:
@@ -140,9 +135,9 @@ def run_sweeps(sweeps: Sequence[tuple[SweepConfig, Path | str]], *,
     queue, the sweeps in the order given (each slot-major), so a worker that finishes
     early takes the next sweep's runs instead of waiting for the slowest run of this one
     (put the sweeps of long runs first). Each record is written to its own sweep's
-    directory as it arrives; the records are those `run_sweep` writes one sweep at a time
-    (a run is a pure function of its spec; tests/test_sweep.py compares the two).
-    `on_plan(todo, done)` is called once, with the totals."""
+    directory as it arrives; the records are those each sweep gets run alone (a run is a
+    pure function of its spec; tests/test_sweep.py compares the two). `on_plan(todo,
+    done)` is called once, with the totals."""
     stores = [SweepStore.open(out, config) for config, out in sweeps]
     plans = [plan(config, store) for (config, _), store in zip(sweeps, stores, strict=True)]
     if on_plan is not None:
