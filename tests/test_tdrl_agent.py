@@ -19,7 +19,13 @@ from tdrl_mj.agents.tdrl import METHOD_FLAGS, PriorsError, TDRLAgent, TDRLConfig
 from tdrl_mj.agents.tdrl.agent import GOLD_KEY, STEP_REWARD, TableKey, instance_key
 from tdrl_mj.agents.tdrl.config import plus_options
 from tdrl_mj.envs.backends import make_world
-from tdrl_mj.experiments.runner import observer, run_episode, run_task, task_info
+from tdrl_mj.experiments.runner import (
+    observer,
+    run_episode,
+    run_task,
+    strip_timing,
+    task_info,
+)
 from tdrl_mj.experiments.tasks import Task, make_tasks
 from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.world.layout import parse_layout
@@ -203,8 +209,6 @@ def test_a_tdrl_run_is_bitwise_reproducible_across_processes() -> None:
     assert outs[0] == outs[1]
     assert int(outs[0][1]) > 0
     record = run_task(Task("M1", 7, True), "tdrl", episodes=4, seed=11)
-    from tdrl_mj.experiments.runner import strip_timing
-
     here = hashlib.sha256(json.dumps(strip_timing(record.to_dict()), sort_keys=True)
                           .encode()).hexdigest()
     assert here == outs[0][0]
@@ -359,6 +363,33 @@ def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
     assert len(taken) > 100
     monkeypatch.setattr(TDRLAgent, "_switch_values_at_most_one", lambda agent, s: False)
     assert run() == with_shortcut
+
+
+@pytest.mark.parametrize("method", ["tdrl", "tdrl_plus"])
+def test_the_cached_switch_ranking_is_the_fresh_one(method: str,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """`_best_switch` reads a cell's eq. (5) ranking from its view while `_switch_key`
+    (nothing before H⁺ exists, then the graph's version and the gold's cell) is unchanged:
+    at every call in these runs, before and after the goal is first reached, it gives what
+    the ranking computed afresh gives, and the runs equal those that never cache."""
+    cached = TDRLAgent._best_switch
+    calls = {False: 0, True: 0}
+
+    def checked(agent: TDRLAgent, view, pursuit):
+        value = cached(agent, view, pursuit)
+        assert value == agent._best_switch_reference(view, pursuit)
+        calls[agent._online_known()] += 1
+        return value
+
+    def run() -> dict:
+        return strip_timing(run_task(Task("M9", 3), method, episodes=12, seed=5,
+                                     max_primitives=3_000).to_dict())
+
+    monkeypatch.setattr(TDRLAgent, "_best_switch", checked)
+    with_cache = run()
+    assert calls[False] > 20 and calls[True] > 100, calls
+    monkeypatch.setattr(TDRLAgent, "_best_switch", TDRLAgent._best_switch_reference)
+    assert run() == with_cache
 
 
 def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> None:

@@ -147,8 +147,8 @@ class CellView:
     """Type-level Q⁻ rows by type (empty f_g)."""
     h_action: list[float] = field(default_factory=list)
     switch: tuple[Any, list[tuple[float, str, TableKey]]] | None = None
-    """(generation, [(eq. 5 value, printed key, key)] best first) for the switch rule,
-    cached; ties fall by the printed key."""
+    """(`TDRLAgent._switch_key`, [(eq. 5 value, printed key, key)] best first) for the
+    switch rule, cached; ties fall by the printed key."""
 
 
 @dataclass
@@ -251,8 +251,6 @@ class TaskState:
     self_loops: dict[int, tuple[int, ...]] = field(default_factory=dict)
     """(`exact_self_loops`, a departure) cell → the primitives executed there that left the
     agent in it."""
-    gen: int = 0
-    """Bumped at every pursuit end and episode end: cached switch rankings go stale."""
     cached_cells: int = 0
 
 
@@ -617,7 +615,6 @@ class TDRLAgent:
         if ep.pursuit is not None:
             self._end_pursuit(False, "episode_end")
         conf = task.conf.end_episode(ep.success, ep.steps)
-        task.gen += 1
         steps = ep.steps
         rel = task.rel.value()
         log = {"subgoals": ep.decisions, "decisions": ep.n_decisions,
@@ -773,18 +770,36 @@ class TDRLAgent:
 
     def _best_switch(self, view: CellView, pursuit: Pursuit) -> float | None:
         """The best eq. (5) value (`Score.value`) among newly encountered visible instances
-        (gold included) not yet stood on in this episode."""
-        task = self._task
-        gen = task.gen if not task.conf.goal_reached else (task.gen, task.graph.version)
-        if view.switch is None or view.switch[0] != gen:
-            ranked = []
-            for cand in self.candidates(view):
-                if not cand.search:
-                    ranked.append((self._eq5_value(view.index, cand), str(cand.key),
-                                   cand.key))
-            ranked.sort(reverse=True)
-            view.switch = (gen, ranked)
-        for value, _, key in view.switch[1]:
+        (gold included) not yet stood on in this episode, from the cell's cached ranking."""
+        key = self._switch_key()
+        if view.switch is None or view.switch[0] != key:
+            view.switch = (key, self._switch_ranking(view))
+        return self._first_switch(view.switch[1], pursuit)
+
+    def _best_switch_reference(self, view: CellView, pursuit: Pursuit) -> float | None:
+        """`_best_switch` with the ranking computed afresh (what the cache is tested
+        against)."""
+        return self._first_switch(self._switch_ranking(view), pursuit)
+
+    def _switch_key(self) -> tuple[int, int] | None:
+        """What a cell's eq. (5) ranking depends on besides the cell: nothing while H⁺ does
+        not exist (every value is the view's own H⁻, fixed), then the executed graph (its
+        version counts the edges) and the gold's cell (`_h_plus` reads nothing else)."""
+        if not self._online_known():
+            return None
+        return self._task.gold_cell, self._task.graph.version
+
+    def _switch_ranking(self, view: CellView) -> list[tuple[float, str, TableKey]]:
+        """[(eq. 5 value, printed key, key)] of the view's instances, best first (ties by
+        the printed key)."""
+        ranked = [(self._eq5_value(view.index, cand), str(cand.key), cand.key)
+                  for cand in self.candidates(view) if not cand.search]
+        ranked.sort(reverse=True)
+        return ranked
+
+    def _first_switch(self, ranked: list[tuple[float, str, TableKey]],
+                      pursuit: Pursuit) -> float | None:
+        for value, _, key in ranked:
             if key != pursuit.key and key not in pursuit.seen0 and key not in self._ep.reached:
                 return value
         return None
@@ -801,7 +816,6 @@ class TDRLAgent:
             task.ach.success(p.ach_kind, r)
         else:
             task.ach.failure(p.ach_kind, r)
-        task.gen += 1
         ep.pursuit = None
 
     def _log_abandon(self, key: TableKey, reason: str) -> None:
