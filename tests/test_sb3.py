@@ -223,11 +223,9 @@ def test_the_lean_update_is_stock_sb3_dqn_bit_for_bit() -> None:
                           num_actions=5, net_arch=(64, 64), rng=np.random.default_rng(0))
 
     ours, stock = learner(), learner()
-    buffer = stock.model.replay_buffer
-    buffer.sample = lambda batch_size, env=None: buffer.sample_reference(batch_size)
-    for group in stock.model.policy.optimizer.param_groups:
-        assert group["foreach"] is True
-        group["foreach"] = False
+    assert all(g["foreach"] is True for g in ours.model.policy.optimizer.param_groups)
+    stock.use_stock_update()
+    assert all(g["foreach"] is False for g in stock.model.policy.optimizer.param_groups)
     x = np.random.default_rng(1).normal(size=(201, 38)).astype(np.float32)
     for i in range(200):
         for one in (ours, stock):

@@ -332,6 +332,12 @@ def test_eq5_compares_h_plus_so_a_known_goal_is_not_switched(m1_priors, exempt: 
     assert reason == (None if exempt else "switch")
 
 
+def _switch_test_run(method: str) -> dict:
+    """The run both switch tests record, timings stripped: 12 episodes on M9 #3."""
+    return strip_timing(run_task(Task("M9", 3), method, episodes=12, seed=5,
+                                 max_primitives=3_000).to_dict())
+
+
 @pytest.mark.parametrize("method", ["tdrl", "tdrl_no_shaping", "tdrl_split_corners"])
 def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
                                                                  monkeypatch) -> None:
@@ -339,8 +345,6 @@ def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
     value is an H⁺ (`_switch_values_at_most_one`): wherever it does so in these runs, every
     value `_best_switch` would rank is ≤ 1, and the runs are the same as without the
     shortcut, record for record."""
-    from tdrl_mj.experiments.runner import strip_timing
-
     shortcut = TDRLAgent._switch_values_at_most_one
     taken = []
 
@@ -354,15 +358,11 @@ def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
             taken.append(s)
         return holds
 
-    def run() -> dict:
-        return strip_timing(run_task(Task("M9", 3), method, episodes=12, seed=5,
-                                     max_primitives=3_000).to_dict())
-
     monkeypatch.setattr(TDRLAgent, "_switch_values_at_most_one", checked)
-    with_shortcut = run()
+    with_shortcut = _switch_test_run(method)
     assert len(taken) > 100
     monkeypatch.setattr(TDRLAgent, "_switch_values_at_most_one", lambda agent, s: False)
-    assert run() == with_shortcut
+    assert _switch_test_run(method) == with_shortcut
 
 
 @pytest.mark.parametrize("method", ["tdrl", "tdrl_plus"])
@@ -381,15 +381,11 @@ def test_the_cached_switch_ranking_is_the_fresh_one(method: str,
         calls[agent._online_known()] += 1
         return value
 
-    def run() -> dict:
-        return strip_timing(run_task(Task("M9", 3), method, episodes=12, seed=5,
-                                     max_primitives=3_000).to_dict())
-
     monkeypatch.setattr(TDRLAgent, "_best_switch", checked)
-    with_cache = run()
+    with_cache = _switch_test_run(method)
     assert calls[False] > 20 and calls[True] > 100, calls
     monkeypatch.setattr(TDRLAgent, "_best_switch", TDRLAgent._best_switch_reference)
-    assert run() == with_cache
+    assert _switch_test_run(method) == with_cache
 
 
 def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> None:

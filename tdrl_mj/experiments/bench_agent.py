@@ -118,11 +118,9 @@ def _dqn_learner(stock: bool) -> Any:
 
     learner = DQNLearner(DQNConfig(), obs_dim=38, num_actions=5, net_arch=(64, 64),
                          rng=np.random.default_rng(0))
-    buffer = learner.model.replay_buffer
     if stock:
-        buffer.sample = lambda batch_size, env=None: buffer.sample_reference(batch_size)
-        for group in learner.model.policy.optimizer.param_groups:
-            group["foreach"] = False
+        learner.use_stock_update()
+    buffer = learner.model.replay_buffer
     data = np.random.default_rng(1)
     for _ in range(3_000):
         buffer.add(data.random(38).astype(np.float32), data.random(38).astype(np.float32),

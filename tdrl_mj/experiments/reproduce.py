@@ -110,7 +110,6 @@ from tdrl_mj.experiments.sweep import (
     check_tasks,
     first_episodes,
     holds_runs,
-    run_sweep,
     run_sweeps,
 )
 from tdrl_mj.experiments.tasks import (
@@ -491,18 +490,7 @@ def run_reproduction_sweep(settings: Settings, config: SweepConfig, executor: Ex
                            name: str = "sweep") -> tuple[int, int]:
     """Step b (or c, `name` = its directory); returns (runs done now, runs kept from
     before). Each record is stored once, compacted."""
-    bar = _bar(settings, name)
-
-    def on_plan(todo: int, done: int) -> None:
-        bar.reset(total=todo + done)
-        bar.update(done)
-
-    try:
-        result = run_sweep(config, settings.out / name, executor=executor, on_plan=on_plan,
-                           on_record=lambda _record: bar.update(1), transform=compact_record)
-    finally:
-        bar.close()
-    return result.completed, result.skipped
+    return run_reproduction_sweeps(settings, [(config, name)], executor, name)[0]
 
 
 def run_reproduction_sweeps(settings: Settings, sweeps: Sequence[tuple[SweepConfig, str]],

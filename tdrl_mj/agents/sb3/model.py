@@ -197,6 +197,16 @@ class DQNLearner:
         self.updates = 0
         self._layers = self._numpy_layers()
 
+    def use_stock_update(self) -> None:
+        """Switch this learner to stock SB3's update, SB3's own batch gathering
+        (`sample_reference`) and its default single-tensor Adam: the reference our two
+        speed-ups are compared with (`tdrl-mj bench agent`; tests/test_sb3.py: the same
+        weights, bit for bit)."""
+        buffer = self.model.replay_buffer
+        buffer.sample = lambda batch_size, env=None: buffer.sample_reference(batch_size)
+        for group in self.model.policy.optimizer.param_groups:
+            group["foreach"] = False
+
     # ----------------------------------------------------------------- acting
     def _numpy_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """(Wᵀ, b) of each Linear of the Q-network as numpy *views* of the parameters:
