@@ -66,6 +66,7 @@ from tdrl_mj.agents.qlearning import QLambdaTable, boltzmann_choice
 from tdrl_mj.agents.tdrl.achievability import Achievability, r_value
 from tdrl_mj.agents.tdrl.confidence import Confidence, RelDiscr, RunningStd, h_star
 from tdrl_mj.agents.tdrl.config import TDRLConfig
+from tdrl_mj.agents.tdrl.frontier import Frontier, nearest_frontier_move
 from tdrl_mj.agents.tdrl.invfreq import InvFreq
 from tdrl_mj.agents.tdrl.priors import (
     Priors,
@@ -251,6 +252,8 @@ class TaskState:
     self_loops: dict[int, tuple[int, ...]] = field(default_factory=dict)
     """(`exact_self_loops`, a departure) cell → the primitives executed there that left the
     agent in it."""
+    frontier: Frontier | None = None
+    """(`frontier_search`, a departure) the moves tried at each cell."""
     cached_cells: int = 0
 
 
@@ -351,6 +354,8 @@ class TDRLAgent:
                                priors.achievability.copy(),
                                TableBank(shape.num_cells, shape.actions, alpha=q.alpha,
                                          lam=q.lam, gamma=q.gamma))
+        if cfg.frontier_search:
+            self._task.frontier = Frontier(rows, cols)
         self._ep = None
         self.episode = 0
 
@@ -520,7 +525,10 @@ class TDRLAgent:
             if loops:
                 row = self._value_self_loops(table, view.index, row, loops)
         temp = ep.temperature
-        if temp > 0.0:
+        move = self._frontier_move(view, row)
+        if move is not None:
+            action = move
+        elif temp > 0.0:
             w_a = self.config.w_a  # without shaping, h_action is all zeros
             prefs = [q / temp + w_a * h for q, h in zip(row, view.h_action, strict=True)]
             action = boltzmann_choice(prefs, 1.0, self._task.rng)
@@ -531,6 +539,17 @@ class TDRLAgent:
         if not greedy:
             ep.exploratory += 1
         return action
+
+    def _frontier_move(self, view: CellView, row: list[float]) -> int | None:
+        """(`frontier_search`) The frontier rule's move in a pursuit of the gold while it is
+        out of sight and has never been reached in the task (toward its last sighting if it
+        was seen); None elsewhere, and where no open move is reachable: the table decides."""
+        task = self._task
+        if (task.frontier is None or task.gold_cell is not None or view.gold is not None
+                or self._ep.pursuit.key != GOLD_KEY):
+            return None
+        return nearest_frontier_move(task.frontier, view.index, row, task.graph.successors,
+                                     task.graph.visited, task.known.get(GOLD_KEY))
 
     @staticmethod
     def _value_self_loops(table: QLambdaTable, s: int, row: list[float],
@@ -559,6 +578,8 @@ class TDRLAgent:
                 ep.blind_goal_new_cells += int(s2 != s and not task.graph.visited(s2))
         task.graph.add(s, s2)
         task.conf.step(s, action)
+        if task.frontier is not None:
+            task.frontier.record(s, action)
         ep.steps += 1
         pursuit.length += 1
         if s2 == s and not terminated:
@@ -885,7 +906,9 @@ class TDRLAgent:
                 "achievability": self._task.ach.to_dict(), "conf": self._task.conf.conf,
                 "best_length": self._task.conf.best_length, "gold_cell": self._task.gold_cell,
                 "edges": sorted(self._task.graph.edges), "invfreq": self._task.invfreq.snapshot(),
-                "self_loops": {str(s): list(a) for s, a in self._task.self_loops.items()}}
+                "self_loops": {str(s): list(a) for s, a in self._task.self_loops.items()},
+                "tried": ([] if self._task.frontier is None
+                          else sorted(self._task.frontier.tried))}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore tables and statistics saved by `state_dict` (after `begin_task`)."""
@@ -905,4 +928,7 @@ class TDRLAgent:
             self._task.graph.add(int(u), int(v))
         self._task.self_loops = {int(s): tuple(int(a) for a in loops)
                                  for s, loops in state.get("self_loops", {}).items()}
+        if self._task.frontier is not None:
+            for cell, action in state.get("tried", []):
+                self._task.frontier.record(int(cell), int(action))
         self.episode = int(state["episode"])

@@ -103,6 +103,13 @@ class TDRLConfig:
     crosses, and the action level keeps retrying them: a fifth of TDRL's first-episode
     primitives, and a sixth of TDRL+'s without this, repeat a self-loop the agent has
     already executed in the task (M1–M8, sides 17 and 33)."""
+    frontier_search: bool = False
+    """Departure: while the gold has never been in sight in the task, a pursuit of the
+    final goal does not follow Q_G's rows (primed from the type-level prior, which knows
+    nothing of where the gold is) but walks, over the transitions executed in the task, to
+    the nearest cell with an untried move into a cell not yet stood on, and tries it
+    (`frontier`). Without it that blind search was over half of TDRL's first-episode
+    primitives on the held-out families, and 1–3 % of them entered a new cell."""
     oracle_distances: bool = False
     """Analysis only, never a default: H⁺ uses true BFS distances on the map (set with
     `TDRLAgent.set_oracle(layout)`) instead of the experienced-transition graph."""
@@ -156,6 +163,7 @@ class TDRLConfig:
 DEPARTURES: dict[str, dict[str, Any]] = {
     "known_path": {"known_path_exempt": True},
     "self_loops": {"exact_self_loops": True},
+    "frontier": {"frontier_search": True},
 }
 """`tdrl_plus`'s departures from the thesis, each as the config values that switch it on.
 Only departures that earned their place on the training families are listed (see

@@ -153,6 +153,10 @@ class ExperiencedGraph:
         (a start cell it has not yet left is the one exception, and only while it is there)."""
         return bool(self._in[node] or self._out[node])
 
+    def successors(self, node: int) -> list[int]:
+        """The cells an executed transition led to from `node` (the graph's own list)."""
+        return self._out[node]
+
     @property
     def edges(self) -> frozenset[tuple[int, int]]:
         return frozenset(self._edges)
