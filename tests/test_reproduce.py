@@ -177,16 +177,18 @@ def test_other_settings_in_the_same_directory_are_refused(quick: Path,
 def test_a_cached_prior_set_survives_a_tdrl_field_added_since_unless_it_changed_behaviour(
         ) -> None:
     """A prior set's spec names the achievability agent's whole TDRLConfig. A field added
-    later whose default is the old behaviour (here `exact_self_loops`, a `tdrl_plus`
-    departure) is missing from an older spec and is no change; one whose default changed
-    the behaviour (`invfreq_visits`, `TDRLConfig.BEFORE_FIELDS`) reads as what the set was
-    trained with, and refuses it; so does any setting the spec holds otherwise."""
+    later whose default is the old behaviour (here `exact_self_loops` and `frontier_search`,
+    `tdrl_plus` departures) is missing from an older spec and is no change; one whose
+    default changed the behaviour (`invfreq_visits`, `TDRLConfig.BEFORE_FIELDS`) reads as
+    what the set was trained with, and refuses it; so does any setting the spec holds
+    otherwise."""
     spec = priors_spec(Settings(profile=PROFILES["quick"], out=Path("unused"), backend="grid",
                                 runs=2, episodes=6, workers=1, executor="local",
                                 ray_address=None, priors=None, seed=0, command="test"))
     assert spec_changes(json.loads(json.dumps(spec)), spec) == []
     older = copy.deepcopy(spec)
     del older["achievability_agent"]["exact_self_loops"]
+    del older["achievability_agent"]["frontier_search"]
     assert spec_changes(older, spec) == []
     del older["achievability_agent"]["invfreq_visits"]
     assert spec_changes(older, spec) == [

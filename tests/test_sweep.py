@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from tdrl_mj.agents.registry import make_agent, register_method
+from tdrl_mj.agents.tdrl.config import DEPARTURES
 from tdrl_mj.experiments.executor import LocalExecutor, RayExecutor
 from tdrl_mj.experiments.runner import observer, run_task, strip_timing
 from tdrl_mj.experiments.store import StoreError, SweepConfig, SweepStore, git_dirty
@@ -119,19 +120,21 @@ def test_store_resumes_and_refuses_another_config(tmp_path: Path) -> None:
 _DRIFTING_ALPHA = {"value": 0.7}
 
 
-def test_a_record_from_before_a_departure_existed_reads_as_without_it() -> None:
-    """A `tdrl_plus` record made before its `self_loops` departure existed lacks the field;
-    `TDRLConfig.BEFORE_FIELDS` reads it as off, so a resume refuses it beside today's
-    `tdrl_plus` rather than taking it for a run with the departure on, while the faithful
-    method, which keeps the thesis's form, is unaffected."""
+@pytest.mark.parametrize("departure", sorted(DEPARTURES))
+def test_a_record_from_before_a_departure_existed_reads_as_without_it(departure: str) -> None:
+    """A `tdrl_plus` record made before one of its departures existed lacks the field; it
+    reads as the field's default (`runner.fields_before`: off, the thesis's form), so a
+    resume refuses it beside today's `tdrl_plus` rather than taking it for a run with the
+    departure on, while the faithful method, which keeps the default, is unaffected."""
     from tdrl_mj.experiments.runner import expected_run
     from tdrl_mj.experiments.store import config_drift
 
+    (name, value), = DEPARTURES[departure].items()
     for method, differs in (("tdrl_plus", True), ("tdrl", False)):
         now = expected_run(method, {})
-        older = {k: v for k, v in now.config.items() if k != "exact_self_loops"}
+        older = {k: v for k, v in now.config.items() if k != name}
         drift = config_drift(older, now.config, now.before)   # as `unfinished` asks
-        assert ("exact_self_loops False → True" in drift) == differs, (method, drift)
+        assert (f"{name} False → {value!r}" in drift) == differs, (method, drift)
 
 
 def test_a_resume_refuses_runs_made_under_other_agent_defaults(tmp_path: Path) -> None:

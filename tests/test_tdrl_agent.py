@@ -332,9 +332,10 @@ def test_eq5_compares_h_plus_so_a_known_goal_is_not_switched(m1_priors, exempt: 
     assert reason == (None if exempt else "switch")
 
 
-def _switch_test_run(method: str) -> dict:
-    """The run both switch tests record, timings stripped: 12 episodes on M9 #3."""
-    return strip_timing(run_task(Task("M9", 3), method, episodes=12, seed=5,
+def _switch_test_run(method: str, task: int = 3) -> dict:
+    """The run both switch tests record, timings stripped: 12 episodes on M9 #3 (or
+    #`task`)."""
+    return strip_timing(run_task(Task("M9", task), method, episodes=12, seed=5,
                                  max_primitives=3_000).to_dict())
 
 
@@ -365,13 +366,15 @@ def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
     assert _switch_test_run(method) == with_shortcut
 
 
-@pytest.mark.parametrize("method", ["tdrl", "tdrl_plus"])
-def test_the_cached_switch_ranking_is_the_fresh_one(method: str,
+@pytest.mark.parametrize(("method", "task"), [("tdrl", 3), ("tdrl_plus", 2)])
+def test_the_cached_switch_ranking_is_the_fresh_one(method: str, task: int,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """`_best_switch` reads a cell's eq. (5) ranking from its view while `_switch_key`
     (nothing before H⁺ exists, then the graph's version and the gold's cell) is unchanged:
     at every call in these runs, before and after the goal is first reached, it gives what
-    the ranking computed afresh gives, and the runs equal those that never cache."""
+    the ranking computed afresh gives, and the runs equal those that never cache. (TDRL+'s
+    run is on another map: on #3, since its `frontier` departure, it asks for the switch
+    ranking only 7 times once H⁺ exists.)"""
     cached = TDRLAgent._best_switch
     calls = {False: 0, True: 0}
 
@@ -382,10 +385,10 @@ def test_the_cached_switch_ranking_is_the_fresh_one(method: str,
         return value
 
     monkeypatch.setattr(TDRLAgent, "_best_switch", checked)
-    with_cache = _switch_test_run(method)
-    assert calls[False] > 20 and calls[True] > 100, calls
+    with_cache = _switch_test_run(method, task)
+    assert calls[False] > 20 and calls[True] > 50, calls
     monkeypatch.setattr(TDRLAgent, "_best_switch", TDRLAgent._best_switch_reference)
-    assert _switch_test_run(method) == with_cache
+    assert _switch_test_run(method, task) == with_cache
 
 
 def test_an_instance_never_on_a_way_to_the_goal_has_h_plus_zero(m1_priors) -> None:

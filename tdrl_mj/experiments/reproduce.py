@@ -54,7 +54,7 @@ where a method gets stuck: every capped episode costs the full cap (REPORT.md co
 per method).
 
 Wall time of every invocation is in ``<out>/timing.json`` and in REPORT.md. The twelve
-methods of that time (`SWEEP_METHODS` has eleven now) on the physics took 1,323 s on 2
+methods of that time (`SWEEP_METHODS` has twelve now) on the physics took 1,323 s on 2
 workers (the sweep alone 1,228 s, 2026-12-17), over twice the 10-minute budget; hence steps
 b and b′.
 """
@@ -97,6 +97,7 @@ from tdrl_mj.experiments.repro_report import (
     write_report,
 )
 from tdrl_mj.experiments.repro_stats import METHODS, analyse
+from tdrl_mj.experiments.runner import fields_before
 from tdrl_mj.experiments.store import (
     SweepConfig,
     SweepStore,
@@ -328,11 +329,11 @@ def prepare_trained(root: Path, spec: dict[str, Any], settings: Settings, *,
 def spec_changes(stored: dict[str, Any], spec: dict[str, Any]) -> list[str]:
     """How a cached prior set's training spec differs from `spec`, by the rule run records
     are checked by (`store.setting_changes`): a TDRL setting added since the set was trained
-    reads as what it ran with (`TDRLConfig.BEFORE_FIELDS`), so a field that leaves the
+    reads as what it ran with (`runner.fields_before`), so a field that leaves the
     achievability agent's behaviour alone does not force every cached set to be retrained,
     and one that changed it does."""
     return setting_changes(stored, spec,
-                           before={"achievability_agent": TDRLConfig.BEFORE_FIELDS})
+                           before={"achievability_agent": fields_before(TDRLConfig)})
 
 
 def train_into(root: Path, spec: dict[str, Any], settings: Settings, *,

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, is_dataclass
+from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -355,8 +355,7 @@ class ExpectedRun(NamedTuple):
     provenance: dict[str, str]
     """Its ``provenance``."""
     before: dict[str, Any]
-    """What a record lacking a later-added field ran with (the config class's
-    ``BEFORE_FIELDS``)."""
+    """What a record lacking a later-added field ran with (`fields_before`)."""
 
 
 def expected_run(method: str, agent_kwargs: dict[str, Any]) -> ExpectedRun:
@@ -365,9 +364,29 @@ def expected_run(method: str, agent_kwargs: dict[str, Any]) -> ExpectedRun:
     process. A resumed sweep compares it with its records' (`ResultsStore.unfinished`), so
     neither a changed default nor a retrained prior set is mixed with runs made before."""
     agent = make_agent(method, **agent_kwargs)
-    before = getattr(type(getattr(agent, "config", None)), "BEFORE_FIELDS", {})
     return ExpectedRun(_jsonable(agent_config(agent, agent_kwargs)), agent_provenance(agent),
-                       _jsonable(dict(before)))
+                       _jsonable(fields_before(type(getattr(agent, "config", None)))))
+
+
+def fields_before(config_type: type) -> dict[str, Any]:
+    """What a record made before a field of the dataclass `config_type` existed ran with,
+    field by field (nested configs as dicts): the field's default — a field is added with
+    the default that keeps the behaviour of before — unless the class's ``BEFORE_FIELDS``
+    says otherwise, for a field whose default changed it. So a record lacking a field
+    matches a run that leaves it at its default, and not one of a method that sets it
+    (a departure added to `tdrl_plus`): that record is of another configuration. Not a
+    dataclass: nothing is known."""
+    if not is_dataclass(config_type):
+        return {}
+    out: dict[str, Any] = {}
+    for f in fields(config_type):
+        if f.default is not MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not MISSING:
+            value = f.default_factory()
+            out[f.name] = asdict(value) if is_dataclass(value) else value
+    out.update(getattr(config_type, "BEFORE_FIELDS", {}))
+    return out
 
 
 def start_run(layout: Layout, method: str, *, rng: np.random.Generator | int,

@@ -445,20 +445,26 @@ def setting_changes(stored: dict[str, Any], now: dict[str, Any], *,
     with, for a field whose default changed the behaviour. The one rule for run records
     (`config_drift`) and the specs a cached prior set is checked by."""
     skipped = set(skip)
+    plain_now = json.loads(json.dumps(now))
     return [f"{name} {old!r} → {new!r}"
-            for name, old, new in _differences(_with_before(stored, before or {}),
-                                               json.loads(json.dumps(now)))
+            for name, old, new in _differences(_with_before(stored, before or {}, plain_now),
+                                               plain_now)
             if name.split(".")[-1] not in skipped]
 
 
-def _with_before(stored: dict[str, Any], before: dict[str, Any]) -> dict[str, Any]:
-    """`stored` with each setting of `before` it lacks filled in (nested dicts merged)."""
+def _with_before(stored: dict[str, Any], before: dict[str, Any],
+                 now: dict[str, Any]) -> dict[str, Any]:
+    """`stored` with each setting of `before` that it lacks and `now` holds filled in
+    (nested dicts merged): a setting neither holds is no difference."""
     out = dict(stored)
     for name, value in before.items():
+        if name not in now:
+            continue
         if name not in out:
             out[name] = value
-        elif isinstance(value, dict) and isinstance(out[name], dict):
-            out[name] = _with_before(out[name], value)
+        elif isinstance(value, dict) and isinstance(out[name], dict) and isinstance(
+                now[name], dict):
+            out[name] = _with_before(out[name], value, now[name])
     return out
 
 

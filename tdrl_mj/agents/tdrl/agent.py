@@ -39,9 +39,10 @@ replacing traces, ties greedy); the pursuit is its episode, so traces reset at e
 pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
-`tdrl_plus`'s departures (`config.DEPARTURES`) change two places, each marked: the known
-path exempt from InvFreq and eq. (5), and self-loops already executed (a wall, an empty
-grab) valued exactly in every table.
+`tdrl_plus`'s departures (`config.DEPARTURES`) change three places, each marked: the known
+path exempt from InvFreq and eq. (5), self-loops already executed (a wall, an empty grab)
+valued exactly in every table, and the search for a gold not yet reached walked to the
+nearest untried way into a new cell (`frontier`) instead of by Q_G's type-level rows.
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The

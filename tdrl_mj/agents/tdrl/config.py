@@ -27,11 +27,11 @@ INVFREQ_VISITS = ("passing", "all", "none")
 class TDRLConfig:
     """Everything that shapes one TDRL agent; `from_kwargs` accepts flat keyword options."""
 
-    BEFORE_FIELDS: ClassVar[dict[str, Any]] = {"invfreq_visits": "none",
-                                             "exact_self_loops": False}
+    BEFORE_FIELDS: ClassVar[dict[str, Any]] = {"invfreq_visits": "none"}
     """For a field added with a default that changed the behaviour: the value a run record
-    made before the field existed ran with. A resume reads a record lacking the field as
-    that value (`ResultsStore.unfinished`), so it is told apart from today's default."""
+    made before the field existed ran with. A resume reads a record lacking any other field
+    as that field's default (`runner.fields_before`; a departure's default is off), so a
+    record is told apart from a run that sets the field otherwise."""
 
     q: QLambdaConfig = field(default_factory=QLambdaConfig)
     """Action level: Watkins Q(λ) per subgoal instance with the flat baseline's α, λ, γ and
