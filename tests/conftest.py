@@ -1,7 +1,8 @@
 """Shared test set-up: headless rendering must be chosen before anything imports mujoco;
 `load_script` imports an experiment script of ``scripts/`` as a module, and the scripts'
 tests recompute their numbers from the run records with `sweep_records`, `run_costs` and
-`iqm_ratio`; `modules_loaded` says what an import pulls into a fresh interpreter."""
+`iqm_ratio`; `modules_loaded` says what an import pulls into a fresh interpreter;
+`m1_priors` are small priors for the agent tests."""
 
 import importlib.util
 import json
@@ -115,3 +116,15 @@ def rerun_is_idle():
         assert _run_stamps(out) == before
         assert json.loads((out / f"{name}.json").read_text()) == old
     return check
+
+
+@pytest.fixture(scope="session")
+def m1_priors():
+    """Priors learned quickly on a few generated two-room (M1) maps (imported here, not at
+    the top: most test sessions never need torch)."""
+    from tdrl_mj.experiments.tasks import make_tasks
+    from tdrl_mj.experiments.training import TrainConfig, train_priors
+
+    layouts = [slot.task.layout() for slot in make_tasks("M1", 8, 1)]
+    cfg = TrainConfig(epochs=30, extra_starts=6, achievability_tasks=0)
+    return train_priors(layouts, seed=0, cfg=cfg, variants=("unsplit",)).priors["unsplit"]

@@ -27,7 +27,6 @@ from tdrl_mj.experiments.runner import (
     task_info,
 )
 from tdrl_mj.experiments.tasks import Task, make_tasks
-from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.world.layout import parse_layout
 from tdrl_mj.world.paths import optimal_primitives
 
@@ -52,14 +51,6 @@ TWO_ROOMS = """
 #...............#
 #################
 """
-
-
-@pytest.fixture(scope="module")
-def m1_priors():
-    """Priors learned quickly on a few generated two-room (M1) maps."""
-    layouts = [slot.task.layout() for slot in make_tasks("M1", 8, 1)]
-    cfg = TrainConfig(epochs=30, extra_starts=6, achievability_tasks=0)
-    return train_priors(layouts, seed=0, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
 
 
 def _agent_at_start(layout_text: str, priors, **options) -> tuple[TDRLAgent, Observation]:

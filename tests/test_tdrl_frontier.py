@@ -4,7 +4,6 @@ into a cell not stood on (`tdrl_mj.agents.tdrl.frontier`)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from tdrl_mj.agents.base import Observation
 from tdrl_mj.agents.tdrl import TDRLAgent, TDRLConfig
@@ -17,8 +16,6 @@ from tdrl_mj.agents.tdrl.frontier import (
 )
 from tdrl_mj.envs.backends import make_world
 from tdrl_mj.experiments.runner import run_episode, task_info
-from tdrl_mj.experiments.tasks import make_tasks
-from tdrl_mj.experiments.training import TrainConfig, train_priors
 from tdrl_mj.world.actions import Action
 from tdrl_mj.world.layout import parse_layout
 
@@ -35,13 +32,6 @@ HIDDEN_GOLD = """
 #..........G#
 #############
 """
-
-
-@pytest.fixture(scope="module")
-def m1_priors():
-    layouts = [slot.task.layout() for slot in make_tasks("M1", 8, 1)]
-    cfg = TrainConfig(epochs=30, extra_starts=6, achievability_tasks=0)
-    return train_priors(layouts, seed=0, cfg=cfg, variants=("unsplit",)).priors["unsplit"]
 
 
 def _random_state(rng: np.random.Generator, rows: int, cols: int):
