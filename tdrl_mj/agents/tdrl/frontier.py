@@ -1,22 +1,25 @@
-"""(`frontier_search`, a departure of `tdrl_plus`) The search for a gold never seen: walk to
-the nearest way into a cell not yet stood on.
+"""(`frontier_search`, a departure of `tdrl_plus`) The search for a gold not yet reached:
+walk to the nearest way into a cell not yet stood on.
 
-Before the gold has first come into sight, a pursuit of the final goal follows Q_G's rows,
-which start from the type-level prior Q⁻_G (empty f_G): a prior that knows nothing of where
-the gold is. On the held-out families that search was over half of TDRL's first-episode
-primitives, and 1–3 % of them entered a cell not stood on before (REPORT, "Where the first
-episode goes"): the rows lead back over the same cells. The frontier rule replaces the
-table's choice there by the oldest exploration strategy there is: go, by the shortest way
-over the transitions executed in this task, to the nearest cell with a move never tried
-from it whose neighbour has not been stood on, and try it (there, the untried move the
-table ranks best). Walls are learned the way every primitive learns them, by bumping.
+While the gold is out of sight, a pursuit of the final goal follows Q_G's rows, which start
+from the type-level prior Q⁻_G (empty f_G): a prior that knows nothing of where the gold
+is. On the held-out families that search was over half of TDRL's first-episode primitives,
+and 1–3 % of them entered a cell not stood on before (REPORT, "Where the first episode
+goes"): the rows lead back over the same cells. Until the gold is first reached, the
+frontier rule replaces the table's choice there by the oldest exploration strategy there
+is: go, by the shortest way over the transitions executed in this task, to the nearest cell
+with a move never tried from it whose neighbour has not been stood on, and try it (there,
+the untried move the table ranks best). Once the gold has been seen, "nearest" counts the
+grid distance from the new cell to its last sighting as well (free space assumed), so the
+search heads back toward it. Walls are learned the way every primitive learns them, by
+bumping.
 
 What the agent knows is what it always knows: the cells it has stood on, the transitions it
-executed and the grid's shape (cell indices). `nearest_frontier_move` is the rule;
+executed, the grid's shape (cell indices) and where it saw the gold. `nearest_frontier_move`
+is the rule, a BFS cut short where no deeper cell can cost less;
 `nearest_frontier_move_reference` is the same rule written as plainly as possible (every
-frontier cell's distance computed, the nearest taken), tested equal.
+open move of every reachable cell priced, the cheapest taken), tested equal.
 """
-
 from __future__ import annotations
 
 from collections import deque
@@ -31,7 +34,7 @@ _STEP = {action: (dr, dc) for action, dr, dc in MOVE_STEPS}
 
 
 class Frontier:
-    """The moves tried at each cell in this task, and the rule that picks the next one."""
+    """The moves tried at each cell in this task, and the grid geometry the rule needs."""
 
     def __init__(self, rows: int, cols: int) -> None:
         self.rows, self.cols = rows, cols
