@@ -36,13 +36,14 @@ HIDDEN_GOLD = """
 
 def _random_state(rng: np.random.Generator, rows: int, cols: int):
     """A random walk's executed transitions and tried moves on an open rows × cols grid."""
-    frontier = Frontier(rows, cols)
+    tried: set[tuple[int, int]] = set()
+    frontier = Frontier(rows, cols, lambda cell, action: (cell, action) in tried)
     out: dict[int, list[int]] = {c: [] for c in range(rows * cols)}
     here = int(rng.integers(rows * cols))
     stood = {here}
     for _ in range(int(rng.integers(0, 60))):
         action = int(rng.integers(5))
-        frontier.record(here, action)
+        tried.add((here, action))
         nxt = here
         if action < 4 and rng.random() < 0.8:   # otherwise: a wall that isn't drawn
             moved = frontier.neighbour(here, *[(-1, 0), (0, 1), (1, 0), (0, -1)][action])
@@ -70,18 +71,16 @@ def test_the_frontier_rule_equals_its_plain_reference() -> None:
 
 
 def test_the_rule_walks_to_the_nearest_open_move_and_ranks_moves_there_by_the_table() -> None:
-    frontier = Frontier(1, 6)                  # a corridor of six cells, 0 … 5
+    tried = {(cell, int(action)) for cell in (0, 1, 2) for action in Action}
+    frontier = Frontier(1, 6, lambda cell, action: (cell, action) in tried)   # cells 0 … 5
     out = {0: [1], 1: [0, 2], 2: [1, 3], 3: [2], 4: [], 5: []}
     stood = {0, 1, 2, 3}
-    for cell in (0, 1, 2):
-        for action in Action:
-            frontier.record(cell, int(action))
     args = (out.__getitem__, stood.__contains__)
     assert nearest_frontier_move(frontier, 0, [0.0] * 5, *args) == Action.EAST
     assert nearest_frontier_move(frontier, 3, [0.0] * 5, *args) == Action.EAST
-    frontier.record(3, int(Action.EAST))       # tried: a wall after all; nothing open is left
+    tried.add((3, int(Action.EAST)))           # tried: a wall after all; nothing open is left
     assert nearest_frontier_move(frontier, 0, [0.0] * 5, *args) is None
-    open_grid = Frontier(3, 3)                 # at the centre, every move is open
+    open_grid = Frontier(3, 3, lambda cell, action: False)   # at the centre, all open
     row = [0.1, -0.2, 0.3, 0.0, 9.0]           # GRAB is never an exploring move
     assert nearest_frontier_move(open_grid, 4, row, {4: []}.__getitem__,
                                  set().__contains__) == Action.SOUTH
@@ -114,9 +113,8 @@ class _FrontierChecking(TDRLAgent):
                 and self.gold_in_sight is None and not self.reached):
             cols = self._shape.cols
             index = {cell: cell[0] * cols + cell[1] for cell in self.stood}
-            frontier = Frontier(self._shape.rows, cols)
-            for cell, a in self.tried_log:
-                frontier.record(index[cell], a)
+            tried = {(index[cell], a) for cell, a in self.tried_log}
+            frontier = Frontier(self._shape.rows, cols, lambda c, a: (c, a) in tried)
             succ = {index[u]: [index[v] for v in vs] for u, vs in self.out.items()}
             here = index[obs.cell]
             row = self._ep.table.row(here)
@@ -146,8 +144,8 @@ class _FrontierChecking(TDRLAgent):
 def test_a_blind_gold_search_follows_the_frontier_and_only_it(m1_priors) -> None:
     """With `frontier_search`, every primitive of a pursuit of the gold out of sight before
     it was first reached is the reference rule's on the executed stream (toward the gold's
-    last sighting once it was seen); the departure survives a state_dict; without it the same
-    seed's first episode is another."""
+    last sighting once it was seen); the executed pairs it reads survive a state_dict;
+    without it the same seed's first episode is another."""
     world = make_world(parse_layout(HIDDEN_GOLD))
     agents, lengths = {}, {}
     for on in (True, False):
@@ -165,4 +163,4 @@ def test_a_blind_gold_search_follows_the_frontier_and_only_it(m1_priors) -> None
     clone = TDRLAgent(source.config, priors=m1_priors)
     clone.begin_task(task_info(world), np.random.default_rng(4))
     clone.load_state_dict(source.state_dict())
-    assert clone._task.frontier.tried == source._task.frontier.tried != frozenset()
+    assert clone._task.conf.executed_pairs == source._task.conf.executed_pairs != frozenset()

@@ -254,7 +254,8 @@ class TaskState:
     """(`exact_self_loops`, a departure) cell → the primitives executed there that left the
     agent in it."""
     frontier: Frontier | None = None
-    """(`frontier_search`, a departure) the moves tried at each cell."""
+    """(`frontier_search`, a departure) the rule's view of the grid (the moves tried at each
+    cell are `conf`'s record of executed pairs)."""
     cached_cells: int = 0
 
 
@@ -356,7 +357,7 @@ class TDRLAgent:
                                TableBank(shape.num_cells, shape.actions, alpha=q.alpha,
                                          lam=q.lam, gamma=q.gamma))
         if cfg.frontier_search:
-            self._task.frontier = Frontier(rows, cols)
+            self._task.frontier = Frontier(rows, cols, self._task.conf.executed)
         self._ep = None
         self.episode = 0
 
@@ -579,8 +580,6 @@ class TDRLAgent:
                 ep.blind_goal_new_cells += int(s2 != s and not task.graph.visited(s2))
         task.graph.add(s, s2)
         task.conf.step(s, action)
-        if task.frontier is not None:
-            task.frontier.record(s, action)
         ep.steps += 1
         pursuit.length += 1
         if s2 == s and not terminated:
@@ -908,8 +907,7 @@ class TDRLAgent:
                 "best_length": self._task.conf.best_length, "gold_cell": self._task.gold_cell,
                 "edges": sorted(self._task.graph.edges), "invfreq": self._task.invfreq.snapshot(),
                 "self_loops": {str(s): list(a) for s, a in self._task.self_loops.items()},
-                "tried": ([] if self._task.frontier is None
-                          else sorted(self._task.frontier.tried))}
+                "executed": sorted(self._task.conf.executed_pairs)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore tables and statistics saved by `state_dict` (after `begin_task`)."""
@@ -929,7 +927,5 @@ class TDRLAgent:
             self._task.graph.add(int(u), int(v))
         self._task.self_loops = {int(s): tuple(int(a) for a in loops)
                                  for s, loops in state.get("self_loops", {}).items()}
-        if self._task.frontier is not None:
-            for cell, action in state.get("tried", []):
-                self._task.frontier.record(int(cell), int(action))
+        self._task.conf.restore_executed(state.get("executed", []))
         self.episode = int(state["episode"])

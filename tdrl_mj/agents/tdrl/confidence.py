@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterable
 
 
 class Confidence:
@@ -43,6 +43,18 @@ class Confidence:
         if self.best_length is None:
             return None
         return max(1, math.ceil(self.window_factor * self.best_length))
+
+    def executed(self, state: int, action: int) -> bool:
+        """Whether the pair (`state`, `action`) has been executed in this task."""
+        return (state, action) in self._executed
+
+    @property
+    def executed_pairs(self) -> frozenset[tuple[int, int]]:
+        return frozenset(self._executed)
+
+    def restore_executed(self, pairs: Iterable[tuple[int, int]]) -> None:
+        """Mark `pairs` as executed (a restored agent's memory; the window is left alone)."""
+        self._executed.update((int(s), int(a)) for s, a in pairs)
 
     def step(self, state: int, action: int) -> None:
         """One primitive was executed."""

@@ -34,20 +34,13 @@ _STEP = {action: (dr, dc) for action, dr, dc in MOVE_STEPS}
 
 
 class Frontier:
-    """The moves tried at each cell in this task, and the grid geometry the rule needs."""
+    """The grid's geometry and the moves tried at each cell, as the rule reads them."""
 
-    def __init__(self, rows: int, cols: int) -> None:
+    def __init__(self, rows: int, cols: int, tried: Callable[[int, int], bool]) -> None:
+        """`tried(cell, action)`: whether the primitive was executed at the cell in this task
+        (the agent's `Confidence.executed`, which keeps that record already)."""
         self.rows, self.cols = rows, cols
-        self._tried: set[tuple[int, int]] = set()
-
-    @property
-    def tried(self) -> frozenset[tuple[int, int]]:
-        """Every (cell, primitive) executed in the task."""
-        return frozenset(self._tried)
-
-    def record(self, cell: int, action: int) -> None:
-        """A primitive was executed at `cell` (whatever it did)."""
-        self._tried.add((cell, action))
+        self.tried = tried
 
     def neighbour(self, cell: int, dr: int, dc: int) -> int | None:
         """The cell one move away, or None off the grid."""
@@ -61,7 +54,7 @@ class Frontier:
         """Moves never tried from `cell` whose neighbour has not been stood on."""
         out = []
         for action, dr, dc in MOVE_STEPS:
-            if (cell, action) in self._tried:
+            if self.tried(cell, action):
                 continue
             nxt = self.neighbour(cell, dr, dc)
             if nxt is not None and not visited(nxt):
