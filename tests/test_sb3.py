@@ -252,7 +252,7 @@ def test_the_bench_times_our_update_beside_stock_sb3s_on_equal_weights() -> None
     ours, stock = bench_agent._dqn_learner(False), bench_agent._dqn_learner(True)
     for learner in (ours, stock):
         for _ in range(5):
-            learner.model.train(gradient_steps=1, batch_size=32)
+            learner.train()
     assert all(ours.weights()[k].tobytes() == v.tobytes() for k, v in stock.weights().items())
 
 

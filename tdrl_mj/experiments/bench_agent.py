@@ -129,8 +129,8 @@ def _dqn_learner(stock: bool) -> Any:
 
 
 def dqn_update_costs(*, updates: int = 300, repeats: int = 5) -> dict[str, float]:
-    """ms per `DQN.train` call (batch 32, one gradient step) of `sb3_dqn`'s learner and of
-    stock SB3's, alternating rounds, the fastest of each; the update is most of
+    """ms per update (`DQNLearner.train`: batch 32, one gradient step) of `sb3_dqn`'s learner
+    and of stock SB3's `DQN.train`, alternating rounds, the fastest of each; the update is most of
     `sb3_dqn`'s time (one every 4 primitives) and of the reproduction's baseline."""
     learners = {"ours": _dqn_learner(False), "stock": _dqn_learner(True)}
     best: dict[str, float] = {}
@@ -138,7 +138,7 @@ def dqn_update_costs(*, updates: int = 300, repeats: int = 5) -> dict[str, float
         for name, learner in learners.items():
             began = time.perf_counter()
             for _ in range(updates):
-                learner.model.train(gradient_steps=1, batch_size=32)
+                learner.train()
             took = (time.perf_counter() - began) / updates
             best[name] = min(best.get(name, took), took)
     return {"ours_ms": 1e3 * best["ours"], "stock_ms": 1e3 * best["stock"],

@@ -4,8 +4,11 @@ The harness drives the loop (act → world steps → observe), so SB3's `DQN.lea
 drives an env itself) is not used. What is used of SB3 2.9:
 
 - `DQN(...)` built on a spaces-only env (`_SpacesOnly`, never stepped): its `policy.q_net`
-  and `policy.q_net_target`, its `replay_buffer` and `DQN.train(gradient_steps,
-  batch_size)` (Huber loss, Adam, gradient clipping: SB3's own update);
+  and `policy.q_net_target`, its optimizer and its `replay_buffer`;
+- the update of `DQN.train(gradient_steps, batch_size)` (Huber loss, Adam, gradient
+  clipping): `DQNLearner.train` makes the same tensor calls in the same order without the
+  per-call bookkeeping that changes no number here (`_lean_step`; the stock call stays as
+  the reference, `use_stock_update`, and the two leave the same weights bit for bit);
 - `ReplayBuffer`, subclassed (`_seeded_buffer_class`) so that `sample` draws its indices
   from the run's explicit `numpy.random.Generator` instead of the global `np.random`;
 - `stable_baselines3.common.utils.polyak_update` for the hard target copies (τ = 1), which
@@ -196,6 +199,8 @@ class DQNLearner:
         self.steps = 0
         self.updates = 0
         self._layers = self._numpy_layers()
+        self._stock = False
+        self._check_lean_update_applies()
 
     def use_stock_update(self) -> None:
         """Switch this learner to stock SB3's update, SB3's own batch gathering
@@ -206,6 +211,7 @@ class DQNLearner:
         buffer.sample = lambda batch_size, env=None: buffer.sample_reference(batch_size)
         for group in self.model.policy.optimizer.param_groups:
             group["foreach"] = False
+        self._stock = True
 
     # ----------------------------------------------------------------- acting
     def _numpy_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -252,10 +258,83 @@ class DQNLearner:
         cfg = self.cfg
         if (self.steps >= cfg.learning_starts and self.steps % cfg.train_freq == 0
                 and cfg.gradient_steps and self.model.replay_buffer.size() >= cfg.batch_size):
-            self.model.train(gradient_steps=cfg.gradient_steps, batch_size=cfg.batch_size)
-            self.updates += cfg.gradient_steps
+            self.train()
         if self.steps % cfg.target_update_interval == 0:
             self.copy_target()
+
+    def train(self) -> None:
+        """One call of SB3 DQN's `train(gradient_steps, batch_size)` with this config: stock
+        SB3's after `use_stock_update`, else `_lean_step` per gradient step."""
+        cfg = self.cfg
+        if self._stock:
+            self.model.train(gradient_steps=cfg.gradient_steps, batch_size=cfg.batch_size)
+        else:
+            for _ in range(cfg.gradient_steps):
+                self._lean_step(cfg.batch_size)
+            self.model._n_updates += cfg.gradient_steps
+        self.updates += cfg.gradient_steps
+
+    def _lean_step(self, batch_size: int) -> None:
+        """One gradient step of `DQN.train` (SB3 2.9, `stable_baselines3/dqn/dqn.py`), the
+        same tensor operations in the same order, so the same weights bit for bit
+        (tests/test_sb3.py). Left out, as they change no number for this network: the
+        train-mode switch (Linear and ReLU only), the learning-rate update (a constant
+        schedule), the loss's `.item()` and the logger; the networks are evaluated through
+        `F.linear`/`relu` on their parameters, which is what their modules' `forward`
+        calls, without the module machinery around each call (~20 µs a call here). About
+        0.75 of the stock call's time (`tdrl-mj bench agent`)."""
+        torch, functional = self.torch, self.torch.nn.functional
+        model = self.model
+        data = model.replay_buffer.sample(batch_size, env=None)
+        discounts = data.discounts if data.discounts is not None else model.gamma
+        with torch.no_grad():
+            next_q = self._forward(data.next_observations, self._target_params)
+            next_q, _ = next_q.max(dim=1)
+            next_q = next_q.reshape(-1, 1)
+            target_q = data.rewards + (1 - data.dones) * discounts * next_q
+        current_q = self._forward(data.observations, self._online_params)
+        current_q = torch.gather(current_q, dim=1, index=data.actions.long())
+        loss = functional.smooth_l1_loss(current_q, target_q)
+        optimizer = model.policy.optimizer
+        optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self._clipped, model.max_grad_norm)
+        optimizer.step()
+
+    def _forward(self, x: Any, params: list[tuple[Any, Any]]) -> Any:
+        """The MlpPolicy Q-network (Linear, ReLU, …, Linear) on a batch."""
+        functional = self.torch.nn.functional
+        last = len(params) - 1
+        for i, (weight, bias) in enumerate(params):
+            x = functional.linear(x, weight, bias)
+            if i < last:
+                x = self.torch.relu(x)
+        return x
+
+    def _check_lean_update_applies(self) -> None:
+        """`_lean_step`'s premises, checked once: SB3's Q-network is Flatten then
+        Linear/ReLU layers (what `_forward` evaluates), the learning rate is constant,
+        and the optimizer holds exactly the online network's parameters (those
+        `clip_grad_norm_` clips: the target's have no gradient)."""
+        torch, policy = self.torch, self.model.policy
+        for net in (policy.q_net, policy.q_net_target):
+            if not isinstance(net.features_extractor.flatten, torch.nn.Flatten):
+                raise RuntimeError("DQNLearner's update assumes SB3's FlattenExtractor")
+        schedule = self.model.lr_schedule
+        if schedule(1.0) != schedule(0.0):
+            raise RuntimeError("DQNLearner's update assumes a constant learning rate")
+        online = list(policy.q_net.parameters())
+        held = [p for group in policy.optimizer.param_groups for p in group["params"]]
+        if [id(p) for p in held] != [id(p) for p in online]:
+            raise RuntimeError("DQNLearner's update assumes the optimizer holds q_net's "
+                               "parameters only")
+        self._online_params = self._linear_params(policy.q_net)
+        self._target_params = self._linear_params(policy.q_net_target)
+        self._clipped = online
+
+    def _linear_params(self, net: Any) -> list[tuple[Any, Any]]:
+        linears = [m for m in net.q_net if isinstance(m, self.torch.nn.Linear)]
+        return [(m.weight, m.bias) for m in linears]
 
     def copy_target(self) -> None:
         """θ⁻ ← θ (SB3's `polyak_update` with τ = 1)."""
