@@ -312,7 +312,7 @@ def test_report_has_the_mechanism_table(quick: Path) -> None:
 
 
 def test_physics_runs_three_methods_and_every_method_on_the_grid(tmp_path: Path) -> None:
-    """The physics profile: Q(λ), TDRL and TDRL+ on MuJoCo in sweep/, all twelve methods on
+    """The physics profile: Q(λ), TDRL and TDRL+ on MuJoCo in sweep/, every method on
     the grid model in sweep_grid/ (same tasks, seeds, episodes and cap), where the claims
     are judged; the grid profile has the one complete sweep."""
     def settings(backend: str) -> Settings:

@@ -357,15 +357,15 @@ def test_the_switch_shortcut_skips_only_tests_that_cannot_switch(method: str,
     assert _switch_test_run(method) == with_shortcut
 
 
-@pytest.mark.parametrize(("method", "task"), [("tdrl", 3), ("tdrl_plus", 2)])
+@pytest.mark.parametrize(("method", "task"), [("tdrl", 3), ("tdrl_plus", 0)])
 def test_the_cached_switch_ranking_is_the_fresh_one(method: str, task: int,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """`_best_switch` reads a cell's eq. (5) ranking from its view while `_switch_key`
     (nothing before H⁺ exists, then the graph's version and the gold's cell) is unchanged:
     at every call in these runs, before and after the goal is first reached, it gives what
     the ranking computed afresh gives, and the runs equal those that never cache. (TDRL+'s
-    run is on another map: on #3, since its `frontier` departure, it asks for the switch
-    ranking only 7 times once H⁺ exists.)"""
+    run is on another map, one where it asks for the ranking often once H⁺ exists: on #3
+    it asks 19 times, on #2 50, on #0 64.)"""
     cached = TDRLAgent._best_switch
     calls = {False: 0, True: 0}
 
@@ -502,8 +502,11 @@ def test_search_counters_of_the_episode_log_match_the_executed_stream(m1_priors)
 
     world = make_world(parse_layout(TWO_ROOMS))
     exercised = [0, 0]
+    # less greedy_subgoals: TDRL+'s greedy first choice brings the gold into sight at its
+    # first primitive on this map, on every seed, so no blind search would be counted
+    options = plus_options(without="greedy_subgoals")
     for seed in range(3):
-        agent = _StreamRecording(TDRLConfig(**plus_options()), priors=m1_priors)
+        agent = _StreamRecording(TDRLConfig(**options), priors=m1_priors)
         agent.begin_task(task_info(world), np.random.default_rng(seed))
         record = run_episode(world, agent, max_primitives=20_000)
         stream = agent.stream

@@ -54,7 +54,7 @@ where a method gets stuck: every capped episode costs the full cap (REPORT.md co
 per method).
 
 Wall time of every invocation is in ``<out>/timing.json`` and in REPORT.md. The twelve
-methods of that time (`SWEEP_METHODS` has twelve now) on the physics took 1,323 s on 2
+methods of that time (`SWEEP_METHODS` has thirteen now) on the physics took 1,323 s on 2
 workers (the sweep alone 1,228 s, 2026-12-17), over twice the 10-minute budget; hence steps
 b and b′.
 """

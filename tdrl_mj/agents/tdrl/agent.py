@@ -39,10 +39,11 @@ replacing traces, ties greedy); the pursuit is its episode, so traces reset at e
 pursuit. A row is initialised from Q⁻ the first time the table needs that cell
 (exploration shaping), or to 0 without shaping.
 
-`tdrl_plus`'s departures (`config.DEPARTURES`) change three places, each marked: the known
+`tdrl_plus`'s departures (`config.DEPARTURES`) change four places, each marked: the known
 path exempt from InvFreq and eq. (5), self-loops already executed (a wall, an empty grab)
-valued exactly in every table, and the search for a gold not yet reached walked to the
-nearest untried way into a new cell (`frontier`) instead of by Q_G's type-level rows.
+valued exactly in every table, the search for a gold not yet reached walked to the
+nearest untried way into a new cell (`frontier`) instead of by Q_G's type-level rows, and
+the subgoal taken as the best score instead of sampled (`greedy_subgoals`).
 
 What the agent knows: only observations. Visible instances carry their cells (the thesis's
 external identifier of instances); the gold's cell is known once it has been seen. The
@@ -728,7 +729,7 @@ class TDRLAgent:
         scored = [self.score(view, c, record=True) for c in cands]
         logs = [math.log(max(s.total, 1e-300)) for s in scored]
         if self.config.greedy_subgoals or ep.sub_temperature <= 0.0:
-            choice = logs.index(max(logs))
+            choice = logs.index(max(logs))  # departure `greedy_subgoals` (or T = 0)
         else:
             choice = boltzmann_choice(logs, ep.sub_temperature, task.rng)
         cand, best = cands[choice], scored[choice]

@@ -79,7 +79,13 @@ class TDRLConfig:
     hopping between subgoals (M1–M8: near-optimal in 5/16 and 6/16 runs with it, 8/16 and
     10/16 without; docs/ALGORITHM.md)."""
     greedy_subgoals: bool = False
-    """Pick the best-scoring subgoal instead of sampling (analysis, tests)."""
+    """Departure: every subgoal decision takes the best score (the first of equal ones)
+    instead of sampling by Boltzmann over log score at T0·(1 − Conf); exploration at the
+    subgoal level is then InvFreq's alone, which already moves the choice on from a
+    subgoal once it is pursued or passed. Sampling at T0 = 0.3 adds choices of subgoals
+    the score ranks lower, which cost most before the gold is found (M1–M8: the first
+    episode 0.86 of TDRL+'s without it, geometric mean over sides 17/25/33 and three seeds;
+    docs/ALGORITHM.md)."""
     decomposition: bool = True
     """Subgoals other than the final goal may be chosen. False: `tdrl_no_decomposition`,
     only the final goal is ever pursued (exploration shaping alone, §4.3.1 ∇)."""
@@ -164,6 +170,7 @@ DEPARTURES: dict[str, dict[str, Any]] = {
     "known_path": {"known_path_exempt": True},
     "self_loops": {"exact_self_loops": True},
     "frontier": {"frontier_search": True},
+    "greedy_subgoals": {"greedy_subgoals": True},
 }
 """`tdrl_plus`'s departures from the thesis, each as the config values that switch it on.
 Only departures that earned their place on the training families are listed (see
