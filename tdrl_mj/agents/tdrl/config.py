@@ -83,9 +83,9 @@ class TDRLConfig:
     instead of sampling by Boltzmann over log score at T0·(1 − Conf); exploration at the
     subgoal level is then InvFreq's alone, which already moves the choice on from a
     subgoal once it is pursued or passed. Sampling at T0 = 0.3 adds choices of subgoals
-    the score ranks lower, which cost most before the gold is found (M1–M8: the first
-    episode 0.86 of TDRL+'s without it, geometric mean over sides 17/25/33 and three seeds;
-    docs/ALGORITHM.md)."""
+    the score ranks lower, which cost most before the gold is found (M1–M8,
+    `scripts/departures.py`: 0.91 [0.85, 0.97] of the total, 0.81 [0.67, 0.99] of the first
+    episode at side 25; docs/ALGORITHM.md)."""
     decomposition: bool = True
     """Subgoals other than the final goal may be chosen. False: `tdrl_no_decomposition`,
     only the final goal is ever pursued (exploration shaping alone, §4.3.1 ∇)."""
