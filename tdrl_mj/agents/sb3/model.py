@@ -218,12 +218,8 @@ class DQNLearner:
         """(Wᵀ, b) of each Linear of the Q-network as numpy *views* of the parameters:
         Adam and `load_state_dict` write the tensors in place, so the views always hold
         the current weights. One torch call costs ~20 µs here against ~3 µs for numpy."""
-        torch = self.torch
-        linears = [m for m in self.q_net.q_net if isinstance(m, torch.nn.Linear)]
-        acts = [m for m in self.q_net.q_net if not isinstance(m, torch.nn.Linear)]
-        if not all(isinstance(m, torch.nn.ReLU) for m in acts) or len(acts) != len(linears) - 1:
-            raise RuntimeError("DQNLearner.greedy assumes SB3's MlpPolicy: Linear/ReLU layers")
-        return [(m.weight.detach().numpy().T, m.bias.detach().numpy()) for m in linears]
+        return [(w.detach().numpy().T, b.detach().numpy())
+                for w, b in self._linear_params(self.q_net)]
 
     def greedy(self, x: np.ndarray) -> int:
         """argmax_a Q(x, a) (the first maximum), the Q-network evaluated in numpy."""
@@ -313,7 +309,7 @@ class DQNLearner:
 
     def _check_lean_update_applies(self) -> None:
         """`_lean_step`'s premises, checked once: SB3's Q-network is Flatten then
-        Linear/ReLU layers (what `_forward` evaluates), the learning rate is constant,
+        Linear/ReLU layers (`_linear_params` checks those), the learning rate is constant,
         and the optimizer holds exactly the online network's parameters (those
         `clip_grad_norm_` clips: the target's have no gradient)."""
         torch, policy = self.torch, self.model.policy
@@ -333,7 +329,13 @@ class DQNLearner:
         self._clipped = online
 
     def _linear_params(self, net: Any) -> list[tuple[Any, Any]]:
-        linears = [m for m in net.q_net if isinstance(m, self.torch.nn.Linear)]
+        """(weight, bias) of each Linear of an MlpPolicy Q-network, the live tensors; what
+        `greedy` and `_forward` evaluate, so its layers must be Linear, ReLU, …, Linear."""
+        torch = self.torch
+        linears = [m for m in net.q_net if isinstance(m, torch.nn.Linear)]
+        acts = [m for m in net.q_net if not isinstance(m, torch.nn.Linear)]
+        if not all(isinstance(m, torch.nn.ReLU) for m in acts) or len(acts) != len(linears) - 1:
+            raise RuntimeError("DQNLearner assumes SB3's MlpPolicy: Linear/ReLU layers")
         return [(m.weight, m.bias) for m in linears]
 
     def copy_target(self) -> None:

@@ -94,8 +94,7 @@ def nearest_frontier_move(frontier: Frontier, here: int, row: Sequence[float],
 
     parent, depth = {here: here}, {here: 0}
     queue = deque([here])
-    best: tuple[int, int, int] | None = None       # (cost, BFS rank, cell)
-    rank = 0
+    best: tuple[int, int] | None = None   # (cost, cell); a tie keeps the cell reached first
     while queue:
         u = queue.popleft()
         if best is not None and depth[u] >= best[0]:
@@ -105,17 +104,16 @@ def nearest_frontier_move(frontier: Frontier, here: int, row: Sequence[float],
             cost = min(_cost(frontier, depth[u], frontier.neighbour(u, *_STEP[a]), goal)
                        for a in moves)
             if best is None or cost < best[0]:
-                best = (cost, rank, u)
+                best = (cost, u)
                 if goal is None:
                     break
-        rank += 1
         for v in successors(u):
             if v not in parent:
                 parent[v], depth[v] = u, depth[u] + 1
                 queue.append(v)
     if best is None:
         return None
-    cell = best[2]
+    cell = best[1]
     if cell == here:
         return _best_move_here(frontier, here, row, seen, goal)
     while parent[cell] != here:
